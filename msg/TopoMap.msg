@@ -1,0 +1,16 @@
+# A topological map: the set of states S (paper eq. 1) and the transition probabilities between
+# them (the "bindings" of Figure 1). No metric information.
+std_msgs/Header header      # stamp: time of the newest observation used in the estimate; frame_id: unused ("")
+
+string[] feature_names      # the M features, in the order of every mean and covariance below
+string[] feature_units      # the unit of each feature, same order
+TopoState[] states          # the N states
+float64[] transitions       # A, N x N row-major in state order: A[i*N+j] = P(s_t = states[j] | s_{t-1} = states[i]) [1], rows sum to 1
+
+# How this estimate was obtained
+uint32 observations_used    # number t of observations in the store at the last fit
+uint32 em_iterations        # EM iterations of the last stabilisation
+float64 log_likelihood      # L(S) of eq. (4) over the store [nats]
+float64 delta               # stopping quantity delta of eq. (12) at the last iteration [1]
+bool converged              # true: delta < Delta_delta; false: stopped at the iteration cap
+string entropy_mode         # which reading of eq. (13) gave each state's entropy: "paper" or "normalized"

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""Counts test cases in catkin's result XML and prints 'N passed, N failed, N skipped'.
+
+Exit status: 0 when at least one test ran and none failed or errored, 1 otherwise.
+Each test target writes one XML file; rostest writes a rostest-*.xml summary beside the
+rosunit-*.xml of its test node, so only the summaries are counted for rostests (the same
+cases would otherwise be counted twice, the way catkin_test_results does for gtests).
+"""
+import os
+import sys
+import xml.etree.ElementTree as ET
+
+
+def suites(root):
+    if root.tag == "testsuite":
+        return [root]
+    return list(root.iter("testsuite"))
+
+
+def count_file(path):
+    """(passed, failed, skipped, failed_names) for one result file."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        return 0, 1, 0, ["%s: unreadable result XML (%s)" % (os.path.basename(path), e)]
+    passed = failed = skipped = 0
+    names = []
+    cases = list(root.iter("testcase"))
+    for case in cases:
+        name = "%s.%s" % (case.get("classname", "?"), case.get("name", "?"))
+        if case.find("failure") is not None or case.find("error") is not None:
+            failed += 1
+            names.append(name)
+        elif case.find("skipped") is not None or case.get("status") == "notrun" or case.get("result") == "skipped":
+            skipped += 1
+        else:
+            passed += 1
+    if not cases:
+        # A target that crashed before writing cases still reports failures/errors on the suite.
+        for s in suites(root):
+            bad = int(s.get("failures", 0)) + int(s.get("errors", 0))
+            if bad:
+                failed += bad
+                names.append("%s (%s)" % (s.get("name", os.path.basename(path)), os.path.basename(path)))
+    return passed, failed, skipped, names
+
+
+def main():
+    results, log = sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else None
+    files = []
+    for dirpath, _, filenames in os.walk(results):
+        for f in filenames:
+            if f.endswith(".xml"):
+                files.append(os.path.join(dirpath, f))
+    rostest_summaries = {os.path.basename(f) for f in files if os.path.basename(f).startswith("rostest-")}
+    total_p = total_f = total_s = 0
+    failed_names = []
+    for f in sorted(files):
+        base = os.path.basename(f)
+        # rosunit-<name>.xml duplicates the cases of rostest-<...>.xml when a summary exists.
+        if base.startswith("rosunit-") and rostest_summaries:
+            continue
+        p, fl, s, names = count_file(f)
+        total_p += p
+        total_f += fl
+        total_s += s
+        failed_names += names
+    for n in failed_names:
+        print("FAILED: " + n)
+    if (total_f or total_p == 0) and log and os.path.exists(log):
+        print("---- see %s ----" % log)
+    line = "%d passed, %d failed" % (total_p, total_f)
+    if total_s:
+        line += ", %d skipped" % total_s
+    print(line)
+    if total_p == 0 and total_f == 0:
+        print("no test ran", file=sys.stderr)
+        return 1
+    return 1 if total_f else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages topo_em needs to build, test and run its demo.
+# Idempotent and quiet: does nothing when everything is present; prints apt's log on failure.
+set -euo pipefail
+
+packages=(
+  build-essential cmake catkin ros-core-dev libnodeletlib-dev libnodeletlib-tools
+  librviz-dev rviz librostest-dev python3-rostest libtf2-ros-dev libeigen3-dev
+  librosbag-dev python3-rosbag python3-roslaunch rosbash libgtest-dev
+  ros-sensor-msgs ros-nav-msgs ros-visualization-msgs python3-sensor-msgs python3-geometry-msgs
+  python3-nav-msgs python3-tf2-msgs
+  liblaser-geometry-dev libdiagnostic-updater-dev libmessage-filters-dev libangles-dev
+  libtf2-eigen-dev libtf2-geometry-msgs-dev libtf2-sensor-msgs-dev
+  libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
+  libyaml-cpp-dev zlib1g-dev python3-numpy python3-matplotlib
+  xvfb imagemagick
+)
+if [ "${TOPO_EM_BENCH_DEPS:-0}" = 1 ]; then
+  packages+=(python3-sklearn python3-threadpoolctl libopencv-dev)
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
+log=$(mktemp /tmp/topo_em_apt.XXXXXX.log)
+if ! { $sudo apt-get update -qq && \
+       DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"; } >"$log" 2>&1; then
+  echo "setup.sh: apt-get failed installing: ${missing[*]}" >&2
+  tail -n 40 "$log" >&2
+  exit 1
+fi
+rm -f "$log"

@@ -1,0 +1,53 @@
+#include "topo_em/core/topo_map.h"
+
+#include <cmath>
+#include <set>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+
+namespace topo_em {
+namespace core {
+
+int TopoMap::indexOf(std::uint32_t id) const {
+  for (std::size_t k = 0; k < states.size(); ++k)
+    if (states[k].id == id) return static_cast<int>(k);
+  return -1;
+}
+
+std::string TopoMap::validate() const {
+  std::ostringstream err;
+  const Eigen::Index m = static_cast<Eigen::Index>(feature_names.size());
+  if (!feature_units.empty() && feature_units.size() != feature_names.size())
+    err << "feature_units has " << feature_units.size() << " entries, feature_names " << m << "; ";
+  std::set<std::uint32_t> ids;
+  double weight_sum = 0.0;
+  for (const MapState& s : states) {
+    if (!ids.insert(s.id).second) err << "state id " << s.id << " appears twice; ";
+    if (s.mean.size() != m) err << "state " << s.id << ": mean has " << s.mean.size() << " values, expected " << m << "; ";
+    else if (!s.mean.allFinite()) err << "state " << s.id << ": mean not finite; ";
+    if (s.covariance.rows() != m || s.covariance.cols() != m)
+      err << "state " << s.id << ": covariance is " << s.covariance.rows() << "x" << s.covariance.cols() << ", expected " << m << "x" << m << "; ";
+    else if (!s.covariance.allFinite() || Eigen::LLT<Eigen::MatrixXd>(s.covariance).info() != Eigen::Success)
+      err << "state " << s.id << ": covariance not symmetric positive definite; ";
+    if (!(s.weight >= 0.0 && s.weight <= 1.0)) err << "state " << s.id << ": weight " << s.weight << " outside [0,1]; ";
+    weight_sum += s.weight;
+  }
+  if (!states.empty() && std::abs(weight_sum - 1.0) > 1e-6) err << "weights sum to " << weight_sum << ", not 1; ";
+  const Eigen::Index n = static_cast<Eigen::Index>(states.size());
+  if (transitions.size() != 0) {
+    if (transitions.rows() != n || transitions.cols() != n)
+      err << "transitions are " << transitions.rows() << "x" << transitions.cols() << ", expected " << n << "x" << n << "; ";
+    else if (!transitions.allFinite() || (transitions.array() < 0.0).any())
+      err << "transitions not finite and non-negative; ";
+    else
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (std::abs(transitions.row(i).sum() - 1.0) > 1e-6) err << "transition row " << i << " sums to " << transitions.row(i).sum() << "; ";
+  }
+  std::string s = err.str();
+  if (s.size() >= 2) s.resize(s.size() - 2);
+  return s;
+}
+
+}  // namespace core
+}  // namespace topo_em

@@ -18,9 +18,12 @@ find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(YAML_CPP REQUIRED yaml-cpp)
 
+catkin_python_setup()
+
 add_message_files(FILES Feature.msg Observation.msg TopoState.msg TopoMap.msg State.msg PlaceLabel.msg)
 add_service_files(FILES SaveMap.srv LoadMap.srv)
 generate_messages(DEPENDENCIES std_msgs)
+generate_dynamic_reconfigure_options(cfg/Mapper.cfg)
 
 catkin_package(
   INCLUDE_DIRS include
@@ -31,28 +34,99 @@ catkin_package(
 # --- Core: Eigen + STL only. No catkin include directories, so a stray ROS include fails to compile.
 add_library(topo_em_core
   src/core/gaussian.cpp
-  src/core/topo_map.cpp)
+  src/core/topo_map.cpp
+  src/core/em.cpp
+  src/core/dynamic_em.cpp
+  src/core/transitions.cpp
+  src/core/online_mapper.cpp
+  src/core/hmm.cpp
+  src/core/free_area.cpp
+  src/core/features.cpp
+  src/core/carmen.cpp)
 target_include_directories(topo_em_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> ${EIGEN3_INCLUDE_DIR})
 
 # --- Files: map YAML (yaml-cpp) and CARMEN logs (zlib). Still ROS-free.
-# (sources are added as they land)
+add_library(topo_em_io
+  src/io/map_file.cpp
+  src/io/carmen_file.cpp)
+target_include_directories(topo_em_io PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+target_include_directories(topo_em_io PRIVATE ${YAML_CPP_INCLUDE_DIRS})
+target_link_libraries(topo_em_io topo_em_core ${YAML_CPP_LIBRARIES} ZLIB::ZLIB)
 
 # --- ROS glue: conversions, parameters, nodelets.
-include_directories(include ${catkin_INCLUDE_DIRS})
+add_library(topo_em_nodelets
+  src/ros/conversions.cpp
+  src/ros/params.cpp
+  src/ros/features_nodelet.cpp
+  src/ros/mapper_nodelet.cpp
+  src/ros/localizer_nodelet.cpp)
+target_include_directories(topo_em_nodelets PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(topo_em_nodelets topo_em_core topo_em_io ${catkin_LIBRARIES})
+add_dependencies(topo_em_nodelets ${PROJECT_NAME}_generate_messages_cpp ${PROJECT_NAME}_gencfg)
+
+# --- Tools.
+catkin_install_python(PROGRAMS src/tools/simulate DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+# --- Benchmarks (not tests): cmake -DTOPO_EM_BENCHMARKS=ON, or bench/run_all.sh.
+option(TOPO_EM_BENCHMARKS "Build the benchmarks under bench/" OFF)
+if(TOPO_EM_BENCHMARKS)
+  foreach(b features localizer)
+    add_executable(bench_${b} bench/bench_${b}.cpp)
+    target_link_libraries(bench_${b} topo_em_core)
+  endforeach()
+endif()
 
 # === rviz plugins (owned by the rviz section; begin) ===
+# Palette and node placement: no Qt, no ROS, unit-tested without rviz.
+add_library(topo_em_rviz_support STATIC
+  src/rviz/palette.cpp
+  src/rviz/node_placement.cpp)
+target_include_directories(topo_em_rviz_support PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+set_target_properties(topo_em_rviz_support PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+find_package(Qt5 REQUIRED COMPONENTS Widgets)
+# Headers are listed so that AUTOMOC finds their Q_OBJECTs (they live in include/, not beside the sources).
+add_library(topo_em_rviz
+  include/topo_em/rviz/state_pose_display.h
+  include/topo_em/rviz/state_trajectory_display.h
+  include/topo_em/rviz/topo_map_display.h
+  src/rviz/state_pose_display.cpp
+  src/rviz/state_trajectory_display.cpp
+  src/rviz/state_trajectory_visual.cpp
+  src/rviz/topo_map_display.cpp
+  src/rviz/topo_map_visual.cpp)
+set_target_properties(topo_em_rviz PROPERTIES AUTOMOC ON)
+# rviz's headers use boost signals, whose "signals"/"slots" clash with Qt's keywords.
+target_compile_definitions(topo_em_rviz PRIVATE QT_NO_KEYWORDS)
+# SYSTEM: Ogre's headers are not -Wpedantic clean.
+target_include_directories(topo_em_rviz PUBLIC include)
+target_include_directories(topo_em_rviz SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+target_link_libraries(topo_em_rviz topo_em_rviz_support ${catkin_LIBRARIES} Qt5::Widgets)
+add_dependencies(topo_em_rviz ${PROJECT_NAME}_generate_messages_cpp)
+install(TARGETS topo_em_rviz
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(FILES plugin_description.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+if(CATKIN_ENABLE_TESTING)
+  # Headless rviz (Xvfb) with rviz/topo_em.rviz while a generated bag plays: ~25 s.
+  catkin_run_tests_target(rviz check rviz-check.xml
+    COMMAND "${PROJECT_SOURCE_DIR}/test/rviz/run_rviz_check.sh --out ${PROJECT_BINARY_DIR}/rviz_check --junit ${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/rviz-check.xml"
+    DEPENDENCIES topo_em_rviz ${PROJECT_NAME}_generate_messages_py)
+endif()
 # === rviz plugins (end) ===
 
 #############
 ## Install ##
 #############
-install(TARGETS topo_em_core
+install(TARGETS topo_em_core topo_em_io topo_em_nodelets
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 install(DIRECTORY launch rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 #############
 ## Testing ##
@@ -69,6 +143,41 @@ if(CATKIN_ENABLE_TESTING)
     endif()
   endfunction()
 
-  topo_em_add_gtest(test_gaussian test/core/test_gaussian.cpp)
-  target_link_libraries(test_gaussian topo_em_core)
+  # Core (no ROS).
+  foreach(t gaussian em dynamic_em transitions hmm free_area features)
+    topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
+    target_link_libraries(test_${t} topo_em_core)
+  endforeach()
+  foreach(t map_file carmen real_sensor_data)
+    topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
+    target_link_libraries(test_${t} topo_em_io)
+  endforeach()
+  # Shared data for tests that need it: skipped with a message where it is absent.
+  # The checkout's real path: the workspace may reach it through symlinks (scripts/build.sh).
+  get_filename_component(TOPO_EM_REAL_PACKAGE_XML "${PROJECT_SOURCE_DIR}/package.xml" REALPATH)
+  get_filename_component(TOPO_EM_REAL_SOURCE_DIR "${TOPO_EM_REAL_PACKAGE_XML}" DIRECTORY)
+  get_filename_component(TOPO_EM_DEFAULT_DATA_DIR "${TOPO_EM_REAL_SOURCE_DIR}/../shared/data" ABSOLUTE)
+  target_compile_definitions(test_real_sensor_data PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
+  target_compile_definitions(test_carmen PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
+
+  # ROS glue without a master.
+  topo_em_add_gtest(test_palette test/core/test_palette.cpp)
+  target_link_libraries(test_palette topo_em_rviz_support)
+  topo_em_add_gtest(test_node_placement test/core/test_node_placement.cpp)
+  target_link_libraries(test_node_placement topo_em_rviz_support)
+
+  topo_em_add_gtest(test_conversions test/ros/test_conversions.cpp)
+  target_link_libraries(test_conversions topo_em_nodelets)
+
+  # Wiring: launch files parse, the nodelets run together in one manager.
+  find_package(rostest REQUIRED)
+  find_package(roslaunch REQUIRED)
+  roslaunch_add_file_check(launch/pipeline.launch)
+  roslaunch_add_file_check(launch/demo.launch bag:=demo.bag)
+  add_rostest(test/ros/pipeline.test)
+
+  # Simulator (Python unittest, JUnit XML through rosunit).
+  catkin_run_tests_target(pyunit test_simulator pyunit-test_simulator.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_simulator.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_simulator.xml"
+    DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
 endif()

@@ -7,6 +7,7 @@ rosunit-*.xml of its test node, so only the summaries are counted for rostests (
 cases would otherwise be counted twice, the way catkin_test_results does for gtests).
 """
 import os
+import re
 import sys
 import xml.etree.ElementTree as ET
 
@@ -65,6 +66,14 @@ def main():
         total_f += fl
         total_s += s
         failed_names += names
+    # A test target that errored before writing its XML (e.g. a bad command line) shows only in the log.
+    if log and os.path.exists(log):
+        written = " ".join(os.path.basename(f) for f in files)
+        for target in sorted(set(re.findall(r"\*\*\* \[[^\]]*_run_tests_topo_em_([A-Za-z0-9]+)_(\S+?)\]", open(log, errors="replace").read()))):
+            kind, name = target
+            if name not in written:
+                total_f += 1
+                failed_names.append("%s %s: the test target failed without writing results" % (kind, name))
     for n in failed_names:
         print("FAILED: " + n)
     if (total_f or total_p == 0) and log and os.path.exists(log):

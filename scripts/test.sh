@@ -17,6 +17,7 @@ results="$ws/build/test_results"
 rm -rf "$results"
 log="$ws/test.log"
 # run_tests' own exit status is meaningless; the XML below is the verdict.
-catkin_make -C "$ws" -j1 run_tests >"$log" 2>&1 || true
+# -k: a test target that errors must not stop the others.
+catkin_make -C "$ws" -j1 run_tests -k >"$log" 2>&1 || true
 
 /usr/bin/python3 "$repo/scripts/count_test_results.py" "$results" "$log"

@@ -17,6 +17,12 @@ int countObserved(const Eigen::VectorXd& o);
 /// log(sum(exp(x))) computed without overflow; -inf for an empty or all -inf vector.
 double logSumExp(const Eigen::Ref<const Eigen::VectorXd>& x);
 
+/// out[i] = exp(in[i]) for in[i] in [-708, 0], the range of log-domain responsibilities
+/// (log w - max log w). Relative error <= 4e-16 (as std::exp); inputs must be clamped to >= -708
+/// by the caller (exp(-708) = 3.3e-308 is the smallest value produced). Division- and
+/// branch-free, so the compiler vectorises it: ~1.5x Eigen's exp with SSE2, ~2x with AVX-512.
+void expNonPositive(const double* in, double* out, Eigen::Index n);
+
 /// A multivariate normal N(mu, R) (paper eq. 1) with its Cholesky factor cached.
 ///
 /// logPdf() marginalises the missing dimensions of an observation: the marginal of a Gaussian

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Builds and runs bench_em (topo_em vs OpenCV vs scikit-learn, one core). Installs the peers
+# from Debian if they are missing. Usage: bench/run_em_bench.sh [--iterations K]
+# Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
+# for the main build; by default -O3 only, like the catkin Release build).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(dirname "$here")"
+need=()
+/usr/bin/python3 -c 'import sklearn' 2>/dev/null || need+=(python3-sklearn)
+/usr/bin/python3 -c 'import threadpoolctl' 2>/dev/null || need+=(python3-threadpoolctl)
+pkg-config --exists opencv4 2>/dev/null || need+=(libopencv-dev)
+pkg-config --exists eigen3 2>/dev/null || need+=(libeigen3-dev)
+if ((${#need[@]})); then
+  echo "installing ${need[*]}" >&2
+  SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO=sudo
+  $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${need[@]}"
+fi
+out="${TOPO_EM_BENCH_DIR:-/tmp/topo_em_bench}"
+mkdir -p "$out"
+build() {  # build OUTPUT EXTRA_FLAGS...
+  local exe="$1"; shift
+  # shellcheck disable=SC2046
+  g++ -std=c++17 -O3 -DNDEBUG "$@" -I"$repo/include" $(pkg-config --cflags eigen3 opencv4) \
+    "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" \
+    "$repo/src/core/dynamic_em.cpp" "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
+}
+# The -O3 build is what the catkin Release build gives; the -march=native one shows what the
+# same code does with this CPU's vector units (numpy/OpenBLAS pick theirs at run time).
+# shellcheck disable=SC2086
+build "$out/bench_em" ${BENCH_CXXFLAGS:-}
+build "$out/bench_em_native" -march=native
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
+native="$("$out/bench_em_native" --ours-only "$@")"
+"$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@"

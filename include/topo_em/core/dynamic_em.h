@@ -1,0 +1,184 @@
+// Dynamic EM (paper sections 3.2-3.3, Figures 2-3): EM with a number of states that adapts to
+// the data, run online on a bounded store of observations. Eigen + STL only.
+//
+// One refit():
+//   1. stabilise EM (em.h) with the current states, warm-started from the previous solution
+//      (the paper's initialisation with initial_states states the first time);
+//   2. if a state's entropy (13) is <= H_min, remove the one with the lowest entropy and go to 1;
+//   3. otherwise try to remove the state whose loss costs least likelihood (only kept if the
+//      model-size-penalised score improves: catches spurious splits the entropy cannot see),
+//      then try to add one state initialised per section 3.3 and re-stabilise; "check whether
+//      it improved the representation" is: the penalised score improves and no state of the
+//      new model has entropy <= H_min. A rejected trial restores the previous model;
+//   4. stop when, over the last oscillation_interval trials, the number of states stayed
+//      within oscillation_threshold of its current value without an accepted change
+//      ("the number of states oscillates around a given value"), or after max_outer_steps;
+//   5. give ids: a state of the new map keeps the id of the previous state its Gaussian
+//      overlaps most (Bhattacharyya coefficient >= id_match_min_overlap, greedy), any other
+//      state gets a fresh id; ids are never reused.
+//
+// The penalised score is BIC = -2 L(S) + penalty_factor * p log t with p the free parameter
+// count (em.h mixtureParameterCount). Its penalty grows with log t while the likelihood gain
+// of splitting one Gaussian place does not grow with t, so the number of states does not grow
+// with the amount of data. penalty_factor > 1 is the paper's "low accuracy" knob.
+//
+// Entropy modes (see normalizedEntropy / paperEntropy in em.h):
+//   Normalized (default): H_j = -sum_i q_ij log q_ij, q_ij = w_ij / sum_i w_ij; exp(H_j) is the
+//     effective number of observations the state represents, so H_min = log(n_min) removes a
+//     state that represents fewer than n_min observations, whatever t is.
+//   Paper: H_j = sum_i w_ij log w_ij exactly as (13) is printed. It is <= 0, near 0 both for a
+//     state that explains nothing and one that explains many observations with certainty, and
+//     it scales with t; it measures how ambiguous a state's memberships are, not how many
+//     observations it represents. H_min must then be <= 0 (in nats, summed over the store).
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "topo_em/core/em.h"
+#include "topo_em/core/topo_map.h"
+
+namespace topo_em {
+namespace core {
+
+enum class EntropyMode { Normalized, Paper };
+/// Section 3.3's initialisations of a new state's mean.
+enum class NewStateInit {
+  Combination,        ///< random convex combination of 2..N-1 current means (2 when N = 2)
+  Uniform,            ///< uniform inside the sensor bounds
+  PoorlyRepresented,  ///< an observation drawn with probability ~ 1 - P(o|S) (see dynamic_em.cpp)
+};
+
+std::string toString(EntropyMode mode);  ///< "normalized" / "paper" (TopoMap::entropy_mode)
+std::string toString(NewStateInit init);  ///< "combination" / "uniform" / "poorly_represented"
+
+struct DynamicEmParams {
+  /// Physical limits of each feature [feature units], size M (this sets M), lower < upper.
+  Eigen::VectorXd feature_lower;
+  Eigen::VectorXd feature_upper;
+  /// EM of each stabilisation: max_iterations, L, Delta_delta, resolution floor (em.h).
+  EmParams em;
+  int initial_states = 1;       ///< N_0, states of the first fit [states], >= 1
+  int max_states = 32;          ///< hard cap on N [states]
+  EntropyMode entropy_mode = EntropyMode::Normalized;
+  /// H_min [nats]. Normalized: log of the smallest effective number of observations a state
+  /// must represent (default log 20). Paper: a threshold on sum_i w_ij log w_ij, <= 0.
+  double entropy_threshold = 2.995732273553991;
+  NewStateInit new_state_init = NewStateInit::PoorlyRepresented;
+  double penalty_factor = 1.0;  ///< multiplies BIC's p log t [1], > 0
+  int oscillation_interval = 4; ///< trials over which N must stay put before stopping [trials]
+  int oscillation_threshold = 1;///< allowed |N_trial - N| in that interval [states]
+  int max_outer_steps = 40;     ///< cap on stabilisations per refit (reported when hit)
+  /// A state of the new map keeps the id of a previous state when their Gaussians overlap at
+  /// least this much (Bhattacharyya coefficient; 0.5 = equal covariances, means 2.35 sd apart) [1].
+  double id_match_min_overlap = 0.5;
+  std::size_t store_capacity = 20000;  ///< observations kept; the oldest is evicted first
+  /// Fewer used observations than this and refit() does not fit (reported) [observations].
+  std::size_t min_observations = 10;
+  std::uint64_t seed = 1;       ///< all randomness (initialisations) comes from this
+
+  std::string validate() const;
+};
+
+/// What one refit() did.
+struct FitResult {
+  bool fitted = false;          ///< false: not enough observations or invalid params (see message)
+  std::string message;          ///< why not fitted, or "" 
+  FitReport report;             ///< of the final stabilisation (topo_map.h)
+  EmReport last_em;             ///< full report of the final stabilisation
+  int num_states = 0;
+  double bic = 0.0;             ///< -2 L + penalty_factor p log t of the final model [nats]
+  int outer_steps = 0;          ///< stabilisations run
+  bool stopped_by_oscillation = false;
+  bool hit_outer_cap = false;   ///< max_outer_steps reached first
+  int accepted_additions = 0, rejected_additions = 0;
+  int accepted_removals = 0, rejected_removals = 0;  ///< BIC-checked removal trials
+  int entropy_removals = 0;     ///< states removed because H_j <= H_min
+  int init_fallbacks = 0;       ///< Combination with N < 2 (or bounds-less Uniform) fell back
+  std::vector<std::uint32_t> added_ids, removed_ids;  ///< ids new in / gone from the map
+  std::vector<int> state_count_history;  ///< N of each stabilised model, in order
+  std::size_t covariance_floors = 0;     ///< summed over all EM runs of this refit
+  std::size_t empty_state_updates = 0;   ///< summed over all EM runs of this refit
+};
+
+/// Online dynamic EM over a bounded observation store. Not thread-safe: the caller serialises
+/// access (addObservation/refit/map must not run concurrently on one object).
+class DynamicEm {
+ public:
+  /// Check params.validate() first; an invalid object never fits (refit reports why).
+  explicit DynamicEm(DynamicEmParams params);
+
+  const DynamicEmParams& params() const { return params_; }
+  int dimension() const { return static_cast<int>(params_.feature_lower.size()); }
+
+  /// Names and units of the M features (copied into map()); ignored unless both have size M.
+  bool setFeatureNames(const std::vector<std::string>& names, const std::vector<std::string>& units);
+
+  /// Append an observation (size M, NaN = missing, +-Inf counted and treated as missing) taken
+  /// at `stamp` [s]. O(M). A row with nothing observed or of the wrong size is dropped and
+  /// counted. When the store is full the oldest observation is evicted.
+  void addObservation(const Eigen::VectorXd& observation, double stamp);
+
+  /// Re-estimate the map from the store, warm-started from the current states.
+  FitResult refit();
+
+  /// Replaces the current states by a map's (a saved map loaded by the mapper): its ids are
+  /// kept and new ids continue after the largest, its states are the warm start of the next
+  /// refit(). "" or why it was refused (dimension differs from M, map.validate() fails); on
+  /// refusal nothing changes. The store is kept.
+  std::string setMap(const TopoMap& map);
+
+  /// The current map: states with stable ids, weights, means, covariances, observation_count
+  /// (sum_i w_ij over the store), entropy (per entropy_mode), report; transitions left empty.
+  TopoMap map() const;
+
+  /// t x N responsibilities of the store (rows in time order, columns in map() state order)
+  /// for the current states; a row with nothing usable gets c_j. Empty before the first fit.
+  Eigen::MatrixXd storeResponsibilities() const;
+  /// Stamps of the store rows, oldest first [s].
+  Eigen::VectorXd storeStamps() const;
+  /// Responsibilities of one observation for the current states (size N; empty before a fit).
+  Eigen::VectorXd responsibilities(const Eigen::VectorXd& observation) const;
+
+  const Mixture& mixture() const { return mixture_; }
+  const std::vector<std::uint32_t>& stateIds() const { return ids_; }
+  std::size_t storeSize() const { return store_size_; }
+
+  std::size_t observationsReceived() const { return received_; }
+  std::size_t observationsDropped() const { return dropped_; }  ///< nothing observed / wrong size
+  std::size_t observationsEvicted() const { return evicted_; }
+  std::size_t nonFiniteValues() const { return non_finite_; }   ///< +-Inf entries made missing
+  std::size_t outOfBoundsValues() const { return out_of_bounds_; }  ///< kept, but counted
+  std::size_t covarianceFloors() const { return covariance_floors_; }  ///< over all refits
+
+ private:
+  Eigen::MatrixXd storeMatrix() const;
+
+  DynamicEmParams params_;
+  std::string params_error_;
+  std::vector<std::string> names_, units_;
+  std::mt19937_64 rng_;
+  // Ring buffer of observations, row-major: while filling, rows are appended; once full, row
+  // head_ is the oldest and is overwritten next.
+  std::vector<double> store_;
+  std::vector<double> stamps_;
+  std::size_t head_ = 0, store_size_ = 0;
+  std::uint64_t store_version_ = 0;  // bumped by every stored observation
+  Mixture mixture_;
+  std::vector<std::uint32_t> ids_;
+  std::uint32_t next_id_ = 0;
+  Eigen::VectorXd entropy_, observation_count_;
+  Eigen::MatrixXd store_resp_;        // responsibilities of the store at the last refit
+  std::uint64_t store_resp_version_ = 0;
+  FitResult last_fit_;
+  double newest_stamp_used_ = 0.0;
+  std::size_t received_ = 0, dropped_ = 0, evicted_ = 0, non_finite_ = 0, out_of_bounds_ = 0;
+  std::size_t covariance_floors_ = 0;
+};
+
+}  // namespace core
+}  // namespace topo_em

@@ -1,0 +1,66 @@
+// Conversions between topo_em messages and the ROS-free core types. Free functions, no state,
+// no master needed: unit-tested in test/ros/test_conversions.cpp.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <ros/time.h>
+
+#include <topo_em/Observation.h>
+#include <topo_em/State.h>
+#include <topo_em/TopoMap.h>
+
+#include "topo_em/core/hmm.h"
+#include "topo_em/core/topo_map.h"
+
+namespace topo_em {
+
+/// Seconds as a ros::Time; non-finite or negative values (which ros::Time rejects by throwing)
+/// become time 0.
+ros::Time toRosTime(double seconds);
+
+/// Core map -> message. header.stamp = map.stamp.
+TopoMap toMsg(const core::TopoMap& map);
+
+/// Message -> core map. False with *error when sizes disagree or the map fails
+/// core::TopoMap::validate(); *map is untouched then.
+bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error);
+
+/// What each dimension of an observation is: names, units and physical bounds of the M features.
+struct FeatureSet {
+  std::vector<std::string> names;
+  std::vector<std::string> units;
+  Eigen::VectorXd lower;  ///< [unit], size M
+  Eigen::VectorXd upper;  ///< [unit], size M
+  std::size_t size() const { return names.size(); }
+};
+
+/// An observation vector (NaN = missing) -> message. Missing features carry value 0 and
+/// missing = true, so no NaN is ever published; non-finite bounds are published as 0.
+Observation toObservationMsg(const std_msgs::Header& header, const FeatureSet& features,
+                             const Eigen::VectorXd& values);
+
+/// The feature set a message describes, in its order.
+FeatureSet featureSet(const Observation& msg);
+
+/// What observationToVector() found besides the values.
+struct ObservationMatch {
+  int observed = 0;          ///< features present, not missing and finite
+  int absent = 0;            ///< expected features the message does not carry (-> missing)
+  int non_finite = 0;        ///< features flagged present but NaN/Inf (-> missing)
+  std::vector<std::string> unknown;  ///< features in the message that are not expected (ignored)
+};
+
+/// Message -> vector in the order of `feature_names`, by name: a feature the message lacks, or
+/// flags missing, or carries as NaN/Inf, becomes NaN (the paper's empty set). Never fails.
+ObservationMatch observationToVector(const Observation& msg, const std::vector<std::string>& feature_names,
+                                     Eigen::VectorXd* values);
+
+
+/// A forward-filter step -> State message. An update without a map (kNoMap) gives an empty belief.
+State toStateMsg(const std_msgs::Header& header, const core::HmmUpdate& update, const core::HmmModel& model,
+                 const ros::Time& map_stamp);
+
+}  // namespace topo_em

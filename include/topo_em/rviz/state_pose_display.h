@@ -1,0 +1,97 @@
+// Base of the two topo_em rviz displays: State messages placed at the robot's pose at their stamp.
+#pragma once
+
+#ifndef Q_MOC_RUN
+#include <cstddef>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include <OgreColourValue.h>
+#include <rviz/ogre_helpers/ogre_vector.h>
+#include <ros/ros.h>
+#include <rviz/message_filter_display.h>
+
+#include <topo_em/State.h>
+
+#include "topo_em/rviz/palette.h"
+#endif
+
+namespace rviz {
+class EnumProperty;
+class TfFrameProperty;
+}  // namespace rviz
+
+namespace topo_em {
+namespace rviz_plugins {
+
+// One colour registry per State topic, shared by every display of this rviz process that shows
+// that topic, so the trajectory and the map draw a state in the same colour.
+std::shared_ptr<StateColorRegistry> sharedColorRegistry(const std::string& state_topic);
+
+// Receives topo_em/State, relabels it with the "Base Frame" property (when set), and lets it
+// wait in rviz's tf2 message filter until fixed frame <- base frame is known at its stamp: live
+// and on rosbag replay, no State is drawn at the origin or dropped for being early. Subclasses get
+// each well-formed State with the robot's position then, in the GUI thread.
+class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
+  Q_OBJECT
+ public:
+  StatePoseDisplay();
+  ~StatePoseDisplay() override;
+
+  void onInitialize() override;
+  void reset() override;
+  // Also logs each change of a status to Warn or Error (ROS_WARN / ROS_ERROR), so a headless run
+  // can tell from the log that a display is unhappy. Thread-safe, like the base.
+  void setStatus(rviz::StatusProperty::Level level, const QString& name, const QString& text) override;
+
+ protected:
+  // A well-formed State (belief non-empty, state_id among state_ids) and the position [m] of its
+  // base frame in the fixed frame at its stamp. GUI thread.
+  virtual void processState(const topo_em::State& msg, const Ogre::Vector3& position) = 0;
+
+  void subscribe() override;
+  void unsubscribe() override;
+  void processMessage(const topo_em::State::ConstPtr& msg) final;
+
+  // The colour of state `id` in the chosen palette (grey when removed), shaded by `probability`
+  // when `shade` is set.
+  Ogre::ColourValue stateColor(std::uint32_t id, double probability, bool shade, float alpha) const;
+  const StateColorRegistry& colorRegistry() const { return *colors_; }
+  StateColorRegistry& colorRegistry() { return *colors_; }
+  const Palette& palette() const { return palette_; }
+  // Changes whenever any state's colour may have changed (registry or palette): re-colour then.
+  std::uint64_t colorGeneration() const { return colors_->version() + palette_changes_; }
+  // Rolls back the colour registry when rviz's clock jumped back (rosbag loop).
+  void noteClock();
+
+  rviz::TfFrameProperty* base_frame_property_;
+  rviz::EnumProperty* palette_property_;
+
+ private Q_SLOTS:
+  void updateBaseFrame();
+  void updatePalette();
+
+ private:
+  void onRawState(const topo_em::State::ConstPtr& msg);
+  void updateMessageStatus();
+
+  ros::Subscriber state_sub_;
+  std::shared_ptr<StateColorRegistry> colors_;
+  std::string colors_key_;
+  Palette palette_;
+  std::uint64_t palette_changes_ = 0;
+
+  std::size_t states_used_ = 0;
+  std::size_t states_empty_ = 0;      // belief empty: the localizer had no map
+  std::size_t states_malformed_ = 0;  // sizes disagree, state_id not in state_ids, bad numbers
+  std::size_t pose_failures_ = 0;     // tf said yes, the frame manager then said no
+  ros::WallTime last_status_update_;
+
+  std::mutex status_log_mutex_;
+  std::map<QString, rviz::StatusProperty::Level> logged_levels_;
+};
+
+}  // namespace rviz_plugins
+}  // namespace topo_em

@@ -1,0 +1,75 @@
+// rviz display "topo_em/StateTrajectory" (paper Figure 5, right): the robot's path, each point
+// coloured by the most likely topological state at that time.
+#pragma once
+
+#ifndef Q_MOC_RUN
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+
+#include "topo_em/rviz/state_pose_display.h"
+#include "topo_em/rviz/state_trajectory_visual.h"
+#endif
+
+namespace rviz {
+class BoolProperty;
+class ColorProperty;
+class EnumProperty;
+class FloatProperty;
+class IntProperty;
+class Property;
+}  // namespace rviz
+
+namespace topo_em {
+namespace rviz_plugins {
+
+class StateTrajectoryDisplay : public StatePoseDisplay {
+  Q_OBJECT
+ public:
+  StateTrajectoryDisplay();
+  ~StateTrajectoryDisplay() override;
+
+  void onInitialize() override;
+  void reset() override;
+  void update(float wall_dt, float ros_dt) override;
+
+ protected:
+  void processState(const topo_em::State& msg, const Ogre::Vector3& position) override;
+
+ private Q_SLOTS:
+  void updateStyle();
+  void updateAlpha();
+  void updateHistoryLength();
+  void updateColors();
+
+ private:
+  struct Sample {
+    Ogre::Vector3 position;  // fixed frame [m]
+    std::uint32_t state_id;
+    double probability;  // belief of state_id [1]
+  };
+
+  void trimHistory();
+  void redraw();
+  void updateLegend();
+
+  rviz::EnumProperty* style_property_;
+  rviz::FloatProperty* size_m_property_;
+  rviz::FloatProperty* size_px_property_;
+  rviz::FloatProperty* alpha_property_;
+  rviz::IntProperty* history_property_;
+  rviz::BoolProperty* shade_property_;
+  rviz::Property* legend_property_;
+  std::map<std::uint32_t, rviz::ColorProperty*> legend_entries_;
+
+  std::deque<Sample> history_;
+  std::unique_ptr<StateTrajectoryVisual> visual_;
+  bool points_dirty_ = false;
+  bool legend_dirty_ = false;
+  std::uint64_t drawn_color_generation_ = 0;
+  ros::WallTime last_legend_update_;
+};
+
+}  // namespace rviz_plugins
+}  // namespace topo_em

@@ -1,0 +1,309 @@
+// The offline tool's pipeline without ROS: per-reading free areas -> features (the features
+// nodelet's FeatureExtractor) -> OnlineMapper with periodic refits (the mapper nodelet) -> a
+// final refit -> the HMM over the whole sequence with the final map (the localizer nodelet's
+// filter, or Viterbi). The ROS side (src/tools/offline.cpp) only turns bag messages into
+// readings; CARMEN logs are fed from here. Eigen, STL, yaml-cpp (parameters) and topo_em_io.
+//
+// Parameters: one YAML file with the sections `features:`, `mapper:` and `localizer:`, each
+// holding exactly the private parameters of that nodelet (the keys of launch/config/*.yaml),
+// typed as rosparam types them (PyYAML's YAML 1.1 rules: `1` is an int, `1.0` a double,
+// `1e-3` a string, `on` a bool), so a file the nodelet would refuse is refused here with the
+// same kind of message. Each section is parsed into a default-constructed core Params struct,
+// so a key that is not set keeps the core's default. One check moves: the consistency of the
+// features section's extractor parameters (feature names against sensors, window, min_count:
+// FeatureExtractor::Params::validate()) is made when the OfflinePipeline is built, after the
+// command line may have replaced the feature list or the window.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "topo_em/core/carmen.h"
+#include "topo_em/core/dynamic_em.h"
+#include "topo_em/core/features.h"
+#include "topo_em/core/free_area.h"
+#include "topo_em/core/hmm.h"
+#include "topo_em/core/online_mapper.h"
+#include "topo_em/core/topo_map.h"
+#include "topo_em/io/carmen_file.h"
+
+namespace topo_em {
+namespace tools {
+
+// ---------------------------------------------------------------------------------------------
+// Parameters
+
+/// Message type of a sensor input (features/sensors[k].type).
+enum class SensorInputType { kLaserScan, kSonarRange, kSonarPointCloud, kSonarPointCloud2 };
+/// "laser", "sonar_range", "sonar_pointcloud", "sonar_pointcloud2" (the YAML spelling).
+const char* toString(SensorInputType type);
+
+/// One entry of features/sensors (what topo_em::SensorInput of ros/params.h holds, ROS-free).
+struct SensorSource {
+  std::string name;   ///< feature prefix, e.g. "laser"
+  std::string topic;  ///< relative topic, e.g. "scan"
+  SensorInputType type = SensorInputType::kLaserScan;
+  core::SensorKind kind = core::SensorKind::kLaser;
+  core::LaserFreeAreaCalculator::Params laser;
+  core::SonarFreeAreaCalculator::Params sonar;  ///< transducers in base_frame
+  std::vector<std::string> transducer_frames;   ///< frame_id of each transducer (Range input)
+};
+
+/// The features nodelet's parameters.
+struct FeaturesSection {
+  core::FeatureExtractor::Params extractor;  ///< sensors aligned with `sources`
+  std::vector<SensorSource> sources;
+  std::string base_frame = "base_link";  ///< as the nodelet's default (FeaturesConfig)
+  std::string publish_on;                ///< resolved to the first sensor when not set
+  double publish_rate = 0.0;             ///< > 0: observations on a timer instead [Hz]
+};
+
+/// The mapper nodelet's parameters that change the map (map_file, load_map_on_start,
+/// save_map_on_shutdown and queue_size are type-checked and otherwise unused offline).
+struct MapperSection {
+  core::OnlineMapperParams online;  ///< the feature bounds are filled in by the pipeline
+  /// Refit after this many observations [observations] and/or this much stamp time [s] (0 =
+  /// off). The mapper nodelet's defaults; they live in the nodelet, not in a core struct.
+  int refit_period_observations = 50;
+  double refit_period = 0.0;
+  std::vector<std::string> features;  ///< features to map, in order; empty = all
+  std::vector<double> feature_lower;  ///< bound overrides [feature units], empty or one per feature
+  std::vector<double> feature_upper;
+};
+
+struct PipelineConfig {
+  /// Without a features section there are no sensor inputs (bags then cannot be read) and the
+  /// extractor keeps core::FeatureExtractor::Params' defaults (CARMEN logs need only those).
+  bool has_features_section = false;
+  FeaturesSection features;
+  MapperSection mapper;
+  core::HmmParams localizer;
+};
+
+enum class ConfigSection { kFeatures, kMapper, kLocalizer };
+const char* toString(ConfigSection section);  ///< "features", "mapper", "localizer"
+
+/// Parses the offline parameter file (sections features:, mapper:, localizer:; a missing
+/// section keeps its defaults; an unknown top-level key is an error, since it is most likely
+/// a nodelet file passed where the combined file was expected). False with *error naming the
+/// parameter; keys the nodelets do not read are listed in *warnings. *config is untouched on error.
+bool parsePipelineConfig(const std::string& yaml_text, PipelineConfig* config, std::string* error,
+                         std::vector<std::string>* warnings = nullptr);
+
+/// Parses one nodelet's private parameters (a launch/config/<section>.yaml file, keys at top
+/// level) into that section of *config, replacing it.
+bool parseConfigSection(ConfigSection section, const std::string& yaml_text, PipelineConfig* config,
+                        std::string* error, std::vector<std::string>* warnings = nullptr);
+
+/// Whole file into *text; false with *error when it cannot be read.
+bool readTextFile(const std::string& path, std::string* text, std::string* error);
+
+// ---------------------------------------------------------------------------------------------
+// Sonar rings published as one sensor_msgs/Range per transducer
+
+/// One ring reading assembled from Range messages.
+struct RangeSweep {
+  std::vector<double> ranges;  ///< one per transducer [m]; -Inf = did not report (adds no area)
+  double stamp = 0.0;          ///< newest stamp of the sweep [s]
+};
+
+/// Groups Range messages into ring readings exactly as the features nodelet does: a sweep is
+/// complete when every transducer reported, or closed early when a transducer reports twice
+/// (the transducers that stayed silent then add no free area).
+class RangeSweepAssembler {
+ public:
+  explicit RangeSweepAssembler(std::size_t transducers);
+  /// One Range of transducer `index` (< transducers): range [m] (>= max_range = no echo), stamp [s].
+  /// Appends the sweeps this completes (0, 1 or 2) to *done.
+  void add(std::size_t index, double stamp, double range, double max_range, std::vector<RangeSweep>* done);
+
+ private:
+  void flush(std::vector<RangeSweep>* done);
+  std::vector<double> sweep_;
+  std::vector<bool> seen_;
+  double stamp_ = 0.0;
+};
+
+// ---------------------------------------------------------------------------------------------
+// The pipeline
+
+/// One observation o_t as the features nodelet would publish it.
+struct ObservationRecord {
+  double stamp = 0.0;      ///< pipeline clock [s] (for CARMEN logs: the scan index)
+  Eigen::VectorXd values;  ///< the mapped features (featureNames() order) [feature units], NaN = missing
+};
+
+/// The localizer's answer for one observation.
+struct StateEstimate {
+  int state_index = -1;         ///< index in the final map's states
+  std::uint32_t state_id = 0;   ///< TopoMap state id
+  /// Filter: P(s_t = state | o_1..o_t). Viterbi: the smoothed P(s_t = state | o_1..o_T) of the
+  /// Viterbi state (forward-backward) [1].
+  double posterior = 0.0;
+  core::HmmUpdateStatus status = core::HmmUpdateStatus::kUpdated;  ///< filter only
+};
+
+struct PipelineCounters {
+  std::size_t readings = 0;           ///< addReading() calls
+  std::size_t readings_ignored = 0;   ///< duplicate / out-of-order / bad stamp / unknown sensor
+  std::size_t time_resets = 0;        ///< feature windows cleared because time went back
+  std::size_t observations = 0;
+  std::size_t complete_observations = 0;  ///< every mapped feature present
+  std::size_t empty_observations = 0;     ///< every mapped feature missing
+  std::size_t refits = 0;                 ///< periodic refits, plus the final one
+  std::size_t refits_not_fitted = 0;      ///< refits that did not fit (too few observations)
+  std::size_t refits_unconverged = 0;     ///< hit the outer cap or EM did not converge
+  double refit_wall_ms = 0.0;             ///< wall time spent in refits [ms]
+  std::size_t localizer_resets = 0;       ///< filter resets because the stamp went back
+  std::size_t unlikely_steps = 0;         ///< filter steps where every emission underflowed
+};
+
+struct PipelineResult {
+  bool ok = false;
+  std::string error;                 ///< why not ok (no map could be fitted, HMM error)
+  core::TopoMap map;                 ///< the final map, with transitions
+  core::FitResult final_fit;
+  std::vector<StateEstimate> states;  ///< one per observation, in order
+  double log_likelihood = 0.0;  ///< filter: sum of log p(o_t | o_1..t-1); Viterbi: log p of the path [nats]
+};
+
+/// Not thread-safe. Feed readings in time order, then call finish() once.
+class OfflinePipeline {
+ public:
+  /// Validates everything the three nodelets validate at start-up (extractor params, mapper
+  /// params with the extractor's feature bounds, mapper features present in the extractor's,
+  /// HMM params). ok() says whether it did; an invalid pipeline ignores readings.
+  explicit OfflinePipeline(PipelineConfig config);
+
+  bool ok() const { return error_.empty(); }
+  const std::string& error() const { return error_; }
+  const PipelineConfig& config() const { return config_; }
+
+  /// The mapped features, in map order, with units and bounds.
+  const std::vector<std::string>& featureNames() const { return names_; }
+  const std::vector<std::string>& featureUnits() const { return units_; }
+  const Eigen::VectorXd& featureLower() const { return lower_; }
+  const Eigen::VectorXd& featureUpper() const { return upper_; }
+  /// Index of a sensor source by name, or -1.
+  int sourceIndex(const std::string& name) const;
+
+  /// What one addReading() did.
+  struct ReadingResult {
+    core::AddStatus status = core::AddStatus::kUnknownSensor;
+    bool emitted = false;  ///< an observation was emitted (it is observations().back())
+  };
+  /// One reading of source `source` (index into config().features.sources, or into the
+  /// extractor's sensors when there is no features section) at `stamp` [s]. Emits an
+  /// observation when the source is publish_on and publish_rate is 0, as the nodelet does,
+  /// feeds it to the mapper and refits when one is due.
+  ReadingResult addReading(std::size_t source, double stamp, const core::FreeAreaReading& reading);
+
+  /// publish_rate > 0: the clock reached `now` [s]; emits one observation (at the newest
+  /// reading's stamp, as the nodelet's timer does) per period elapsed since the first call.
+  /// Returns how many were emitted. Does nothing when publish_rate is 0.
+  std::size_t advanceClock(double now);
+
+  /// Final refit, then the localizer over every observation with the final map.
+  PipelineResult finish(bool viterbi);
+
+  const std::vector<ObservationRecord>& observations() const { return observations_; }
+  const PipelineCounters& counters() const { return counters_; }
+  const core::FeatureExtractor& extractor() const { return *extractor_; }
+  const core::OnlineMapper& mapper() const { return *mapper_; }
+
+ private:
+  std::string setUp();  ///< "" or why the configuration is unusable
+  void emit(double stamp);
+  void refit();
+
+  PipelineConfig config_;
+  std::string error_;
+  std::unique_ptr<core::FeatureExtractor> extractor_;
+  std::unique_ptr<core::OnlineMapper> mapper_;
+  std::vector<std::string> names_, units_;
+  Eigen::VectorXd lower_, upper_;
+  std::vector<int> selection_;  ///< extractor feature index of each mapped feature
+  std::size_t publish_on_ = 0;
+  double newest_ = 0.0;
+  bool have_newest_ = false;
+  double next_tick_ = 0.0;
+  bool clock_started_ = false;
+  int since_refit_ = 0;
+  double last_refit_stamp_ = -1.0;
+  std::vector<ObservationRecord> observations_;
+  PipelineCounters counters_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// CARMEN logs
+
+/// How a CARMEN log is run. These logs keep only scans at key positions (every ~1 m or ~0.5
+/// rad, 1-20 s apart), so a time window would hold a varying, often tiny, number of scans: the
+/// pipeline clock is the scan index instead (scan k has stamp k), so the features window,
+/// min_count, the mapper's max_gap and refit_period count scans. Real timestamps are kept
+/// for the outputs.
+struct CarmenOptions {
+  double window_scans = 5.0;  ///< features window [scans]: the statistics of the last 5 scans
+  int min_count = 3;          ///< usable scans the window needs [scans]
+  /// Features to compute; empty = "<laser>_area_mean,<laser>_area_variance" of the first laser
+  /// sensor (these logs have no sonar, so the sonar features would always be missing).
+  std::vector<std::string> features;
+};
+
+/// Applies CarmenOptions to a configuration: the extractor's window and min_count (in scans),
+/// its feature list, and a laser (and sonar, when configured) sensor when the file had no
+/// features section. publish_on becomes the laser; publish_rate is ignored (one observation per
+/// scan). Returns "" or what is wrong (no laser sensor configured).
+std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* config);
+
+struct CarmenScanInfo {
+  double timestamp = 0.0;   ///< the scan's ipc timestamp [s]
+  core::CarmenPose pose;    ///< the scan's pose (corrected pose in a corrected log)
+  bool usable = false;      ///< the free area could be computed (enough valid beams)
+};
+
+struct CarmenFeedReport {
+  std::string laser_tag;              ///< "FLASER" or "ROBOTLASER1": the front laser used
+  std::vector<CarmenScanInfo> scans;  ///< one per front-laser scan = one per observation
+  double range_max = 0.0;             ///< where no-return beams were counted [m]
+  std::size_t other_lasers_ignored = 0;  ///< rear lasers, and ROBOTLASER1 when FLASER is present
+  std::size_t sonar_readings = 0;        ///< SONAR records fed
+  std::size_t sonar_ignored = 0;         ///< SONAR records without a configured sonar sensor
+};
+
+/// Feeds every front-laser scan of the log (FLASER if the log has any, else ROBOTLASER1; index
+/// = 0-based order among them) and every SONAR record (at its timestamp mapped onto the scan
+/// clock by linear interpolation) to the pipeline, which must be built from a configuration
+/// passed through configureForCarmen(). A scan's range_max (beyond it: no return, counted at
+/// the laser sensor's max_range cap) is the log's PARAM robot_front_laser_max, else the cap,
+/// else CARMEN's FLASER default of 80 m (ROBOTLASER records carry their own); range_min is 0.
+/// progress(done, total) is called now and then. False with *error when the log has no
+/// front-laser scan.
+bool feedCarmenLog(const io::CarmenLog& log, OfflinePipeline* pipeline, CarmenFeedReport* report, std::string* error,
+                   const std::function<void(std::size_t, std::size_t)>& progress = {});
+
+// ---------------------------------------------------------------------------------------------
+// Output files
+
+/// `index,stamp,state_id,posterior`, one row per observation. stamps: one per observation [s].
+bool writeStatesCsv(const std::string& path, const std::vector<double>& stamps, const std::vector<StateEstimate>& states,
+                    std::string* error);
+/// `index,stamp,<feature names>`, one row per observation; a missing value is an empty field.
+bool writeFeaturesCsv(const std::string& path, const std::vector<std::string>& names, const std::vector<double>& stamps,
+                      const std::vector<ObservationRecord>& observations, std::string* error);
+
+/// Reference labels from a CSV with a header naming (at least) the columns `scan_index` and
+/// `label`, any order, other columns ignored. Rows with an index < `size` fill *labels (sized
+/// `size`, "" = unlabelled); *outside counts rows with an index beyond it. False with *error for
+/// a missing column, a malformed index, or a repeated index.
+bool readLabelsCsv(const std::string& path, std::size_t size, std::vector<std::string>* labels, std::size_t* outside,
+                   std::string* error);
+
+}  // namespace tools
+}  // namespace topo_em

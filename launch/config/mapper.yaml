@@ -1,0 +1,36 @@
+# topo_em/mapper nodelet: private parameters, each set to its built-in default.
+# (test_config_defaults fails when a value here and the code's default disagree.)
+
+# --- dynamic EM (paper sections 3.1-3.3) ---
+initial_states: 1            # N0, states of the first fit [states]
+max_states: 32               # hard cap on N [states]
+entropy_mode: normalized     # reading of eq. (13): normalized (entropy of q_ij = w_ij / sum_i w_ij) or paper (sum_i w_ij log w_ij)
+entropy_threshold: 2.995732273553991  # H_min [nats]; normalized: log(20), remove a state representing < 20 observations (dynamic_reconfigure)
+new_state_init: poorly_represented    # section 3.3: combination | uniform | poorly_represented
+penalty_factor: 1.0          # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
+oscillation_interval: 4      # trials over which N must stay put before a refit stops [trials]
+oscillation_threshold: 1     # allowed |N_trial - N| in that interval [states]
+max_outer_steps: 40          # stabilisations per refit at most
+store_capacity: 20000        # observations kept for re-estimation; the oldest is evicted first [observations]
+min_observations: 10         # no fit below this many stored observations [observations]
+seed: 1                      # all randomness (initialisations); same data + seed = same map
+em_max_iterations: 500       # EM iteration cap per stabilisation (reported when hit)
+em_stability_window: 3       # L of eq. (11) [iterations]
+em_delta_threshold: 0.001    # Delta_delta of eq. (12), per stored observation [1] (dynamic_reconfigure)
+em_resolution_fraction: 0.001  # smallest state std per feature, as a fraction of the feature's spread [1]
+# em_feature_resolution: []  # or per feature, in feature units (default: empty, use the fraction)
+
+# --- transitions (the map's bindings) ---
+dirichlet_alpha: 0.01        # pseudo-count added to every soft transition count [observations]
+max_gap: 5.0                 # consecutive observations further apart are not a transition [s]
+
+# --- node ---
+refit_period_observations: 50  # re-fit after this many new observations (dynamic_reconfigure)
+refit_period: 0.0            # and/or after this much sensor time [s]; 0 = off (dynamic_reconfigure)
+features: []                 # feature names to map, in order; [] = all features of the first Observation
+# feature_lower: []          # override the physical bounds the observations carry [feature units]
+# feature_upper: []
+map_file: ""                 # default file of ~save_map / ~load_map
+load_map_on_start: false     # warm-start from map_file when the first observation arrives
+save_map_on_shutdown: false  # write map_file when the nodelet is unloaded
+queue_size: 1000             # Observation subscriber queue

@@ -1,0 +1,19 @@
+<!-- Replays a bag (e.g. the simulator's, with /clock) through the pipeline with sim time.
+     roslaunch topo_em demo.launch bag:=out/demo/paper.bag rviz:=true
+     Ends when the bag ends; with map_file set the mapper saves its map then. -->
+<launch>
+  <arg name="bag"/>
+  <arg name="rviz" default="false"/>
+  <arg name="rate" default="1.0"/>       <!-- playback speed factor -->
+  <arg name="map_file" default=""/>      <!-- where the mapper saves the map on shutdown ("" = not saved) -->
+
+  <include file="$(find topo_em)/launch/pipeline.launch">
+    <arg name="use_sim_time" value="true"/>
+  </include>
+  <param name="topo_mapper/map_file" value="$(arg map_file)"/>
+  <param name="topo_mapper/save_map_on_shutdown" value="true" if="$(eval map_file != '')"/>
+
+  <!-- The simulator's bags carry /clock: played as recorded, no -clock flag. -->
+  <node pkg="rosbag" type="play" name="player" args="--quiet -r $(arg rate) $(arg bag)" required="true"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find topo_em)/rviz/topo_em.rviz"/>
+</launch>

@@ -1,0 +1,35 @@
+<!-- topo_em pipeline: features -> mapper -> localizer, three nodelets in one manager.
+     Topics are relative to the launch namespace; remap scan/sonar to your robot's. -->
+<launch>
+  <arg name="manager" default="topo_em_manager"/>
+  <arg name="scan" default="scan"/>                 <!-- sensor_msgs/LaserScan -->
+  <arg name="sonar" default="sonar"/>               <!-- sonar: PointCloud / PointCloud2 / Range, per features.yaml -->
+  <arg name="features_config" default="$(find topo_em)/launch/config/features.yaml"/>
+  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>
+  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml"/>
+  <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
+  <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
+  <arg name="use_sim_time" default="false"/>
+
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+  <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
+
+  <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen">
+    <param name="num_worker_threads" value="4"/>
+  </node>
+
+  <node pkg="nodelet" type="nodelet" name="topo_features" args="load topo_em/features $(arg manager)" output="screen">
+    <rosparam command="load" file="$(arg features_config)"/>
+    <remap from="scan" to="$(arg scan)"/>
+    <remap from="sonar" to="$(arg sonar)"/>
+  </node>
+
+  <node if="$(arg mapper)" pkg="nodelet" type="nodelet" name="topo_mapper" args="load topo_em/mapper $(arg manager)" output="screen">
+    <rosparam command="load" file="$(arg mapper_config)"/>
+  </node>
+
+  <node pkg="nodelet" type="nodelet" name="topo_localizer" args="load topo_em/localizer $(arg manager)" output="screen">
+    <rosparam command="load" file="$(arg localizer_config)"/>
+    <param name="map_file" value="$(arg map_file)"/>
+  </node>
+</launch>

@@ -1,0 +1,564 @@
+#include "topo_em/core/dynamic_em.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+
+#include "topo_em/core/gaussian.h"
+
+namespace topo_em {
+namespace core {
+
+namespace {
+
+double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
+// Regularised upper incomplete gamma Q(a, x) = Gamma(a, x) / Gamma(a) (Numerical Recipes 6.2:
+// series below a + 1, Lentz continued fraction above).
+double upperRegularizedGamma(double a, double x) {
+  if (!(x > 0.0)) return 1.0;
+  if (!std::isfinite(x)) return 0.0;
+  const double log_prefix = -x + a * std::log(x) - std::lgamma(a);
+  if (x < a + 1.0) {
+    double ap = a, sum = 1.0 / a, del = sum;
+    for (int n = 0; n < 500; ++n) {
+      ap += 1.0;
+      del *= x / ap;
+      sum += del;
+      if (std::abs(del) < std::abs(sum) * 1e-15) break;
+    }
+    return std::clamp(1.0 - sum * std::exp(log_prefix), 0.0, 1.0);
+  }
+  constexpr double kTiny = 1e-300;
+  double b = x + 1.0 - a, c = 1.0 / kTiny, d = 1.0 / b, h = d;
+  for (int i = 1; i < 500; ++i) {
+    const double an = -i * (i - a);
+    b += 2.0;
+    d = an * d + b;
+    if (std::abs(d) < kTiny) d = kTiny;
+    c = b + an / c;
+    if (std::abs(c) < kTiny) c = kTiny;
+    d = 1.0 / d;
+    const double del = d * c;
+    h *= del;
+    if (std::abs(del - 1.0) < 1e-15) break;
+  }
+  return std::clamp(std::exp(log_prefix) * h, 0.0, 1.0);
+}
+
+// A candidate map during one refit.
+struct Model {
+  Mixture mixture;
+  Eigen::MatrixXd resp;            // t x N of the store
+  Eigen::VectorXd entropy;
+  EmReport em;
+  double bic = 0.0;
+  int numStates() const { return mixture.numStates(); }
+};
+
+// Bhattacharyya coefficient exp(-D_B) of two Gaussians, in [0, 1]: 1 for identical ones,
+// 0.5 for equal covariances and means 2.35 standard deviations apart.
+double bhattacharyya(const Eigen::VectorXd& m1, const Eigen::MatrixXd& r1, const Eigen::VectorXd& m2,
+                     const Eigen::MatrixXd& r2) {
+  const Eigen::MatrixXd r = 0.5 * (r1 + r2);
+  const Eigen::LLT<Eigen::MatrixXd> l(r), l1(r1), l2(r2);
+  if (l.info() != Eigen::Success || l1.info() != Eigen::Success || l2.info() != Eigen::Success) return 0.0;
+  auto logDet = [](const Eigen::LLT<Eigen::MatrixXd>& f) {
+    return 2.0 * f.matrixLLT().diagonal().array().log().sum();
+  };
+  const Eigen::VectorXd d = m1 - m2;
+  const double db = 0.125 * d.dot(l.solve(d)) + 0.5 * (logDet(l) - 0.5 * (logDet(l1) + logDet(l2)));
+  return std::isfinite(db) ? std::exp(-std::max(0.0, db)) : 0.0;
+}
+
+Mixture removeState(const Mixture& mix, int j) {
+  Mixture out;
+  const int n = mix.numStates();
+  out.weights.resize(n - 1);
+  for (int k = 0, r = 0; k < n; ++k) {
+    if (k == j) continue;
+    out.weights[r++] = mix.weights[k];
+    out.means.push_back(mix.means[static_cast<std::size_t>(k)]);
+    out.covariances.push_back(mix.covariances[static_cast<std::size_t>(k)]);
+  }
+  const double s = out.weights.sum();
+  if (s > 0.0) out.weights /= s;
+  else out.weights.setConstant(1.0 / (n - 1));
+  return out;
+}
+
+}  // namespace
+
+std::string toString(EntropyMode mode) { return mode == EntropyMode::Paper ? "paper" : "normalized"; }
+
+std::string toString(NewStateInit init) {
+  switch (init) {
+    case NewStateInit::Combination: return "combination";
+    case NewStateInit::Uniform: return "uniform";
+    case NewStateInit::PoorlyRepresented: return "poorly_represented";
+  }
+  return "unknown";
+}
+
+std::string DynamicEmParams::validate() const {
+  std::ostringstream err;
+  const Eigen::Index m = feature_lower.size();
+  if (m == 0) err << "feature_lower/feature_upper must give the M sensor bounds; ";
+  if (feature_upper.size() != m) err << "feature_upper has " << feature_upper.size() << " entries, feature_lower " << m << "; ";
+  else if (m > 0 && (!feature_lower.allFinite() || !feature_upper.allFinite() ||
+                     !(feature_upper.array() > feature_lower.array()).all()))
+    err << "feature bounds must be finite with lower < upper; ";
+  const std::string em_err = em.validate();
+  if (!em_err.empty()) err << "em: " << em_err << "; ";
+  if (em.feature_resolution.size() != 0 && em.feature_resolution.size() != m)
+    err << "em.feature_resolution must be empty or of size M; ";
+  if (initial_states < 1) err << "initial_states must be >= 1; ";
+  if (max_states < initial_states) err << "max_states must be >= initial_states; ";
+  if (!(id_match_min_overlap > 0.0 && id_match_min_overlap <= 1.0)) err << "id_match_min_overlap must be in (0, 1]; ";
+  if (!std::isfinite(entropy_threshold)) err << "entropy_threshold must be finite; ";
+  if (entropy_mode == EntropyMode::Paper && entropy_threshold > 0.0)
+    err << "entropy_threshold must be <= 0 in paper mode (sum_i w log w is <= 0); ";
+  if (!(penalty_factor > 0.0) || !std::isfinite(penalty_factor)) err << "penalty_factor must be > 0; ";
+  if (oscillation_interval < 1) err << "oscillation_interval must be >= 1; ";
+  if (oscillation_threshold < 0) err << "oscillation_threshold must be >= 0; ";
+  if (max_outer_steps < 1) err << "max_outer_steps must be >= 1; ";
+  if (store_capacity < 2) err << "store_capacity must be >= 2; ";
+  if (min_observations < 1) err << "min_observations must be >= 1; ";
+  std::string s = err.str();
+  if (s.size() >= 2) s.resize(s.size() - 2);
+  return s;
+}
+
+DynamicEm::DynamicEm(DynamicEmParams params)
+    : params_(std::move(params)), params_error_(params_.validate()), rng_(params_.seed) {
+  const int m = dimension();
+  for (int k = 0; k < m; ++k) {
+    names_.push_back("f" + std::to_string(k));
+    units_.push_back("");
+  }
+}
+
+bool DynamicEm::setFeatureNames(const std::vector<std::string>& names, const std::vector<std::string>& units) {
+  if (static_cast<int>(names.size()) != dimension() || static_cast<int>(units.size()) != dimension()) return false;
+  names_ = names;
+  units_ = units;
+  return true;
+}
+
+void DynamicEm::addObservation(const Eigen::VectorXd& observation, double stamp) {
+  ++received_;
+  const int m = dimension();
+  if (!params_error_.empty() || observation.size() != m) {
+    ++dropped_;
+    return;
+  }
+  Eigen::VectorXd row = observation;
+  int observed = 0;
+  std::size_t out_of_bounds = 0;
+  for (int k = 0; k < m; ++k) {
+    if (!std::isfinite(row[k])) {
+      if (!isMissing(row[k])) ++non_finite_;
+      row[k] = std::numeric_limits<double>::quiet_NaN();
+    } else {
+      ++observed;
+      if (row[k] < params_.feature_lower[k] || row[k] > params_.feature_upper[k]) ++out_of_bounds;
+    }
+  }
+  if (observed == 0) {
+    ++dropped_;
+    return;
+  }
+  out_of_bounds_ += out_of_bounds;
+  const double* dst = row.data();
+  const std::size_t mm = static_cast<std::size_t>(m);
+  if (store_size_ < params_.store_capacity) {
+    store_.insert(store_.end(), dst, dst + m);
+    stamps_.push_back(stamp);
+    ++store_size_;
+  } else {
+    // Oldest first: the store stays one contiguous time window, which the transition
+    // estimate needs, and the map follows the environment as it changes (section 3.2).
+    std::copy(dst, dst + m, store_.begin() + static_cast<std::ptrdiff_t>(head_ * mm));
+    stamps_[head_] = stamp;
+    head_ = (head_ + 1) % store_size_;
+    ++evicted_;
+  }
+  ++store_version_;
+}
+
+Eigen::MatrixXd DynamicEm::storeMatrix() const {
+  const int m = dimension();
+  Eigen::MatrixXd x(static_cast<Eigen::Index>(store_size_), m);
+  for (std::size_t r = 0; r < store_size_; ++r) {
+    const std::size_t src = (head_ + r) % store_size_;
+    for (int k = 0; k < m; ++k)
+      x(static_cast<Eigen::Index>(r), k) = store_[src * static_cast<std::size_t>(m) + static_cast<std::size_t>(k)];
+  }
+  return x;
+}
+
+Eigen::VectorXd DynamicEm::storeStamps() const {
+  Eigen::VectorXd s(static_cast<Eigen::Index>(store_size_));
+  for (std::size_t r = 0; r < store_size_; ++r) s[static_cast<Eigen::Index>(r)] = stamps_[(head_ + r) % store_size_];
+  return s;
+}
+
+FitResult DynamicEm::refit() {
+  FitResult res;
+  if (!params_error_.empty()) {
+    res.message = "invalid parameters: " + params_error_;
+    return res;
+  }
+  const Eigen::MatrixXd x = storeMatrix();
+  const EmData data(x, params_.feature_lower, params_.feature_upper);
+  const std::size_t t = data.usedRows();
+  if (t < params_.min_observations) {
+    res.message = "only " + std::to_string(t) + " usable observations, need " + std::to_string(params_.min_observations);
+    return res;
+  }
+  const ExpectationMaximization em(params_.em);
+  const int m = dimension();
+  const double log_t = std::log(static_cast<double>(t));
+  const bool paper = params_.entropy_mode == EntropyMode::Paper;
+
+  auto stabilise = [&](const Mixture& init) {
+    Model md;
+    EmResult r = em.fit(data, init);
+    md.mixture = std::move(r.mixture);
+    md.resp = std::move(r.responsibilities);
+    md.em = r.report;
+    // The store holds no all-missing row (addObservation drops them), so every row counts.
+    md.entropy = paper ? paperEntropy(md.resp) : normalizedEntropy(md.resp);
+    md.bic = -2.0 * md.em.log_likelihood +
+             params_.penalty_factor * mixtureParameterCount(md.numStates(), m) * log_t;
+    res.covariance_floors += md.em.covariance_floors;
+    res.empty_state_updates += md.em.empty_state_updates;
+    res.state_count_history.push_back(md.numStates());
+    ++res.outer_steps;
+    return md;
+  };
+  auto lowEntropy = [&](const Model& md) {  // index of the lowest H_j <= H_min, or -1
+    int worst = -1;
+    for (int j = 0; j < md.numStates(); ++j)
+      if (md.entropy[j] <= params_.entropy_threshold && (worst < 0 || md.entropy[j] < md.entropy[worst])) worst = j;
+    return worst;
+  };
+
+  // Warm start from the current states, or the paper's initialisation the first time.
+  Model cur;
+  if (mixture_.numStates() == 0) {
+    const Mixture init = ExpectationMaximization::paperInitialisation(
+        params_.initial_states, params_.feature_lower, params_.feature_upper, data, rng_());
+    cur = stabilise(init);
+  } else {
+    cur = stabilise(mixture_);
+  }
+
+  std::vector<int> window;  // N of the trials since the last accepted change
+  bool removal_tried = false;
+  auto settled = [&]() {
+    if (static_cast<int>(window.size()) < params_.oscillation_interval) return false;
+    for (int n : window)
+      if (std::abs(n - cur.numStates()) > params_.oscillation_threshold) return false;
+    return true;
+  };
+  auto accept = [&](Model md) {
+    cur = std::move(md);
+    window.clear();
+    removal_tried = false;
+  };
+
+  while (true) {
+    if (res.outer_steps >= params_.max_outer_steps) {
+      res.hit_outer_cap = true;
+      break;
+    }
+    // Section 3.2: a state with H_j <= H_min is removed (the lowest first), then re-stabilise.
+    const int worst = cur.numStates() > 1 ? lowEntropy(cur) : -1;
+    if (worst >= 0) {
+      ++res.entropy_removals;
+      accept(stabilise(removeState(cur.mixture, worst)));
+      continue;
+    }
+    bool tried = false;
+    // Removal trial: the state whose loss costs the least likelihood without re-fitting,
+    // L(S) - L(S without j) = -sum_i log(1 - w_ij) + t log(1 - c_j). Done once per model:
+    // it is deterministic, repeating it would give the same answer.
+    if (!removal_tried && cur.numStates() > 1) {
+      removal_tried = true;
+      tried = true;
+      int best = -1;
+      double best_loss = std::numeric_limits<double>::infinity();
+      for (int j = 0; j < cur.numStates(); ++j) {
+        double loss = static_cast<double>(t) * std::log1p(-std::min(cur.mixture.weights[j], 1.0 - 1e-16));
+        for (Eigen::Index i = 0; i < cur.resp.rows(); ++i) loss -= std::log(std::max(1.0 - cur.resp(i, j), 1e-300));
+        if (loss < best_loss) {
+          best_loss = loss;
+          best = j;
+        }
+      }
+      Model trial = stabilise(removeState(cur.mixture, best));
+      window.push_back(trial.numStates());
+      if (trial.bic < cur.bic) {
+        ++res.accepted_removals;
+        accept(std::move(trial));
+        continue;
+      }
+      ++res.rejected_removals;
+      if (settled()) {
+        res.stopped_by_oscillation = true;
+        break;
+      }
+    }
+    if (res.outer_steps >= params_.max_outer_steps) {
+      res.hit_outer_cap = true;
+      break;
+    }
+    // Addition trial (section 3.3), kept when it "improved the representation": a lower
+    // penalised score and no state of the new model at or below H_min.
+    if (cur.numStates() < params_.max_states) {
+      tried = true;
+      const int n = cur.numStates();
+      Eigen::VectorXd mu(m);
+      NewStateInit mode = params_.new_state_init;
+      if (mode == NewStateInit::Combination && n < 2) {
+        ++res.init_fallbacks;
+        mode = NewStateInit::PoorlyRepresented;
+      }
+      if (mode == NewStateInit::Combination) {
+        // N_sel uniform in {2, .., N-1} (2 when N = 2), the states uniformly without
+        // replacement, convex weights uniform on the simplex.
+        const int hi = std::max(2, n - 1);
+        const int nsel = 2 + static_cast<int>(uniform01(rng_) * (hi - 1));
+        std::vector<int> idx(static_cast<std::size_t>(n));
+        std::iota(idx.begin(), idx.end(), 0);
+        for (int a = 0; a < nsel; ++a) {
+          const int b = a + static_cast<int>(uniform01(rng_) * (n - a));
+          std::swap(idx[static_cast<std::size_t>(a)], idx[static_cast<std::size_t>(b)]);
+        }
+        Eigen::VectorXd alpha(nsel);
+        for (int a = 0; a < nsel; ++a) alpha[a] = -std::log(1.0 - uniform01(rng_));
+        alpha /= alpha.sum();
+        mu.setZero();
+        for (int a = 0; a < nsel; ++a) mu += alpha[a] * cur.mixture.means[static_cast<std::size_t>(idx[static_cast<std::size_t>(a)])];
+      } else if (mode == NewStateInit::Uniform) {
+        for (int k = 0; k < m; ++k)
+          mu[k] = params_.feature_lower[k] + (params_.feature_upper[k] - params_.feature_lower[k]) * uniform01(rng_);
+      } else {
+        // "1 - P(O|S)": P(o_i|S) is read as the probability that the state explaining o_i would
+        // produce an observation at least as far from its mean, sum_j w_ij Q(k_i/2, d2_ij/2)
+        // with d2 the Mahalanobis distance over the k_i observed features (chi-square tail).
+        // It is in [0, 1], unit-free, near 0 in the tails and between places, near 1 at a
+        // state's centre. o_i is drawn with probability ~ 1 - P(o_i|S); its missing features
+        // are filled by the conditional mean under its most responsible state.
+        std::map<std::vector<int>, std::vector<Eigen::LLT<Eigen::MatrixXd>>> factor;
+        Eigen::VectorXd weight = Eigen::VectorXd::Zero(x.rows());
+        for (Eigen::Index i = 0; i < x.rows(); ++i) {
+          std::vector<int> o;
+          for (int k = 0; k < m; ++k)
+            if (!isMissing(x(i, k))) o.push_back(k);
+          if (o.empty()) continue;
+          auto it = factor.find(o);
+          if (it == factor.end()) {
+            std::vector<Eigen::LLT<Eigen::MatrixXd>> f;
+            for (int j = 0; j < n; ++j) f.emplace_back(cur.mixture.covariances[static_cast<std::size_t>(j)](o, o));
+            it = factor.emplace(o, std::move(f)).first;
+          }
+          double p = 0.0;
+          for (int j = 0; j < n; ++j) {
+            const Eigen::VectorXd d = x.row(i)(o).transpose() - cur.mixture.means[static_cast<std::size_t>(j)](o);
+            const double d2 = it->second[static_cast<std::size_t>(j)].matrixL().solve(d).squaredNorm();
+            p += cur.resp(i, j) * upperRegularizedGamma(0.5 * static_cast<double>(o.size()), 0.5 * d2);
+          }
+          weight[i] = std::clamp(1.0 - p, 0.0, 1.0);
+        }
+        const double total = weight.sum();
+        if (!(total > 0.0)) {
+          ++res.init_fallbacks;
+          for (int k = 0; k < m; ++k)
+            mu[k] = params_.feature_lower[k] + (params_.feature_upper[k] - params_.feature_lower[k]) * uniform01(rng_);
+        } else {
+          const double target = uniform01(rng_) * total;
+          Eigen::Index pick = 0;
+          double acc = 0.0;
+          for (; pick < x.rows() - 1; ++pick) {
+            acc += weight[pick];
+            if (acc > target && weight[pick] > 0.0) break;
+          }
+          Eigen::Index jbest = 0;
+          cur.resp.row(pick).maxCoeff(&jbest);
+          const std::size_t jb = static_cast<std::size_t>(jbest);
+          std::vector<int> o, mis;
+          for (int k = 0; k < m; ++k) (isMissing(x(pick, k)) ? mis : o).push_back(k);
+          mu = cur.mixture.means[jb];
+          for (int k : o) mu[k] = x(pick, k);
+          if (!mis.empty() && !o.empty()) {
+            const Eigen::MatrixXd& r = cur.mixture.covariances[jb];
+            const Eigen::VectorXd d = x.row(pick)(o).transpose() - cur.mixture.means[jb](o);
+            const Eigen::VectorXd fill =
+                cur.mixture.means[jb](mis) + r(mis, o) * Eigen::LLT<Eigen::MatrixXd>(r(o, o)).solve(d);
+            for (std::size_t b = 0; b < mis.size(); ++b) mu[mis[b]] = fill[static_cast<Eigen::Index>(b)];
+          }
+        }
+      }
+      Mixture grown = cur.mixture;
+      grown.weights.conservativeResize(n + 1);
+      grown.weights.head(n) *= static_cast<double>(n) / (n + 1);
+      grown.weights[n] = 1.0 / (n + 1);
+      grown.means.push_back(mu);
+      // R = I in standardised units: diag(scale^2) in feature units, as wide as the data
+      // along each feature, so the new state competes for observations from the start.
+      grown.covariances.push_back(data.scale().array().square().matrix().asDiagonal());
+      Model trial = stabilise(grown);
+      window.push_back(trial.numStates());
+      if (trial.bic < cur.bic && lowEntropy(trial) < 0) {
+        ++res.accepted_additions;
+        accept(std::move(trial));
+        continue;
+      }
+      ++res.rejected_additions;
+    }
+    if (!tried || settled()) {
+      res.stopped_by_oscillation = true;
+      break;
+    }
+  }
+
+  // Ids: a state of the new map is the same state as one of the previous map when their
+  // Gaussians overlap (Bhattacharyya coefficient >= id_match_min_overlap), matched greedily
+  // from the largest overlap. EM may reorder, merge and split states during a refit, so ids
+  // follow the places rather than the indices. Unmatched new states get fresh ids (never
+  // reused); unmatched old ids are removed.
+  std::vector<std::uint32_t> ids(static_cast<std::size_t>(cur.numStates()), 0);
+  {
+    const Eigen::VectorXd inv = data.scale().cwiseInverse();
+    auto stdMean = [&](const Eigen::VectorXd& mu) { return Eigen::VectorXd((mu - data.center()).cwiseProduct(inv)); };
+    auto stdCov = [&](const Eigen::MatrixXd& r) { return Eigen::MatrixXd(inv.asDiagonal() * r * inv.asDiagonal()); };
+    struct Pair {
+      double bc;
+      int old_j, new_j;
+    };
+    std::vector<Pair> pairs;
+    for (int a = 0; a < mixture_.numStates(); ++a)
+      for (int b = 0; b < cur.numStates(); ++b) {
+        const auto as = static_cast<std::size_t>(a), bs = static_cast<std::size_t>(b);
+        const double bc = bhattacharyya(stdMean(mixture_.means[as]), stdCov(mixture_.covariances[as]),
+                                        stdMean(cur.mixture.means[bs]), stdCov(cur.mixture.covariances[bs]));
+        if (bc >= params_.id_match_min_overlap) pairs.push_back({bc, a, b});
+      }
+    std::stable_sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) { return x.bc > y.bc; });
+    std::vector<bool> old_used(static_cast<std::size_t>(mixture_.numStates()), false);
+    std::vector<bool> new_done(static_cast<std::size_t>(cur.numStates()), false);
+    for (const Pair& p : pairs) {
+      if (old_used[static_cast<std::size_t>(p.old_j)] || new_done[static_cast<std::size_t>(p.new_j)]) continue;
+      old_used[static_cast<std::size_t>(p.old_j)] = true;
+      new_done[static_cast<std::size_t>(p.new_j)] = true;
+      ids[static_cast<std::size_t>(p.new_j)] = ids_[static_cast<std::size_t>(p.old_j)];
+    }
+    for (int b = 0; b < cur.numStates(); ++b)
+      if (!new_done[static_cast<std::size_t>(b)]) {
+        ids[static_cast<std::size_t>(b)] = next_id_++;
+        res.added_ids.push_back(ids[static_cast<std::size_t>(b)]);
+      }
+    for (int a = 0; a < mixture_.numStates(); ++a)
+      if (!old_used[static_cast<std::size_t>(a)]) res.removed_ids.push_back(ids_[static_cast<std::size_t>(a)]);
+  }
+  mixture_ = cur.mixture;
+  ids_ = ids;
+  entropy_ = cur.entropy;
+  observation_count_ = cur.resp.colwise().sum().transpose();
+  store_resp_ = cur.resp;
+  store_resp_version_ = store_version_;
+  newest_stamp_used_ = stamps_.empty() ? 0.0 : stamps_[(head_ + store_size_ - 1) % store_size_];
+  covariance_floors_ += res.covariance_floors;
+
+  res.fitted = true;
+  res.num_states = cur.numStates();
+  res.bic = cur.bic;
+  res.last_em = cur.em;
+  res.report.observations_used = t;
+  res.report.em_iterations = cur.em.iterations;
+  res.report.log_likelihood = cur.em.log_likelihood;
+  res.report.delta = cur.em.delta;
+  res.report.converged = cur.em.converged;
+  last_fit_ = res;
+  return res;
+}
+
+std::string DynamicEm::setMap(const TopoMap& map) {
+  if (map.numFeatures() != dimension())
+    return "the map has " + std::to_string(map.numFeatures()) + " features, the mapper " + std::to_string(dimension());
+  if (map.states.empty()) return "the map has no states";
+  const std::string problem = map.validate();
+  if (!problem.empty()) return problem;
+  Mixture mixture;
+  const int n = map.numStates();
+  mixture.weights.resize(n);
+  std::vector<std::uint32_t> ids;
+  Eigen::VectorXd entropy(n), count(n);
+  std::uint32_t largest = 0;
+  for (int j = 0; j < n; ++j) {
+    const MapState& s = map.states[static_cast<std::size_t>(j)];
+    mixture.weights[j] = s.weight;
+    mixture.means.push_back(s.mean);
+    mixture.covariances.push_back(s.covariance);
+    ids.push_back(s.id);
+    entropy[j] = s.entropy;
+    count[j] = s.observation_count;
+    largest = std::max(largest, s.id);
+  }
+  mixture.weights /= mixture.weights.sum();
+  mixture_ = std::move(mixture);
+  ids_ = std::move(ids);
+  next_id_ = std::max(next_id_, largest + 1);
+  entropy_ = entropy;
+  observation_count_ = count;
+  last_fit_ = FitResult();
+  last_fit_.report = map.report;
+  newest_stamp_used_ = map.stamp;
+  // The cached store responsibilities belong to the replaced states.
+  store_resp_.resize(0, 0);
+  store_resp_version_ = store_version_ - 1;
+  return "";
+}
+
+TopoMap DynamicEm::map() const {
+  TopoMap out;
+  out.feature_names = names_;
+  out.feature_units = units_;
+  out.entropy_mode = toString(params_.entropy_mode);
+  out.report = last_fit_.report;
+  out.stamp = newest_stamp_used_;
+  for (int j = 0; j < mixture_.numStates(); ++j) {
+    const std::size_t js = static_cast<std::size_t>(j);
+    MapState s;
+    s.id = ids_[js];
+    s.weight = mixture_.weights[j];
+    s.mean = mixture_.means[js];
+    s.covariance = mixture_.covariances[js];
+    s.observation_count = observation_count_.size() > j ? observation_count_[j] : 0.0;
+    s.entropy = entropy_.size() > j ? entropy_[j] : 0.0;
+    out.states.push_back(s);
+  }
+  return out;
+}
+
+Eigen::MatrixXd DynamicEm::storeResponsibilities() const {
+  if (mixture_.numStates() == 0) return Eigen::MatrixXd();
+  if (store_resp_version_ == store_version_) return store_resp_;
+  const EmData data(storeMatrix(), params_.feature_lower, params_.feature_upper);
+  return ExpectationMaximization(params_.em).responsibilities(data, mixture_);
+}
+
+Eigen::VectorXd DynamicEm::responsibilities(const Eigen::VectorXd& observation) const {
+  if (mixture_.numStates() == 0) return Eigen::VectorXd();
+  return ExpectationMaximization::responsibilities(mixture_, observation);
+}
+
+}  // namespace core
+}  // namespace topo_em

@@ -1,0 +1,900 @@
+#include "topo_em/core/em.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+
+#include "topo_em/core/gaussian.h"
+
+namespace topo_em {
+namespace core {
+
+namespace {
+
+constexpr double kLog2Pi = 1.8378770664093454836;  // log(2 pi)
+// Rows per block of the complete-data kernel: a block's M feature columns, N log-density
+// columns and the M-step temporaries stay in L1/L2 while every state visits it.
+constexpr Eigen::Index kBlock = 256;
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+// Uniform in [0, 1) from the top 53 bits: the same numbers on every standard library, which
+// std::uniform_real_distribution does not promise.
+double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
+bool isSpd(const Eigen::MatrixXd& r) {
+  if (r.rows() != r.cols() || r.rows() == 0 || !r.allFinite()) return false;
+  const double tol = 1e-12 * std::max(1.0, r.cwiseAbs().maxCoeff());
+  if ((r - r.transpose()).cwiseAbs().maxCoeff() > tol) return false;
+  return Eigen::LLT<Eigen::MatrixXd>(r).info() == Eigen::Success;
+}
+
+// Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations: a = V diag(l) V^T.
+// Used instead of Eigen's SelfAdjointEigenSolver, whose tridiagonalisation trips GCC 12's
+// -Wmaybe-uninitialized; for the M <= ~10 of a feature space Jacobi is as fast and accurate.
+bool symmetricEigen(Eigen::MatrixXd a, Eigen::VectorXd* l, Eigen::MatrixXd* v) {
+  const Eigen::Index n = a.rows();
+  *v = Eigen::MatrixXd::Identity(n, n);
+  for (int sweep = 0; sweep < 60; ++sweep) {
+    double off = 0.0;
+    for (Eigen::Index p = 0; p < n; ++p)
+      for (Eigen::Index q = p + 1; q < n; ++q) off += a(p, q) * a(p, q);
+    if (!std::isfinite(off)) return false;
+    if (off <= 1e-30 * std::max(1e-300, a.diagonal().squaredNorm())) break;
+    for (Eigen::Index p = 0; p < n; ++p)
+      for (Eigen::Index q = p + 1; q < n; ++q) {
+        if (a(p, q) == 0.0) continue;
+        const double theta = 0.5 * (a(q, q) - a(p, p)) / a(p, q);
+        const double t = (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+        const double c = 1.0 / std::sqrt(t * t + 1.0), s = t * c;
+        for (Eigen::Index k = 0; k < n; ++k) {  // a <- a J
+          const double akp = a(k, p), akq = a(k, q);
+          a(k, p) = c * akp - s * akq;
+          a(k, q) = s * akp + c * akq;
+        }
+        for (Eigen::Index k = 0; k < n; ++k) {  // a <- J^T a
+          const double apk = a(p, k), aqk = a(q, k);
+          a(p, k) = c * apk - s * aqk;
+          a(q, k) = s * apk + c * aqk;
+        }
+        for (Eigen::Index k = 0; k < n; ++k) {
+          const double vkp = (*v)(k, p), vkq = (*v)(k, q);
+          (*v)(k, p) = c * vkp - s * vkq;
+          (*v)(k, q) = s * vkp + c * vkq;
+        }
+      }
+  }
+  *l = a.diagonal();
+  return l->allFinite();
+}
+
+// One state in standardised units plus what the E-step needs of it.
+struct StdState {
+  double weight = 0.0;
+  Eigen::VectorXd mean;
+  Eigen::MatrixXd cov;
+  Eigen::MatrixXd whiten;  // L^-1 with R = L L^T: z = L^-1 (x - mu), |z|^2 the Mahalanobis distance
+  double log_const = 0.0;  // log c_j - (M log 2pi + log|R_j|) / 2
+};
+
+// State j restricted to the observed dimensions o of one missing pattern.
+struct PatternState {
+  Eigen::MatrixXd whiten;     // L_oo^-1
+  Eigen::MatrixXd regression; // R_mo R_oo^-1: E[x_m | x_o] = mu_m + regression (x_o - mu_o)
+  Eigen::MatrixXd cond_cov;   // R_mm - R_mo R_oo^-1 R_om
+  double log_const = 0.0;
+};
+
+struct Stats {
+  Eigen::VectorXd mass;               // sum_i w_ij
+  std::vector<Eigen::VectorXd> s1;    // sum_i w_ij x^_ij (x^ = o with missing parts filled)
+  std::vector<Eigen::MatrixXd> s2;    // sum_i w_ij x^_ij x^_ij^T, lower triangle
+  Eigen::MatrixXd cond_mass;          // [pattern, state]: sum of w_ij over the pattern's rows
+};
+
+// log N(x_i; mu, R) for nb complete rows of a column-major block (feature k of row i at
+// x[k * ld + i]). The row loop is innermost so the compiler vectorises it across rows; with
+// kM fixed the feature loops unroll and z stays in registers.
+template <int kM>
+void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean, const double* whiten,
+                     double log_const, double* out) {
+  // Local copies: the compiler then knows they do not alias `out` and keeps them in registers.
+  double w[kM * kM], mu[kM];
+  for (int k = 0; k < kM * kM; ++k) w[k] = whiten[k];
+  for (int k = 0; k < kM; ++k) mu[k] = mean[k];
+  // The feature loops are unrolled completely so that what is left, the row loop, is the one
+  // the compiler vectorises (otherwise it vectorises the short l loop instead).
+  for (Eigen::Index i = 0; i < nb; ++i) {
+    double d[kM];
+#pragma GCC unroll 16
+    for (int k = 0; k < kM; ++k) d[k] = x[k * ld + i] - mu[k];
+    double maha = 0.0;
+#pragma GCC unroll 16
+    for (int k = 0; k < kM; ++k) {
+      double z = 0.0;
+#pragma GCC unroll 16
+      for (int l = 0; l <= k; ++l) z += w[k + l * kM] * d[l];
+      maha += z * z;
+    }
+    out[i] = log_const - 0.5 * maha;
+  }
+}
+
+void logDensityBlockDynamic(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const double* mean,
+                            const double* whiten, double log_const, double* out, std::vector<double>* scratch) {
+  std::vector<double>& d = *scratch;
+  d.resize(static_cast<std::size_t>(m));
+  for (Eigen::Index i = 0; i < nb; ++i) {
+    for (int k = 0; k < m; ++k) d[k] = x[k * ld + i] - mean[k];
+    double maha = 0.0;
+    for (int k = 0; k < m; ++k) {
+      double z = 0.0;
+      for (int l = 0; l <= k; ++l) z += whiten[k + l * m] * d[l];
+      maha += z * z;
+    }
+    out[i] = log_const - 0.5 * maha;
+  }
+}
+
+void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const StdState& s, double* out,
+                std::vector<double>* scratch) {
+  const double* mu = s.mean.data();
+  const double* w = s.whiten.data();
+  switch (m) {
+    case 1: logDensityBlock<1>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 2: logDensityBlock<2>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 3: logDensityBlock<3>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 4: logDensityBlock<4>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 5: logDensityBlock<5>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 6: logDensityBlock<6>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 7: logDensityBlock<7>(x, ld, nb, mu, w, s.log_const, out); break;
+    case 8: logDensityBlock<8>(x, ld, nb, mu, w, s.log_const, out); break;
+    default: logDensityBlockDynamic(x, ld, nb, m, mu, w, s.log_const, out, scratch);
+  }
+}
+
+// Everything one EM run needs, in standardised units.
+class Engine {
+ public:
+  Engine(const Eigen::MatrixXd& complete, const Eigen::MatrixXd& incomplete,
+         const std::vector<std::vector<int>>& pattern_observed, const std::vector<std::size_t>& pattern_begin,
+         const EmParams& params, const Eigen::VectorXd& floor_std, int num_states)
+      : complete_(complete),
+        incomplete_(incomplete),
+        params_(params),
+        floor_std_(floor_std),
+        n_(num_states),
+        m_(static_cast<int>(floor_std.size())),
+        nc_(complete.rows()),
+        nu_(complete.rows() + incomplete.rows()) {
+    // Complete rows go through the general code as one more pattern (all observed) when the
+    // fast path is off.
+    for (std::size_t p = 0; p + 1 < pattern_begin.size(); ++p)
+      groups_.push_back({&incomplete_, static_cast<Eigen::Index>(pattern_begin[p]),
+                         static_cast<Eigen::Index>(pattern_begin[p + 1]), pattern_observed[p], {}, nc_});
+    for (Group& g : groups_) {
+      std::vector<bool> seen(static_cast<std::size_t>(m_), false);
+      for (int k : g.observed) seen[static_cast<std::size_t>(k)] = true;
+      for (int k = 0; k < m_; ++k)
+        if (!seen[static_cast<std::size_t>(k)]) g.missing.push_back(k);
+      g.ring_offset += g.begin;
+    }
+    if (!params_.use_complete_fast_path && nc_ > 0) {
+      std::vector<int> all(static_cast<std::size_t>(m_));
+      for (int k = 0; k < m_; ++k) all[static_cast<std::size_t>(k)] = k;
+      groups_.push_back({&complete_, 0, nc_, all, {}, 0});
+    }
+    pattern_states_.assign(groups_.size(), std::vector<PatternState>(static_cast<std::size_t>(n_)));
+  }
+
+  std::vector<StdState>& states() { return states_; }
+
+  // Factorises every state (and every pattern's observed block). A covariance that is not SPD
+  // here is floored first; returns the number of such repairs.
+  std::size_t prepare() {
+    std::size_t repairs = 0;
+    for (StdState& s : states_) {
+      Eigen::LLT<Eigen::MatrixXd> llt(s.cov);
+      if (llt.info() != Eigen::Success || !s.cov.allFinite()) {
+        ++repairs;
+        if (!s.cov.allFinite()) s.cov = Eigen::MatrixXd::Identity(m_, m_);
+        floorCovariance(&s.cov, true);
+        llt.compute(s.cov);
+      }
+      const Eigen::MatrixXd l = llt.matrixL();
+      s.whiten = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(m_, m_));
+      const double log_det = 2.0 * l.diagonal().array().log().sum();
+      s.log_const = (s.weight > 0.0 ? std::log(s.weight) : kNegInf) - 0.5 * (m_ * kLog2Pi + log_det);
+    }
+    for (std::size_t g = 0; g < groups_.size(); ++g) {
+      const std::vector<int>& o = groups_[g].observed;
+      const std::vector<int>& mis = groups_[g].missing;
+      for (int j = 0; j < n_; ++j) {
+        const StdState& s = states_[static_cast<std::size_t>(j)];
+        PatternState& ps = pattern_states_[g][static_cast<std::size_t>(j)];
+        const Eigen::MatrixXd r_oo = s.cov(o, o);
+        // A principal submatrix of an SPD matrix is SPD: this cannot fail after the loop above.
+        const Eigen::LLT<Eigen::MatrixXd> llt(r_oo);
+        const Eigen::MatrixXd l = llt.matrixL();
+        const int k = static_cast<int>(o.size());
+        ps.whiten = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(k, k));
+        const double log_det = 2.0 * l.diagonal().array().log().sum();
+        ps.log_const = (s.weight > 0.0 ? std::log(s.weight) : kNegInf) - 0.5 * (k * kLog2Pi + log_det);
+        if (!mis.empty()) {
+          const Eigen::MatrixXd r_om = s.cov(o, mis);
+          ps.regression = llt.solve(r_om).transpose();
+          ps.cond_cov = s.cov(mis, mis) - ps.regression * r_om;
+          ps.cond_cov = 0.5 * (ps.cond_cov + ps.cond_cov.transpose()).eval();
+        } else {
+          ps.regression.resize(0, k);
+          ps.cond_cov.resize(0, 0);
+        }
+      }
+    }
+    return repairs;
+  }
+
+  // One E-step over all used rows for the prepared states. Accumulates the M-step sufficient
+  // statistics (if stats), delta of eqs. (11)-(12) against the ring (if iteration >= 0) and
+  // writes responsibilities to resp (if given; row r of used rows goes to resp_rows[r]).
+  // Returns L(S) in standardised units when resp is given (only the final E-step needs it).
+  double pass(int iteration, Stats* stats, Eigen::MatrixXd* resp, const std::vector<Eigen::Index>* resp_rows,
+              double* delta, std::size_t* unexplained) {
+    double loglik = 0.0;
+    if (stats) {
+      stats->mass = Eigen::VectorXd::Zero(n_);
+      stats->s1.assign(static_cast<std::size_t>(n_), Eigen::VectorXd::Zero(m_));
+      stats->s2.assign(static_cast<std::size_t>(n_), Eigen::MatrixXd::Zero(m_, m_));
+      stats->cond_mass = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(groups_.size()), n_);
+    }
+    if (iteration >= 0) ensureRing();
+    double dlt = 0.0;
+    if (params_.use_complete_fast_path && nc_ > 0)
+      loglik += passComplete(iteration, stats, resp, resp_rows, &dlt, unexplained);
+    for (std::size_t g = 0; g < groups_.size(); ++g)
+      loglik += passGroup(g, iteration, stats, resp, resp_rows, &dlt, unexplained);
+    if (delta) *delta = dlt;
+    return loglik;
+  }
+
+  // M-step (8)-(10) from the statistics of pass(), in place; returns the floors applied and
+  // the states kept for lack of mass.
+  void mStep(const Stats& st, std::size_t* floors, std::size_t* empty) {
+    const double total = st.mass.sum();
+    for (int j = 0; j < n_; ++j) {
+      StdState& s = states_[static_cast<std::size_t>(j)];
+      const double mass = st.mass[j];
+      s.weight = total > 0.0 ? mass / total : 1.0 / n_;  // (10) with lambda = t
+      if (!(mass >= params_.min_state_mass) || mass <= 0.0) {
+        ++*empty;
+        continue;
+      }
+      const Eigen::VectorXd mean = st.s1[static_cast<std::size_t>(j)] / mass;  // (8)
+      Eigen::MatrixXd scatter = st.s2[static_cast<std::size_t>(j)];
+      for (std::size_t g = 0; g < groups_.size(); ++g) {
+        const double cm = st.cond_mass(static_cast<Eigen::Index>(g), j);
+        if (groups_[g].missing.empty() || cm == 0.0) continue;
+        const std::vector<int>& mis = groups_[g].missing;
+        const Eigen::MatrixXd& c = pattern_states_[g][static_cast<std::size_t>(j)].cond_cov;
+        for (std::size_t a = 0; a < mis.size(); ++a)
+          for (std::size_t b = 0; b <= a; ++b) {
+            const int hi = std::max(mis[a], mis[b]), lo = std::min(mis[a], mis[b]);
+            scatter(hi, lo) += cm * c(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+          }
+      }
+      // (9) as S2 / n - mu mu^T. The data are standardised and R >= F (the floor), so the
+      // cancellation costs at most ~eps |x|^2 / floor^2 relative: 1e-9 for a place 3 standard
+      // deviations of the data off-centre at the default floor; a non-SPD result is floored.
+      Eigen::MatrixXd r(m_, m_);
+      for (int a = 0; a < m_; ++a)
+        for (int b = 0; b <= a; ++b) r(a, b) = r(b, a) = scatter(a, b) / mass - mean[a] * mean[b];
+      if (!r.allFinite() || !mean.allFinite()) {
+        ++*empty;
+        continue;
+      }
+      s.mean = mean;
+      s.cov = r;
+      if (floorCovariance(&s.cov, false)) ++*floors;
+    }
+  }
+
+  // Makes R >= F (Loewner) with F = diag(floor_std^2): when R - F is not positive definite,
+  // the eigenvalues of F^-1/2 R F^-1/2 below 1 are raised to 1. Returns whether R changed.
+  bool floorCovariance(Eigen::MatrixXd* r, bool force) const {
+    const Eigen::VectorXd f2 = floor_std_.array().square();
+    if (!force) {
+      Eigen::MatrixXd shifted = *r;
+      shifted.diagonal() -= f2;
+      if (Eigen::LLT<Eigen::MatrixXd>(shifted).info() == Eigen::Success) return false;
+    }
+    const Eigen::VectorXd inv = floor_std_.cwiseInverse();
+    Eigen::MatrixXd whitened = inv.asDiagonal() * (*r) * inv.asDiagonal();
+    whitened = 0.5 * (whitened + whitened.transpose()).eval();
+    Eigen::VectorXd lambda;
+    Eigen::MatrixXd vectors;
+    if (!symmetricEigen(whitened, &lambda, &vectors)) {
+      *r = f2.asDiagonal();
+      return true;
+    }
+    lambda = lambda.cwiseMax(1.0);
+    whitened = vectors * lambda.asDiagonal() * vectors.transpose();
+    *r = floor_std_.asDiagonal() * whitened * floor_std_.asDiagonal();
+    *r = 0.5 * (*r + r->transpose()).eval();
+    return true;
+  }
+
+ private:
+  struct Group {
+    const Eigen::MatrixXd* data;
+    Eigen::Index begin, end;
+    std::vector<int> observed;
+    std::vector<int> missing;
+    Eigen::Index ring_offset;  // used-row index of data row `begin`
+  };
+
+  void ensureRing() {
+    const std::size_t size = static_cast<std::size_t>(nu_) * static_cast<std::size_t>(n_);
+    if (ring_.size() != static_cast<std::size_t>(params_.stability_window)) {
+      ring_.assign(static_cast<std::size_t>(params_.stability_window), std::vector<float>(size, 0.0f));
+    }
+  }
+
+  // delta contribution (11) of row r (used-row index) with responsibilities w[0 .. N), and
+  // storage of w(k) in the ring slot of this iteration. Float, as the ring.
+  double ringUpdate(int iteration, Eigen::Index r, const double* w) {
+    if (iteration < 0) return 0.0;
+    const int window = params_.stability_window;
+    const int lags = std::min(iteration, window);
+    double d = 0.0;
+    for (int l = 1; l <= lags; ++l) {
+      const float* old = ring_[static_cast<std::size_t>((iteration - l) % window)].data();
+      for (int j = 0; j < n_; ++j) d += std::abs(static_cast<float>(w[j]) - old[j * nu_ + r]);
+    }
+    float* cur = ring_[static_cast<std::size_t>(iteration % window)].data();
+    for (int j = 0; j < n_; ++j) cur[j * nu_ + r] = static_cast<float>(w[j]);
+    return d;
+  }
+
+  double passComplete(int iteration, Stats* stats, Eigen::MatrixXd* resp, const std::vector<Eigen::Index>* resp_rows,
+                      double* delta, std::size_t* unexplained) {
+    double loglik = 0.0;
+    buf_.resize(kBlock, n_);
+    mx_.resize(kBlock);
+    sum_.resize(kBlock);
+    const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
+    design_.resize(kBlock, kz);
+    if (stats) moments_.setZero(kz, n_);
+    const double* x0 = complete_.data();
+    for (Eigen::Index r0 = 0; r0 < nc_; r0 += kBlock) {
+      const Eigen::Index nb = std::min(kBlock, nc_ - r0);
+      for (int j = 0; j < n_; ++j)
+        logDensity(x0 + r0, nc_, nb, m_, states_[static_cast<std::size_t>(j)], &buf_(0, j), &scratch_);
+      // E-step (7) in the log domain: w_ij = exp(l_ij - max_j l_ij) / sum_j exp(l_ij - max).
+      auto mx = mx_.head(nb);
+      auto sum = sum_.head(nb);
+      mx = buf_.col(0).head(nb);
+      for (int j = 1; j < n_; ++j) mx = mx.max(buf_.col(j).head(nb));
+      // A row whose every log-density is -inf (no state can explain it) would give 0/0: it
+      // is computed with zeros (w = 1/N, L(S) term log N), then given the prior c_j and its
+      // L(S) term removed.
+      unexplained_.clear();
+      for (Eigen::Index i = 0; i < nb; ++i)
+        if (!std::isfinite(mx[i])) {
+          unexplained_.push_back(i);
+          for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
+          mx[i] = 0.0;
+        }
+      for (int j = 0; j < n_; ++j) {
+        // Below -708 a term is < 3e-308 of the largest one (which is exp(0) = 1): clamping
+        // there changes no sum and keeps expNonPositive in range.
+        buf_.col(j).head(nb) = (buf_.col(j).head(nb) - mx).max(-708.0);
+        expNonPositive(&buf_(0, j), &buf_(0, j), nb);
+      }
+      sum = buf_.col(0).head(nb);
+      for (int j = 1; j < n_; ++j) sum += buf_.col(j).head(nb);
+      // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
+      if (resp) loglik += (mx + sum.log()).sum();
+      sum = sum.inverse();
+      for (int j = 0; j < n_; ++j) buf_.col(j).head(nb) *= sum;
+      for (Eigen::Index i : unexplained_) {
+        ++*unexplained;
+        if (resp) loglik -= std::log(static_cast<double>(n_));
+        for (int j = 0; j < n_; ++j) buf_(i, j) = states_[static_cast<std::size_t>(j)].weight;
+      }
+      if (iteration >= 0) *delta += ringUpdateBlock(iteration, r0, nb);
+      if (stats) {
+        // M-step moments of every state at once: [1, x_k, x_k x_l (l <= k)]^T W, one GEMM.
+        auto z = design_.topRows(nb);
+        z.col(0).setOnes();
+        int c = 1 + m_;
+        for (int k = 0; k < m_; ++k) {
+          const Eigen::Map<const Eigen::VectorXd> xk(x0 + k * nc_ + r0, nb);
+          z.col(1 + k) = xk;
+          for (int l = 0; l <= k; ++l)
+            z.col(c++) = xk.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x0 + l * nc_ + r0, nb));
+        }
+        moments_.noalias() += z.transpose() * buf_.topRows(nb).matrix();
+      }
+      if (resp)
+        for (int j = 0; j < n_; ++j)
+          for (Eigen::Index i = 0; i < nb; ++i) (*resp)((*resp_rows)[static_cast<std::size_t>(r0 + i)], j) = buf_(i, j);
+    }
+    if (stats)
+      for (int j = 0; j < n_; ++j) {
+        stats->mass[j] += moments_(0, j);
+        stats->s1[static_cast<std::size_t>(j)] += moments_.block(1, j, m_, 1);
+        int c = 1 + m_;
+        for (int k = 0; k < m_; ++k)
+          for (int l = 0; l <= k; ++l) stats->s2[static_cast<std::size_t>(j)](k, l) += moments_(c++, j);
+      }
+    return loglik;
+  }
+
+  // Vectorised ringUpdate for rows r0 .. r0 + nb of the complete block (w in buf_).
+  double ringUpdateBlock(int iteration, Eigen::Index r0, Eigen::Index nb) {
+    const int window = params_.stability_window;
+    const int lags = std::min(iteration, window);
+    double d = 0.0;
+    // In float, like the ring: a block sum of <= 256 terms in [0, 1] loses < 1e-5 absolute,
+    // far below any useful Delta_delta * t.
+    wf_.resize(kBlock);
+    for (int j = 0; j < n_; ++j) {
+      auto wf = wf_.head(nb);
+      wf = buf_.col(j).head(nb).cast<float>();
+      for (int l = 1; l <= lags; ++l) {
+        const float* old = ring_[static_cast<std::size_t>((iteration - l) % window)].data() + j * nu_ + r0;
+        d += static_cast<double>((wf - Eigen::Map<const Eigen::ArrayXf>(old, nb)).abs().sum());
+      }
+      float* cur = ring_[static_cast<std::size_t>(iteration % window)].data() + j * nu_ + r0;
+      Eigen::Map<Eigen::ArrayXf>(cur, nb) = wf;
+    }
+    return d;
+  }
+
+  double passGroup(std::size_t g, int iteration, Stats* stats, Eigen::MatrixXd* resp,
+                   const std::vector<Eigen::Index>* resp_rows, double* delta, std::size_t* unexplained) {
+    const Group& grp = groups_[g];
+    const Eigen::MatrixXd& x = *grp.data;
+    const std::vector<int>& o = grp.observed;
+    const std::vector<int>& mis = grp.missing;
+    const int k = static_cast<int>(o.size());
+    const std::vector<PatternState>& pst = pattern_states_[g];
+    Eigen::VectorXd d(k), logp(n_), w(n_), e(m_);
+    double loglik = 0.0;
+    for (Eigen::Index i = grp.begin; i < grp.end; ++i) {
+      for (int j = 0; j < n_; ++j) {
+        const StdState& s = states_[static_cast<std::size_t>(j)];
+        const PatternState& ps = pst[static_cast<std::size_t>(j)];
+        for (int a = 0; a < k; ++a) d[a] = x(i, o[static_cast<std::size_t>(a)]) - s.mean[o[static_cast<std::size_t>(a)]];
+        double maha = 0.0;
+        for (int a = 0; a < k; ++a) {
+          double z = 0.0;
+          for (int b = 0; b <= a; ++b) z += ps.whiten(a, b) * d[b];
+          maha += z * z;
+        }
+        logp[j] = ps.log_const - 0.5 * maha;
+      }
+      const double mx = logp.maxCoeff();
+      if (!std::isfinite(mx)) {
+        ++*unexplained;
+        for (int j = 0; j < n_; ++j) w[j] = states_[static_cast<std::size_t>(j)].weight;
+      } else {
+        double sum = 0.0;
+        for (int j = 0; j < n_; ++j) {
+          w[j] = std::exp(logp[j] - mx);
+          sum += w[j];
+        }
+        if (resp) loglik += mx + std::log(sum);
+        const double inv = 1.0 / sum;
+        for (int j = 0; j < n_; ++j) w[j] *= inv;
+      }
+      *delta += ringUpdate(iteration, grp.ring_offset + (i - grp.begin), w.data());
+      if (stats) {
+        for (int j = 0; j < n_; ++j) {
+          const StdState& s = states_[static_cast<std::size_t>(j)];
+          const PatternState& ps = pst[static_cast<std::size_t>(j)];
+          for (int a = 0; a < k; ++a) {
+            d[a] = x(i, o[static_cast<std::size_t>(a)]) - s.mean[o[static_cast<std::size_t>(a)]];
+            e[o[static_cast<std::size_t>(a)]] = x(i, o[static_cast<std::size_t>(a)]);
+          }
+          // Ghahramani & Jordan: the missing part by its conditional expectation given x_o.
+          for (std::size_t b = 0; b < mis.size(); ++b)
+            e[mis[b]] = s.mean[mis[b]] + ps.regression.row(static_cast<Eigen::Index>(b)).dot(d);
+          const double wj = w[j];
+          stats->mass[j] += wj;
+          stats->s1[static_cast<std::size_t>(j)] += wj * e;
+          Eigen::MatrixXd& s2 = stats->s2[static_cast<std::size_t>(j)];
+          for (int a = 0; a < m_; ++a) {
+            const double we = wj * e[a];
+            for (int b = 0; b <= a; ++b) s2(a, b) += we * e[b];
+          }
+          stats->cond_mass(static_cast<Eigen::Index>(g), j) += wj;
+        }
+      }
+      if (resp) {
+        const Eigen::Index row = (*resp_rows)[static_cast<std::size_t>(grp.ring_offset + (i - grp.begin))];
+        for (int j = 0; j < n_; ++j) (*resp)(row, j) = w[j];
+      }
+    }
+    return loglik;
+  }
+
+  const Eigen::MatrixXd& complete_;
+  const Eigen::MatrixXd& incomplete_;
+  const EmParams& params_;
+  Eigen::VectorXd floor_std_;
+  int n_, m_;
+  Eigen::Index nc_, nu_;
+  std::vector<Group> groups_;
+  std::vector<StdState> states_;
+  std::vector<std::vector<PatternState>> pattern_states_;
+  std::vector<std::vector<float>> ring_;
+  Eigen::ArrayXXd buf_;
+  Eigen::ArrayXd mx_, sum_;
+  Eigen::ArrayXf wf_;
+  Eigen::MatrixXd design_, moments_;
+  std::vector<double> scratch_;
+  std::vector<Eigen::Index> unexplained_;
+};
+
+}  // namespace
+
+std::string EmParams::validate() const {
+  std::ostringstream err;
+  if (max_iterations < 1) err << "max_iterations must be >= 1; ";
+  if (stability_window < 1) err << "stability_window (L) must be >= 1; ";
+  if (!(delta_threshold >= 0.0) || !std::isfinite(delta_threshold)) err << "delta_threshold must be finite and >= 0; ";
+  if (feature_resolution.size() > 0 && !(feature_resolution.array() > 0.0).all())
+    err << "feature_resolution entries must be > 0; ";
+  if (feature_resolution.size() > 0 && !feature_resolution.allFinite()) err << "feature_resolution must be finite; ";
+  if (!(resolution_fraction > 0.0) || !std::isfinite(resolution_fraction)) err << "resolution_fraction must be > 0; ";
+  if (!(min_state_mass >= 0.0) || !std::isfinite(min_state_mass)) err << "min_state_mass must be finite and >= 0; ";
+  std::string s = err.str();
+  if (s.size() >= 2) s.resize(s.size() - 2);
+  return s;
+}
+
+std::string Mixture::validate() const {
+  std::ostringstream err;
+  const Eigen::Index n = static_cast<Eigen::Index>(means.size());
+  const Eigen::Index m = dimension();
+  if (weights.size() != n) err << "weights has " << weights.size() << " entries, means " << n << "; ";
+  if (static_cast<Eigen::Index>(covariances.size()) != n)
+    err << "covariances has " << covariances.size() << " entries, means " << n << "; ";
+  if (weights.size() == n && n > 0) {
+    if (!weights.allFinite() || (weights.array() < 0.0).any()) err << "weights must be finite and >= 0; ";
+    else if (std::abs(weights.sum() - 1.0) > 1e-9) err << "weights sum to " << weights.sum() << "; ";
+  }
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    if (means[js].size() != m || !means[js].allFinite()) err << "mean " << j << " has wrong size or is not finite; ";
+    if (js < covariances.size() && (covariances[js].rows() != m || !isSpd(covariances[js])))
+      err << "covariance " << j << " is not an SPD " << m << "x" << m << " matrix; ";
+  }
+  std::string s = err.str();
+  if (s.size() >= 2) s.resize(s.size() - 2);
+  return s;
+}
+
+EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper)
+    : rows_(observations.rows()) {
+  const Eigen::Index t = observations.rows();
+  const int m = static_cast<int>(observations.cols());
+  // Classify rows: +-Inf counts as missing (and is counted), NaN is missing.
+  std::vector<int> observed_count(static_cast<std::size_t>(t), 0);
+  for (Eigen::Index i = 0; i < t; ++i)
+    for (int k = 0; k < m; ++k) {
+      const double v = observations(i, k);
+      if (std::isfinite(v)) ++observed_count[static_cast<std::size_t>(i)];
+      else if (!isMissing(v)) ++non_finite_values_;
+    }
+  // Per-feature mean and standard deviation of the observed values of usable rows (two passes).
+  center_ = Eigen::VectorXd::Zero(m);
+  scale_ = Eigen::VectorXd::Ones(m);
+  const bool bounds_ok = lower.size() == m && upper.size() == m && lower.allFinite() && upper.allFinite() &&
+                         (upper.array() > lower.array()).all();
+  for (int k = 0; k < m; ++k) {
+    double sum = 0.0;
+    std::size_t cnt = 0;
+    for (Eigen::Index i = 0; i < t; ++i)
+      if (std::isfinite(observations(i, k))) {
+        sum += observations(i, k);
+        ++cnt;
+      }
+    const double half_width = bounds_ok ? 0.5 * (upper[k] - lower[k]) : 1.0;
+    if (cnt == 0) {
+      center_[k] = bounds_ok ? 0.5 * (upper[k] + lower[k]) : 0.0;
+      scale_[k] = half_width;
+      continue;
+    }
+    const double mean = sum / static_cast<double>(cnt);
+    double ss = 0.0;
+    for (Eigen::Index i = 0; i < t; ++i)
+      if (std::isfinite(observations(i, k))) ss += (observations(i, k) - mean) * (observations(i, k) - mean);
+    const double sd = std::sqrt(ss / static_cast<double>(cnt));
+    center_[k] = mean;
+    // Constant (to rounding) values carry no scale of their own: use the sensor's.
+    scale_[k] = (std::isfinite(sd) && sd > 1e-12 * std::max(std::abs(mean), half_width)) ? sd : half_width;
+  }
+  // Split and standardise.
+  std::size_t nc = 0;
+  std::map<std::vector<int>, std::vector<Eigen::Index>> patterns;  // ordered: deterministic
+  for (Eigen::Index i = 0; i < t; ++i) {
+    const int cnt = observed_count[static_cast<std::size_t>(i)];
+    if (cnt == 0) {
+      dropped_rows_.push_back(i);
+    } else if (cnt == m) {
+      ++nc;
+    } else {
+      std::vector<int> obs;
+      for (int k = 0; k < m; ++k)
+        if (std::isfinite(observations(i, k))) obs.push_back(k);
+      patterns[obs].push_back(i);
+      missing_values_ += static_cast<std::size_t>(m - cnt);
+    }
+  }
+  complete_.resize(static_cast<Eigen::Index>(nc), m);
+  complete_rows_.reserve(nc);
+  for (Eigen::Index i = 0; i < t; ++i)
+    if (observed_count[static_cast<std::size_t>(i)] == m) {
+      const Eigen::Index r = static_cast<Eigen::Index>(complete_rows_.size());
+      complete_.row(r) = (observations.row(i).transpose() - center_).cwiseQuotient(scale_).transpose();
+      complete_rows_.push_back(i);
+    }
+  std::size_t ni = 0;
+  for (const auto& kv : patterns) ni += kv.second.size();
+  incomplete_.resize(static_cast<Eigen::Index>(ni), m);
+  pattern_begin_.push_back(0);
+  for (const auto& kv : patterns) {
+    pattern_observed_.push_back(kv.first);
+    for (Eigen::Index i : kv.second) {
+      const Eigen::Index r = static_cast<Eigen::Index>(incomplete_rows_.size());
+      for (int k = 0; k < m; ++k) {
+        const double v = observations(i, k);
+        incomplete_(r, k) = std::isfinite(v) ? (v - center_[k]) / scale_[k] : std::numeric_limits<double>::quiet_NaN();
+      }
+      incomplete_rows_.push_back(i);
+    }
+    pattern_begin_.push_back(incomplete_rows_.size());
+  }
+  const Eigen::VectorXd log_scale = scale_.array().log();
+  log_scale_total_ = static_cast<double>(nc) * log_scale.sum();
+  for (std::size_t p = 0; p < pattern_observed_.size(); ++p) {
+    double per_row = 0.0;
+    for (int k : pattern_observed_[p]) per_row += log_scale[k];
+    log_scale_total_ += per_row * static_cast<double>(pattern_begin_[p + 1] - pattern_begin_[p]);
+  }
+}
+
+ExpectationMaximization::ExpectationMaximization(EmParams params) : params_(std::move(params)) {}
+
+Mixture ExpectationMaximization::paperInitialisation(int num_states, const Eigen::VectorXd& lower,
+                                                     const Eigen::VectorXd& upper, const EmData& data,
+                                                     std::uint64_t seed) {
+  Mixture mix;
+  const int m = data.dimension();
+  if (num_states < 1) return mix;
+  std::mt19937_64 rng(seed);
+  const bool bounds_ok = lower.size() == m && upper.size() == m && lower.allFinite() && upper.allFinite() &&
+                         (upper.array() > lower.array()).all();
+  // Without usable sensor bounds the box is the data's centre +- 2 scales.
+  const Eigen::VectorXd lo = bounds_ok ? lower : Eigen::VectorXd(data.center() - 2.0 * data.scale());
+  const Eigen::VectorXd hi = bounds_ok ? upper : Eigen::VectorXd(data.center() + 2.0 * data.scale());
+  mix.weights = Eigen::VectorXd::Constant(num_states, 1.0 / num_states);
+  for (int j = 0; j < num_states; ++j) {
+    Eigen::VectorXd mu(m);
+    for (int k = 0; k < m; ++k) mu[k] = lo[k] + (hi[k] - lo[k]) * uniform01(rng);
+    mix.means.push_back(mu);
+    // R = I in standardised units.
+    mix.covariances.push_back(data.scale().array().square().matrix().asDiagonal());
+  }
+  return mix;
+}
+
+namespace {
+
+// Floor standard deviations in standardised units (see EmParams::feature_resolution).
+Eigen::VectorXd floorStd(const EmParams& p, const EmData& data) {
+  const int m = data.dimension();
+  Eigen::VectorXd f = Eigen::VectorXd::Constant(m, p.resolution_fraction);
+  if (p.feature_resolution.size() == m)
+    f = f.cwiseMax(p.feature_resolution.cwiseQuotient(data.scale()));
+  return f;
+}
+
+// The initial mixture in standardised units, repaired where unusable (counted).
+std::vector<StdState> toStandard(const Mixture& mix, const EmData& data, std::size_t* fixes) {
+  const int n = mix.numStates();
+  const int m = data.dimension();
+  std::vector<StdState> out(static_cast<std::size_t>(n));
+  Eigen::VectorXd w = mix.weights.size() == n ? mix.weights : Eigen::VectorXd::Constant(n, 1.0 / n);
+  if (mix.weights.size() != n) ++*fixes;
+  for (int j = 0; j < n; ++j)
+    if (!std::isfinite(w[j]) || w[j] < 0.0) {
+      w[j] = 0.0;
+      ++*fixes;
+    }
+  if (!(w.sum() > 0.0)) {
+    w.setConstant(1.0 / n);
+    ++*fixes;
+  }
+  w /= w.sum();
+  const Eigen::VectorXd inv = data.scale().cwiseInverse();
+  for (int j = 0; j < n; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    StdState& s = out[js];
+    s.weight = w[j];
+    if (mix.means[js].size() == m && mix.means[js].allFinite()) {
+      s.mean = (mix.means[js] - data.center()).cwiseProduct(inv);
+    } else {
+      s.mean = Eigen::VectorXd::Zero(m);
+      ++*fixes;
+    }
+    if (js < mix.covariances.size() && mix.covariances[js].rows() == m && mix.covariances[js].cols() == m &&
+        mix.covariances[js].allFinite()) {
+      s.cov = inv.asDiagonal() * mix.covariances[js] * inv.asDiagonal();
+      s.cov = 0.5 * (s.cov + s.cov.transpose()).eval();
+      if (Eigen::LLT<Eigen::MatrixXd>(s.cov).info() != Eigen::Success) {
+        s.cov = Eigen::MatrixXd::Identity(m, m);
+        ++*fixes;
+      }
+    } else {
+      s.cov = Eigen::MatrixXd::Identity(m, m);
+      ++*fixes;
+    }
+  }
+  return out;
+}
+
+Mixture fromStandard(const std::vector<StdState>& st, const EmData& data) {
+  Mixture mix;
+  const int n = static_cast<int>(st.size());
+  mix.weights.resize(n);
+  for (int j = 0; j < n; ++j) {
+    const StdState& s = st[static_cast<std::size_t>(j)];
+    mix.weights[j] = s.weight;
+    mix.means.push_back(data.center() + s.mean.cwiseProduct(data.scale()));
+    Eigen::MatrixXd r = data.scale().asDiagonal() * s.cov * data.scale().asDiagonal();
+    mix.covariances.push_back(0.5 * (r + r.transpose()));
+  }
+  return mix;
+}
+
+}  // namespace
+
+EmResult ExpectationMaximization::fit(const EmData& data, const Mixture& initial) const {
+  EmResult res;
+  res.mixture = initial;
+  EmReport& rep = res.report;
+  rep.observations = data.usedRows();
+  rep.incomplete_observations = data.incompleteRows();
+  rep.missing_values = data.missingValues();
+  rep.dropped_observations = data.droppedRows();
+  rep.non_finite_values = data.nonFiniteValues();
+  const int n = initial.numStates();
+  const int m = data.dimension();
+  if (n == 0 || m == 0 || static_cast<int>(initial.means.size()) != n || !params_.validate().empty()) return res;
+  for (const Eigen::VectorXd& mu : initial.means)
+    if (mu.size() != m) return res;
+
+  Engine engine(data.complete_, data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_,
+                floorStd(params_, data), n);
+  engine.states() = toStandard(initial, data, &rep.invalid_initial_fixes);
+  for (StdState& s : engine.states())
+    if (engine.floorCovariance(&s.cov, false)) ++rep.covariance_floors;
+  const double t = static_cast<double>(data.usedRows());
+  if (data.usedRows() > 0) {
+    Stats stats;
+    for (int k = 0; k < params_.max_iterations; ++k) {
+      rep.invalid_initial_fixes += engine.prepare();
+      double delta = 0.0;
+      engine.pass(k, &stats, nullptr, nullptr, &delta, &rep.unexplained_observations);
+      engine.mStep(stats, &rep.covariance_floors, &rep.empty_state_updates);
+      rep.iterations = k + 1;
+      if (k >= params_.stability_window) {
+        rep.delta = delta;
+        if (delta < params_.delta_threshold * t) {  // (12): "lower than" Delta_delta
+          rep.converged = true;
+          break;
+        }
+      }
+    }
+    rep.hit_iteration_cap = !rep.converged;
+  }
+  // Final E-step: responsibilities and L(S) of the returned mixture.
+  rep.invalid_initial_fixes += engine.prepare();
+  res.responsibilities.resize(data.rows(), n);
+  std::vector<Eigen::Index> rows = data.complete_rows_;
+  rows.insert(rows.end(), data.incomplete_rows_.begin(), data.incomplete_rows_.end());
+  const double ll = engine.pass(-1, nullptr, &res.responsibilities, &rows, nullptr, &rep.unexplained_observations);
+  rep.log_likelihood = ll - data.log_scale_total_;
+  res.mixture = fromStandard(engine.states(), data);
+  for (Eigen::Index i : data.dropped_rows_) res.responsibilities.row(i) = res.mixture.weights.transpose();
+  return res;
+}
+
+Eigen::MatrixXd ExpectationMaximization::responsibilities(const EmData& data, const Mixture& mixture,
+                                                          double* log_likelihood) const {
+  const int n = mixture.numStates();
+  const int m = data.dimension();
+  Eigen::MatrixXd resp = Eigen::MatrixXd::Zero(data.rows(), n);
+  if (log_likelihood) *log_likelihood = 0.0;
+  if (n == 0 || m == 0 || !params_.validate().empty()) return resp;
+  for (const Eigen::VectorXd& mu : mixture.means)
+    if (mu.size() != m) return resp;
+  Engine engine(data.complete_, data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_,
+                floorStd(params_, data), n);
+  std::size_t fixes = 0, unexplained = 0;
+  engine.states() = toStandard(mixture, data, &fixes);
+  engine.prepare();
+  std::vector<Eigen::Index> rows = data.complete_rows_;
+  rows.insert(rows.end(), data.incomplete_rows_.begin(), data.incomplete_rows_.end());
+  const double ll = engine.pass(-1, nullptr, &resp, &rows, nullptr, &unexplained);
+  if (log_likelihood) *log_likelihood = ll - data.log_scale_total_;
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(n);
+  for (int j = 0; j < n; ++j) w[j] = engine.states()[static_cast<std::size_t>(j)].weight;
+  for (Eigen::Index i : data.dropped_rows_) resp.row(i) = w.transpose();
+  return resp;
+}
+
+Eigen::VectorXd ExpectationMaximization::responsibilities(const Mixture& mixture, const Eigen::VectorXd& observation) {
+  const int n = mixture.numStates();
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(n);
+  if (n == 0 || mixture.weights.size() != n) return w;
+  const Eigen::Index m = mixture.dimension();
+  Eigen::VectorXd prior = mixture.weights.cwiseMax(0.0);
+  if (!prior.allFinite() || !(prior.sum() > 0.0)) prior.setConstant(1.0 / n);
+  prior /= prior.sum();
+  if (observation.size() != m) return prior;
+  Eigen::VectorXd o = observation;
+  for (Eigen::Index k = 0; k < m; ++k)
+    if (!std::isfinite(o[k])) o[k] = std::numeric_limits<double>::quiet_NaN();
+  if (countObserved(o) == 0) return prior;
+  Eigen::VectorXd logp(n);
+  for (int j = 0; j < n; ++j) {
+    const Gaussian g(mixture.means[static_cast<std::size_t>(j)], mixture.covariances[static_cast<std::size_t>(j)]);
+    logp[j] = (g.ok() && prior[j] > 0.0) ? std::log(prior[j]) + g.logPdf(o) : kNegInf;
+  }
+  const double lse = logSumExp(logp);
+  if (!std::isfinite(lse)) return prior;
+  return (logp.array() - lse).exp().matrix();
+}
+
+Eigen::VectorXd paperEntropy(const Eigen::MatrixXd& responsibilities) {
+  Eigen::VectorXd h = Eigen::VectorXd::Zero(responsibilities.cols());
+  for (Eigen::Index j = 0; j < responsibilities.cols(); ++j)
+    for (Eigen::Index i = 0; i < responsibilities.rows(); ++i) {
+      const double w = responsibilities(i, j);
+      if (w > 0.0) h[j] += w * std::log(w);  // 0 log 0 = 0
+    }
+  return h;
+}
+
+Eigen::VectorXd normalizedEntropy(const Eigen::MatrixXd& responsibilities) {
+  Eigen::VectorXd h = Eigen::VectorXd::Zero(responsibilities.cols());
+  for (Eigen::Index j = 0; j < responsibilities.cols(); ++j) {
+    double mass = 0.0, wlogw = 0.0;
+    for (Eigen::Index i = 0; i < responsibilities.rows(); ++i) {
+      const double w = responsibilities(i, j);
+      if (w > 0.0) {
+        mass += w;
+        wlogw += w * std::log(w);
+      }
+    }
+    // -sum q log q with q = w / mass equals log(mass) - sum(w log w) / mass.
+    if (mass > 0.0) h[j] = std::max(0.0, std::log(mass) - wlogw / mass);
+  }
+  return h;
+}
+
+double mixtureParameterCount(int num_states, int dimension) {
+  const double m = dimension;
+  return num_states * (1.0 + m + m * (m + 1.0) / 2.0) - 1.0;
+}
+
+}  // namespace core
+}  // namespace topo_em

@@ -1,0 +1,407 @@
+#include "topo_em/core/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace topo_em {
+namespace core {
+
+namespace {
+
+// Per-reading scalars of FreeAreaReading the windows track.
+enum Scalar : int {
+  kArea = 0,
+  kRangeMean,
+  kRangeStd,
+  kMaxRangeRatio,
+  kCompactness,
+  kDiscontinuityRatio,
+  kNumScalars
+};
+
+double scalarOf(const FreeAreaReading& r, int scalar) {
+  switch (scalar) {
+    case kArea: return r.area;
+    case kRangeMean: return r.range_mean;
+    case kRangeStd: return r.range_std;
+    case kMaxRangeRatio: return r.max_range_ratio;
+    case kCompactness: return r.compactness;
+    case kDiscontinuityRatio: return r.discontinuity_ratio;
+    default: return 0.0;
+  }
+}
+
+enum Statistic : int { kMean = 0, kVariance = 1 };
+
+// Upper bound of a feature from the sensor's limits.
+enum class Bound { kArea, kAreaVariance, kRange, kHalfRange, kUnit };
+
+struct KeyDefinition {
+  const char* key;
+  const char* unit;
+  int scalar;
+  int statistic;
+  bool laser;
+  bool sonar;
+  Bound bound;
+  const char* description;
+};
+
+// The registry. Order here is the order availableKeys() reports.
+const KeyDefinition kKeys[] = {
+    {"area_mean", "m^2", kArea, kMean, true, true, Bound::kArea,
+     "window mean of the free area (paper, section 4)"},
+    {"area_variance", "m^4", kArea, kVariance, true, true, Bound::kAreaVariance,
+     "window population variance of the free area (paper, section 4)"},
+    {"range_mean", "m", kRangeMean, kMean, true, true, Bound::kRange,
+     "window mean of each reading's mean range (no return at max range)"},
+    {"range_std", "m", kRangeStd, kMean, true, true, Bound::kHalfRange,
+     "window mean of each reading's range standard deviation"},
+    {"max_range_ratio", "1", kMaxRangeRatio, kMean, true, true, Bound::kUnit,
+     "window mean of the share of readings without a return"},
+    {"compactness", "1", kCompactness, kMean, true, true, Bound::kUnit,
+     "window mean of 4 pi area / perimeter^2 of the free region (1 = disc)"},
+    {"discontinuity_ratio", "1", kDiscontinuityRatio, kMean, true, false, Bound::kUnit,
+     "window mean of the share of neighbouring beams whose ranges jump (sharpness)"},
+};
+
+const KeyDefinition* findKey(const std::string& key, SensorKind kind) {
+  for (const KeyDefinition& d : kKeys) {
+    if (key == d.key && (kind == SensorKind::kLaser ? d.laser : d.sonar)) return &d;
+  }
+  return nullptr;
+}
+
+double upperBound(Bound b, const SensorConfig& s) {
+  switch (b) {
+    case Bound::kArea: return s.max_area;
+    case Bound::kAreaVariance: return 0.25 * s.max_area * s.max_area;  // Popoviciu
+    case Bound::kRange: return s.max_range;
+    case Bound::kHalfRange: return 0.5 * s.max_range;
+    case Bound::kUnit: return 1.0;
+  }
+  return 0.0;
+}
+
+struct Resolved {
+  int sensor = -1;
+  const KeyDefinition* def = nullptr;
+};
+
+// Every (sensor, key) pair whose name is `feature`. Sensor names may be prefixes of each other
+// ("laser", "laser_rear"), so all sensors are tried and the caller insists on exactly one.
+std::vector<Resolved> resolve(const std::string& feature, const std::vector<SensorConfig>& sensors) {
+  std::vector<Resolved> out;
+  for (std::size_t i = 0; i < sensors.size(); ++i) {
+    const std::string prefix = sensors[i].name + "_";
+    if (feature.size() <= prefix.size() || feature.compare(0, prefix.size(), prefix) != 0) continue;
+    const KeyDefinition* d = findKey(feature.substr(prefix.size()), sensors[i].kind);
+    if (d) out.push_back({static_cast<int>(i), d});
+  }
+  return out;
+}
+
+bool positiveFinite(double v) { return v > 0.0 && std::isfinite(v); }
+
+}  // namespace
+
+// ---- WindowedStatistic ---------------------------------------------------------------------
+
+std::string WindowedStatistic::Params::validate() const {
+  if (!positiveFinite(window)) return "window must be > 0 s";
+  if (min_count < 1) return "min_count must be >= 1";
+  return "";
+}
+
+WindowedStatistic::AddResult WindowedStatistic::add(double stamp, double value) {
+  if (!std::isfinite(stamp) || !std::isfinite(value)) return AddResult::kRejected;
+  AddResult result = AddResult::kAdded;
+  if (!samples_.empty()) {
+    const double newest = samples_.back().first;
+    if (stamp == newest) return AddResult::kDuplicate;
+    if (stamp < newest) {
+      samples_.clear();
+      result = AddResult::kReset;
+    }
+  }
+  samples_.emplace_back(stamp, value);
+  const double oldest_kept = stamp - params_.window;
+  while (!samples_.empty() && samples_.front().first <= oldest_kept) samples_.pop_front();
+  return result;
+}
+
+WindowedStatistic::Moments WindowedStatistic::moments(double now) const {
+  Moments m;
+  const double from = now - params_.window;
+  double sum = 0.0;
+  for (const auto& s : samples_) {
+    if (s.first > from && s.first <= now) {
+      sum += s.second;
+      ++m.count;
+    }
+  }
+  if (m.count == 0) return m;
+  m.mean = sum / static_cast<double>(m.count);
+  double ss = 0.0;
+  for (const auto& s : samples_) {
+    if (s.first > from && s.first <= now) ss += (s.second - m.mean) * (s.second - m.mean);
+  }
+  m.variance = ss / static_cast<double>(m.count);
+  return m;
+}
+
+// ---- names ---------------------------------------------------------------------------------
+
+const char* toString(SensorKind kind) { return kind == SensorKind::kLaser ? "laser" : "sonar"; }
+
+const char* toString(SensorStatus status) {
+  switch (status) {
+    case SensorStatus::kOk: return "ok";
+    case SensorStatus::kNeverSeen: return "never_seen";
+    case SensorStatus::kTimedOut: return "timed_out";
+    case SensorStatus::kUnusable: return "unusable";
+    case SensorStatus::kTooFewSamples: return "too_few_samples";
+  }
+  return "unknown";
+}
+
+const char* toString(AddStatus status) {
+  switch (status) {
+    case AddStatus::kAdded: return "added";
+    case AddStatus::kUnusable: return "unusable";
+    case AddStatus::kTimeReset: return "time_reset";
+    case AddStatus::kDuplicate: return "duplicate_stamp";
+    case AddStatus::kOutOfOrder: return "out_of_order_stamp";
+    case AddStatus::kBadStamp: return "bad_stamp";
+    case AddStatus::kUnknownSensor: return "unknown_sensor";
+    case AddStatus::kWrongKind: return "wrong_sensor_kind";
+  }
+  return "unknown";
+}
+
+bool Observation::allMissing() const {
+  return std::all_of(missing.begin(), missing.end(), [](bool m) { return m; });
+}
+
+// ---- FeatureExtractor ----------------------------------------------------------------------
+
+std::string FeatureExtractor::Params::validate() const {
+  if (sensors.empty()) return "no sensors configured";
+  for (std::size_t i = 0; i < sensors.size(); ++i) {
+    const SensorConfig& s = sensors[i];
+    if (s.name.empty()) return "sensor " + std::to_string(i) + " has an empty name";
+    for (std::size_t j = 0; j < i; ++j) {
+      if (sensors[j].name == s.name) return "duplicate sensor name '" + s.name + "'";
+    }
+    if (!positiveFinite(s.timeout)) return "sensor '" + s.name + "': timeout must be > 0 s";
+    if (!positiveFinite(s.max_range)) return "sensor '" + s.name + "': max_range must be > 0 m";
+    if (!positiveFinite(s.max_area)) return "sensor '" + s.name + "': max_area must be > 0 m^2";
+  }
+  if (features.empty()) return "no features enabled";
+  for (std::size_t f = 0; f < features.size(); ++f) {
+    for (std::size_t g = 0; g < f; ++g) {
+      if (features[g] == features[f]) return "duplicate feature '" + features[f] + "'";
+    }
+    const std::vector<Resolved> r = resolve(features[f], sensors);
+    if (r.size() > 1) return "feature '" + features[f] + "' is ambiguous between sensors";
+    if (r.empty()) {
+      std::string keys;
+      for (const KeyDefinition& d : kKeys) keys += std::string(keys.empty() ? "" : ", ") + d.key;
+      return "unknown feature '" + features[f] + "': expected <sensor>_<key> with a configured sensor and key in {" +
+             keys + "} (discontinuity_ratio: lasers only)";
+    }
+  }
+  if (!positiveFinite(window)) return "window must be > 0 s";
+  if (min_count < 1) return "min_count must be >= 1";
+  if (!(time_reset_threshold >= 0.0) || !std::isfinite(time_reset_threshold)) {
+    return "time_reset_threshold must be >= 0 s";
+  }
+  return "";
+}
+
+FeatureExtractor::FeatureExtractor(const Params& params) : params_(params) {
+  error_ = params_.validate();
+  ok_ = error_.empty();
+  counters_.sensors.assign(params_.sensors.size(), SensorCounters());
+  state_.assign(params_.sensors.size(), SensorState());
+  if (!ok_) return;
+
+  WindowedStatistic::Params wp;
+  wp.window = params_.window;
+  wp.min_count = params_.min_count;
+  for (const std::string& name : params_.features) {
+    const Resolved r = resolve(name, params_.sensors).front();
+    const SensorConfig& s = params_.sensors[r.sensor];
+    SensorState& st = state_[r.sensor];
+    auto it = std::find(st.scalars.begin(), st.scalars.end(), r.def->scalar);
+    int window = static_cast<int>(it - st.scalars.begin());
+    if (it == st.scalars.end()) {
+      st.scalars.push_back(r.def->scalar);
+      st.windows.emplace_back(wp);
+    }
+    FeatureInfo info;
+    info.name = name;
+    info.unit = r.def->unit;
+    info.sensor = s.name;
+    info.key = r.def->key;
+    info.description = r.def->description;
+    info.lower = 0.0;
+    info.upper = upperBound(r.def->bound, s);
+    features_.push_back(info);
+    bindings_.push_back({r.sensor, window, r.def->statistic});
+  }
+}
+
+FeatureExtractor::FeatureExtractor() : FeatureExtractor(Params()) {}
+
+std::vector<std::string> FeatureExtractor::availableKeys(SensorKind kind) {
+  std::vector<std::string> keys;
+  for (const KeyDefinition& d : kKeys) {
+    if (kind == SensorKind::kLaser ? d.laser : d.sonar) keys.push_back(d.key);
+  }
+  return keys;
+}
+
+std::vector<std::string> FeatureExtractor::featureNames() const {
+  std::vector<std::string> names;
+  for (const FeatureInfo& f : features_) names.push_back(f.name);
+  return names;
+}
+
+std::vector<std::string> FeatureExtractor::featureUnits() const {
+  std::vector<std::string> units;
+  for (const FeatureInfo& f : features_) units.push_back(f.unit);
+  return units;
+}
+
+std::pair<Eigen::VectorXd, Eigen::VectorXd> FeatureExtractor::featureBounds() const {
+  Eigen::VectorXd lo(features_.size()), hi(features_.size());
+  for (std::size_t f = 0; f < features_.size(); ++f) {
+    lo[static_cast<Eigen::Index>(f)] = features_[f].lower;
+    hi[static_cast<Eigen::Index>(f)] = features_[f].upper;
+  }
+  return {lo, hi};
+}
+
+int FeatureExtractor::sensorIndex(const std::string& name) const {
+  for (std::size_t i = 0; i < params_.sensors.size(); ++i) {
+    if (params_.sensors[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+AddStatus FeatureExtractor::addLaser(const std::string& sensor, double stamp, const LaserFreeArea& reading) {
+  return add(sensor, SensorKind::kLaser, stamp, reading);
+}
+
+AddStatus FeatureExtractor::addSonar(const std::string& sensor, double stamp, const SonarFreeArea& reading) {
+  return add(sensor, SensorKind::kSonar, stamp, reading);
+}
+
+AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, double stamp,
+                                const FreeAreaReading& reading) {
+  const int i = sensorIndex(sensor);
+  if (i < 0) {
+    ++counters_.unknown_sensor;
+    return AddStatus::kUnknownSensor;
+  }
+  SensorCounters& c = counters_.sensors[i];
+  ++c.messages;
+  if (params_.sensors[i].kind != kind) {
+    ++c.wrong_kind;
+    return AddStatus::kWrongKind;
+  }
+  if (!std::isfinite(stamp)) {
+    ++c.bad_stamp;
+    return AddStatus::kBadStamp;
+  }
+  AddStatus status = AddStatus::kAdded;
+  if (state_[i].seen) {
+    const double last = state_[i].last_stamp;
+    if (stamp == last) {
+      ++c.duplicate;
+      return AddStatus::kDuplicate;
+    }
+    if (stamp < last) {
+      if (last - stamp <= params_.time_reset_threshold) {
+        ++c.out_of_order;
+        return AddStatus::kOutOfOrder;
+      }
+      // Time went back (bag loop, simulator restart): every window is from another timeline.
+      reset();
+      ++c.time_resets;
+      ++counters_.time_resets;
+      status = AddStatus::kTimeReset;
+    }
+  }
+  SensorState& st = state_[i];
+  c.ranges += reading.counts;
+  st.seen = true;
+  st.last_stamp = stamp;
+  st.last_usable = reading.usable;
+  if (!reading.usable) {
+    ++c.unusable;
+    return status == AddStatus::kTimeReset ? status : AddStatus::kUnusable;
+  }
+  ++c.usable;
+  st.last_usable_stamp = stamp;
+  for (std::size_t w = 0; w < st.windows.size(); ++w) st.windows[w].add(stamp, scalarOf(reading, st.scalars[w]));
+  return status;
+}
+
+Observation FeatureExtractor::observe(double stamp) const {
+  Observation obs;
+  obs.stamp = stamp;
+  obs.names = featureNames();
+  obs.units = featureUnits();
+  const Eigen::Index m = static_cast<Eigen::Index>(features_.size());
+  obs.values = Eigen::VectorXd::Constant(m, std::numeric_limits<double>::quiet_NaN());
+  obs.missing.assign(features_.size(), true);
+  obs.sensor_status.assign(params_.sensors.size(), SensorStatus::kNeverSeen);
+  obs.newest_reading_stamp = -std::numeric_limits<double>::infinity();
+
+  for (std::size_t i = 0; i < params_.sensors.size(); ++i) {
+    const SensorState& st = state_[i];
+    SensorStatus s;
+    if (!st.seen) {
+      s = SensorStatus::kNeverSeen;
+    } else if (!std::isfinite(stamp) || stamp - st.last_stamp > params_.sensors[i].timeout) {
+      s = SensorStatus::kTimedOut;
+    } else if (!st.last_usable) {
+      s = SensorStatus::kUnusable;
+    } else if (!st.windows.empty() && !st.windows.front().ready(stamp)) {
+      s = SensorStatus::kTooFewSamples;
+    } else {
+      s = SensorStatus::kOk;
+    }
+    obs.sensor_status[i] = s;
+  }
+
+  for (std::size_t f = 0; f < features_.size(); ++f) {
+    const Binding& b = bindings_[f];
+    if (obs.sensor_status[b.sensor] != SensorStatus::kOk) continue;
+    const SensorState& st = state_[b.sensor];
+    const WindowedStatistic::Moments mo = st.windows[b.window].moments(stamp);
+    const double v = b.statistic == kMean ? mo.mean : mo.variance;
+    if (!std::isfinite(v)) continue;  // cannot happen with finite readings; stay missing rather than NaN-poison
+    obs.values[static_cast<Eigen::Index>(f)] = v;
+    obs.missing[f] = false;
+    obs.newest_reading_stamp = std::max(obs.newest_reading_stamp, std::min(stamp, st.last_usable_stamp));
+  }
+  if (!std::isfinite(obs.newest_reading_stamp)) obs.newest_reading_stamp = stamp;
+  return obs;
+}
+
+void FeatureExtractor::reset() {
+  for (SensorState& st : state_) {
+    st.seen = false;
+    st.last_stamp = 0.0;
+    st.last_usable = false;
+    st.last_usable_stamp = 0.0;
+    for (WindowedStatistic& w : st.windows) w.clear();
+  }
+}
+
+}  // namespace core
+}  // namespace topo_em

@@ -1,0 +1,169 @@
+#include "topo_em/ros/conversions.h"
+
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+
+namespace topo_em {
+
+ros::Time toRosTime(double seconds) {
+  // ros::Time holds uint32 seconds; anything outside throws std::runtime_error.
+  if (!std::isfinite(seconds) || seconds < 0.0 || seconds > 4294967295.0) return ros::Time(0);
+  return ros::Time(seconds);
+}
+
+TopoMap toMsg(const core::TopoMap& map) {
+  TopoMap msg;
+  msg.header.stamp = toRosTime(map.stamp);
+  msg.feature_names = map.feature_names;
+  msg.feature_units = map.feature_units;
+  const int m = map.numFeatures();
+  msg.states.reserve(map.states.size());
+  for (const core::MapState& s : map.states) {
+    TopoState st;
+    st.id = s.id;
+    st.weight = s.weight;
+    st.mean.assign(s.mean.data(), s.mean.data() + s.mean.size());
+    st.covariance.resize(static_cast<std::size_t>(m) * m);
+    for (int r = 0; r < s.covariance.rows(); ++r)
+      for (int c = 0; c < s.covariance.cols(); ++c) st.covariance[r * m + c] = s.covariance(r, c);
+    st.observation_count = s.observation_count;
+    st.entropy = s.entropy;
+    msg.states.push_back(std::move(st));
+  }
+  const Eigen::Index n = map.transitions.rows();
+  msg.transitions.resize(static_cast<std::size_t>(n * map.transitions.cols()));
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < map.transitions.cols(); ++j)
+      msg.transitions[i * map.transitions.cols() + j] = map.transitions(i, j);
+  msg.observations_used = static_cast<uint32_t>(map.report.observations_used);
+  msg.em_iterations = static_cast<uint32_t>(std::max(0, map.report.em_iterations));
+  msg.log_likelihood = std::isfinite(map.report.log_likelihood) ? map.report.log_likelihood : 0.0;
+  msg.delta = std::isfinite(map.report.delta) ? map.report.delta : 0.0;
+  msg.converged = map.report.converged;
+  msg.entropy_mode = map.entropy_mode;
+  return msg;
+}
+
+bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error) {
+  auto fail = [error](const std::string& what) {
+    if (error) *error = what;
+    return false;
+  };
+  core::TopoMap out;
+  out.feature_names = msg.feature_names;
+  out.feature_units = msg.feature_units;
+  const std::size_t m = msg.feature_names.size();
+  for (const TopoState& st : msg.states) {
+    if (st.mean.size() != m || st.covariance.size() != m * m)
+      return fail("state " + std::to_string(st.id) + " has " + std::to_string(st.mean.size()) + " mean and " +
+                  std::to_string(st.covariance.size()) + " covariance values for " + std::to_string(m) + " features");
+    core::MapState s;
+    s.id = st.id;
+    s.weight = st.weight;
+    s.mean = Eigen::Map<const Eigen::VectorXd>(st.mean.data(), static_cast<Eigen::Index>(m));
+    s.covariance = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        st.covariance.data(), static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
+    s.observation_count = st.observation_count;
+    s.entropy = st.entropy;
+    out.states.push_back(std::move(s));
+  }
+  const std::size_t n = msg.states.size();
+  if (!msg.transitions.empty()) {
+    if (msg.transitions.size() != n * n)
+      return fail(std::to_string(msg.transitions.size()) + " transition values for " + std::to_string(n) + " states");
+    out.transitions = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        msg.transitions.data(), static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+  }
+  out.report.observations_used = msg.observations_used;
+  out.report.em_iterations = static_cast<int>(msg.em_iterations);
+  out.report.log_likelihood = msg.log_likelihood;
+  out.report.delta = msg.delta;
+  out.report.converged = msg.converged;
+  out.entropy_mode = msg.entropy_mode;
+  out.stamp = msg.header.stamp.toSec();
+  const std::string problem = out.validate();
+  if (!problem.empty()) return fail(problem);
+  *map = std::move(out);
+  return true;
+}
+
+Observation toObservationMsg(const std_msgs::Header& header, const FeatureSet& features,
+                             const Eigen::VectorXd& values) {
+  auto finiteOr0 = [](const Eigen::VectorXd& v, std::size_t k) {
+    const Eigen::Index i = static_cast<Eigen::Index>(k);
+    return i < v.size() && std::isfinite(v[i]) ? v[i] : 0.0;
+  };
+  Observation msg;
+  msg.header = header;
+  msg.features.resize(features.size());
+  for (std::size_t k = 0; k < features.size(); ++k) {
+    Feature& f = msg.features[k];
+    f.name = features.names[k];
+    f.unit = k < features.units.size() ? features.units[k] : std::string();
+    const Eigen::Index i = static_cast<Eigen::Index>(k);
+    f.missing = !(i < values.size() && std::isfinite(values[i]));
+    f.value = finiteOr0(values, k);
+    f.lower = finiteOr0(features.lower, k);
+    f.upper = finiteOr0(features.upper, k);
+  }
+  return msg;
+}
+
+FeatureSet featureSet(const Observation& msg) {
+  FeatureSet set;
+  const Eigen::Index m = static_cast<Eigen::Index>(msg.features.size());
+  set.lower.resize(m);
+  set.upper.resize(m);
+  for (Eigen::Index k = 0; k < m; ++k) {
+    const Feature& f = msg.features[static_cast<std::size_t>(k)];
+    set.names.push_back(f.name);
+    set.units.push_back(f.unit);
+    set.lower[k] = f.lower;
+    set.upper[k] = f.upper;
+  }
+  return set;
+}
+
+ObservationMatch observationToVector(const Observation& msg, const std::vector<std::string>& feature_names,
+                                     Eigen::VectorXd* values) {
+  ObservationMatch match;
+  std::unordered_map<std::string, std::size_t> index;
+  for (std::size_t k = 0; k < feature_names.size(); ++k) index.emplace(feature_names[k], k);
+  values->setConstant(static_cast<Eigen::Index>(feature_names.size()), std::numeric_limits<double>::quiet_NaN());
+  std::vector<bool> seen(feature_names.size(), false);
+  for (const Feature& f : msg.features) {
+    const auto it = index.find(f.name);
+    if (it == index.end()) {
+      match.unknown.push_back(f.name);
+      continue;
+    }
+    seen[it->second] = true;
+    if (f.missing) continue;
+    if (!std::isfinite(f.value)) {
+      ++match.non_finite;
+      continue;
+    }
+    (*values)[static_cast<Eigen::Index>(it->second)] = f.value;
+    ++match.observed;
+  }
+  for (bool s : seen) match.absent += s ? 0 : 1;
+  return match;
+}
+
+State toStateMsg(const std_msgs::Header& header, const core::HmmUpdate& update, const core::HmmModel& model,
+                 const ros::Time& map_stamp) {
+  State msg;
+  msg.header = header;
+  msg.map_stamp = map_stamp;
+  msg.observed_features = static_cast<uint32_t>(std::max(0, update.observed_features));
+  msg.log_likelihood = std::isfinite(update.log_predictive) ? update.log_predictive : -std::numeric_limits<double>::max();
+  if (update.belief.size() == 0 || update.belief.size() != model.numStates()) return msg;
+  msg.state_ids = model.ids;
+  msg.belief.assign(update.belief.data(), update.belief.data() + update.belief.size());
+  msg.state_id = update.best_id;
+  msg.probability = update.best_probability;
+  return msg;
+}
+
+}  // namespace topo_em

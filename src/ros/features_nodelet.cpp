@@ -1,0 +1,333 @@
+// Features: LaserScan and sonar rings (Range / PointCloud / PointCloud2) -> Observation.
+// Converts each message into the core's per-reading free area (core/free_area.h), feeds the
+// windowed feature registry (core/features.h) and publishes its observation.
+#include <cmath>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/ros.h>
+#include <sensor_msgs/LaserScan.h>
+#include <sensor_msgs/PointCloud.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <sensor_msgs/Range.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <tf2/LinearMath/Transform.h>
+#include <tf2_geometry_msgs/tf2_geometry_msgs.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <topo_em/Observation.h>
+
+#include "topo_em/core/features.h"
+#include "topo_em/core/free_area.h"
+#include "topo_em/ros/conversions.h"
+#include "topo_em/ros/params.h"
+
+namespace topo_em {
+
+class FeaturesNodelet : public nodelet::Nodelet {
+ private:
+  // One configured sensor and its ROS-side state.
+  struct Sensor {
+    SensorInput input;
+    core::LaserFreeAreaCalculator laser;
+    core::SonarFreeAreaCalculator sonar;
+    std::map<std::string, std::size_t> transducer_by_frame;  // Range: frame_id -> transducer
+    std::vector<double> sweep;        // Range: latest range per transducer in the current sweep
+    std::vector<bool> sweep_seen;
+    double sweep_stamp = 0.0;
+    ros::Subscriber sub;
+    std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, tf_failures = 0;
+  };
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    std::string error;
+    FeaturesConfig config;
+    if (!readParams(pnh, &config, &error)) {
+      NODELET_FATAL("%s; the features nodelet does not start", error.c_str());
+      return;
+    }
+    extractor_ = std::make_unique<core::FeatureExtractor>(config.extractor);
+    if (!extractor_->ok()) {
+      NODELET_FATAL("bad feature configuration: %s; the features nodelet does not start", extractor_->error().c_str());
+      extractor_.reset();
+      return;
+    }
+    base_frame_ = config.base_frame;
+    publish_on_ = config.publish_on;
+    const auto bounds = extractor_->featureBounds();
+    features_ = FeatureSet{extractor_->featureNames(), extractor_->featureUnits(), bounds.first, bounds.second};
+
+    tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
+    tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_, nh);
+    observation_pub_ = nh.advertise<Observation>("observation", 100);
+
+    sensors_.resize(config.inputs.size());
+    for (std::size_t k = 0; k < config.inputs.size(); ++k) {
+      Sensor& s = sensors_[k];
+      s.input = config.inputs[k];
+      s.laser = core::LaserFreeAreaCalculator(s.input.laser);
+      s.sonar = core::SonarFreeAreaCalculator(s.input.sonar);
+      const std::size_t n = s.input.sonar.transducers.size();
+      for (std::size_t t = 0; t < n; ++t) s.transducer_by_frame[s.input.transducer_frames[t]] = t;
+      s.sweep.assign(n, -std::numeric_limits<double>::infinity());
+      s.sweep_seen.assign(n, false);
+      const std::string& topic = s.input.topic;
+      switch (s.input.type) {
+        case SensorInput::kLaserScan:
+          s.sub = nh.subscribe<sensor_msgs::LaserScan>(topic, 50, [this, k](const sensor_msgs::LaserScan::ConstPtr& m) { onLaser(k, *m); });
+          break;
+        case SensorInput::kSonarRange:
+          s.sub = nh.subscribe<sensor_msgs::Range>(topic, 200, [this, k](const sensor_msgs::Range::ConstPtr& m) { onRange(k, *m); });
+          break;
+        case SensorInput::kSonarPointCloud:
+          s.sub = nh.subscribe<sensor_msgs::PointCloud>(topic, 50, [this, k](const sensor_msgs::PointCloud::ConstPtr& m) { onCloud(k, *m); });
+          break;
+        case SensorInput::kSonarPointCloud2:
+          s.sub = nh.subscribe<sensor_msgs::PointCloud2>(topic, 50, [this, k](const sensor_msgs::PointCloud2::ConstPtr& m) { onCloud2(k, *m); });
+          break;
+      }
+      NODELET_INFO("sensor '%s' (%s) on %s", s.input.name.c_str(), toString(s.input.type), nh.resolveName(topic).c_str());
+    }
+    if (config.publish_rate > 0.0)
+      timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
+
+    diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
+    diagnostics_->setHardwareID("none");
+    diagnostics_->add("features", this, &FeaturesNodelet::diagnose);
+    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->update(); });
+    started_ = ros::WallTime::now();
+  }
+
+  void onLaser(std::size_t k, const sensor_msgs::LaserScan& msg) {
+    try {
+      std::lock_guard<std::mutex> lock(mutex_);
+      Sensor& s = sensors_[k];
+      const core::ScanGeometryStatus geometry =
+          core::checkScanGeometry(msg.angle_min, msg.angle_max, msg.angle_increment, msg.ranges.size());
+      if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement) {
+        ++s.geometry_errors;
+        NODELET_WARN_THROTTLE(5.0, "%s: scan rejected (%s: %zu beams, angles %.4f..%.4f step %.6f) [%zu so far]",
+                              s.input.name.c_str(), core::toString(geometry), msg.ranges.size(), msg.angle_min,
+                              msg.angle_max, msg.angle_increment, s.geometry_errors);
+      }
+      core::LaserScanView view;
+      view.angle_min = msg.angle_min;
+      view.angle_increment = msg.angle_increment;
+      view.range_min = msg.range_min;
+      view.range_max = msg.range_max;
+      view.ranges = msg.ranges.data();
+      view.size = geometry == core::ScanGeometryStatus::kInconsistentSize || geometry == core::ScanGeometryStatus::kFieldOfViewTooLarge
+                      ? 0 : msg.ranges.size();
+      add(k, msg.header.stamp, s.laser.compute(view));
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "LaserScan callback: %s", e.what());
+    }
+  }
+
+  void onRange(std::size_t k, const sensor_msgs::Range& msg) {
+    try {
+      std::lock_guard<std::mutex> lock(mutex_);
+      Sensor& s = sensors_[k];
+      const auto it = s.transducer_by_frame.find(msg.header.frame_id);
+      if (it == s.transducer_by_frame.end()) {
+        ++s.unknown_frames;
+        NODELET_WARN_THROTTLE(10.0, "%s: Range from unknown frame '%s' ignored (configure it in transducers) [%zu]",
+                              s.input.name.c_str(), msg.header.frame_id.c_str(), s.unknown_frames);
+        return;
+      }
+      // A ring reading is one sweep: complete when every transducer reported, or when one
+      // reports again (a transducer that stayed silent then adds no free area).
+      if (s.sweep_seen[it->second]) flushSweep(k);
+      double r = msg.range;
+      if (std::isfinite(r) && r >= msg.max_range) r = std::numeric_limits<double>::infinity();  // no echo
+      s.sweep[it->second] = r;
+      s.sweep_seen[it->second] = true;
+      s.sweep_stamp = std::max(s.sweep_stamp, msg.header.stamp.toSec());
+      bool complete = true;
+      for (bool seen : s.sweep_seen) complete = complete && seen;
+      if (complete) flushSweep(k);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "Range callback: %s", e.what());
+    }
+  }
+
+  // Caller holds mutex_.
+  void flushSweep(std::size_t k) {
+    Sensor& s = sensors_[k];
+    const core::SonarFreeArea reading = s.sonar.compute(s.sweep);
+    const double stamp = s.sweep_stamp;
+    std::fill(s.sweep.begin(), s.sweep.end(), -std::numeric_limits<double>::infinity());
+    std::fill(s.sweep_seen.begin(), s.sweep_seen.end(), false);
+    s.sweep_stamp = 0.0;
+    add(k, toRosTime(stamp), reading);
+  }
+
+  // Points of a cloud in the base frame; false (counted) when tf has no transform yet.
+  bool toBase(Sensor& s, const std_msgs::Header& header, std::vector<core::Point2>* points) {
+    if (header.frame_id.empty() || header.frame_id == base_frame_) return true;
+    geometry_msgs::TransformStamped t;
+    try {
+      t = tf_buffer_->lookupTransform(base_frame_, header.frame_id, header.stamp, ros::Duration(0));
+    } catch (const tf2::TransformException& e) {
+      ++s.tf_failures;
+      NODELET_WARN_THROTTLE(5.0, "%s: no transform %s <- %s at %.3f (%s): reading dropped [%zu]", s.input.name.c_str(),
+                            base_frame_.c_str(), header.frame_id.c_str(), header.stamp.toSec(), e.what(), s.tf_failures);
+      return false;
+    }
+    tf2::Transform tf;
+    tf2::fromMsg(t.transform, tf);
+    for (core::Point2& p : *points) {
+      const tf2::Vector3 q = tf * tf2::Vector3(p.x, p.y, 0.0);
+      p.x = q.x();
+      p.y = q.y();
+    }
+    return true;
+  }
+
+  void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {
+    try {
+      std::vector<core::Point2> points;
+      points.reserve(msg.points.size());
+      for (const auto& p : msg.points) points.push_back({p.x, p.y});
+      onPoints(k, msg.header, &points);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "PointCloud callback: %s", e.what());
+    }
+  }
+
+  void onCloud2(std::size_t k, const sensor_msgs::PointCloud2& msg) {
+    try {
+      std::vector<core::Point2> points;
+      bool has_xy = false;
+      for (const auto& f : msg.fields) has_xy = has_xy || f.name == "x";
+      if (has_xy && msg.width * msg.height > 0 && msg.data.size() >= static_cast<std::size_t>(msg.row_step) * msg.height) {
+        points.reserve(msg.width * msg.height);
+        for (sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"); x != x.end(); ++x, ++y)
+          points.push_back({*x, *y});
+      }
+      onPoints(k, msg.header, &points);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "PointCloud2 callback: %s", e.what());
+    }
+  }
+
+  void onPoints(std::size_t k, const std_msgs::Header& header, std::vector<core::Point2>* points) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Sensor& s = sensors_[k];
+    if (points->empty()) {
+      ++s.empty_clouds;
+      NODELET_WARN_THROTTLE(10.0, "%s: sonar cloud with no points: no reading [%zu]", s.input.name.c_str(), s.empty_clouds);
+    }
+    if (!toBase(s, header, points)) return;
+    const core::SonarAssignment echoes = s.sonar.assignEchoes(*points);
+    add(k, header.stamp, s.sonar.compute(echoes.ranges));
+  }
+
+  // Caller holds mutex_.
+  void add(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading) {
+    Sensor& s = sensors_[k];
+    const core::AddStatus status = s.input.kind == core::SensorKind::kLaser
+                                       ? extractor_->addLaser(s.input.name, stamp.toSec(), reading)
+                                       : extractor_->addSonar(s.input.name, stamp.toSec(), reading);
+    switch (status) {
+      case core::AddStatus::kTimeReset:
+        NODELET_WARN("%s: time went back to %.3f: feature windows reset", s.input.name.c_str(), stamp.toSec());
+        break;
+      case core::AddStatus::kDuplicate:
+      case core::AddStatus::kOutOfOrder:
+      case core::AddStatus::kBadStamp:
+        NODELET_WARN_THROTTLE(10.0, "%s: message ignored (%s stamp %.6f)", s.input.name.c_str(), core::toString(status),
+                              stamp.toSec());
+        return;
+      default:
+        break;
+    }
+    if (s.input.name == publish_on_) publish(stamp);
+    newest_ = std::max(newest_, stamp);
+  }
+
+  void publishNewest() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!newest_.isZero()) publish(newest_);
+  }
+
+  // Caller holds mutex_.
+  void publish(const ros::Time& stamp) {
+    const core::Observation o = extractor_->observe(stamp.toSec());
+    std_msgs::Header header;
+    header.stamp = stamp;
+    header.frame_id = base_frame_;
+    observation_pub_.publish(toObservationMsg(header, features_, o.values));
+    ++published_;
+    if (o.allMissing()) ++published_all_missing_;
+  }
+
+  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!extractor_) {
+      status.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "not started: bad configuration");
+      return;
+    }
+    const core::Observation o = extractor_->observe(newest_.toSec());
+    const core::ExtractorCounters& c = extractor_->counters();
+    const double elapsed = std::max(1e-9, (ros::WallTime::now() - started_).toSec());
+    bool all_ok = true;
+    for (std::size_t k = 0; k < sensors_.size(); ++k) {
+      const Sensor& s = sensors_[k];
+      const int idx = extractor_->sensorIndex(s.input.name);
+      if (idx < 0) continue;
+      const core::SensorCounters& sc = c.sensors[static_cast<std::size_t>(idx)];
+      const std::string p = s.input.name + ": ";
+      all_ok = all_ok && o.sensor_status[static_cast<std::size_t>(idx)] == core::SensorStatus::kOk;
+      status.add(p + "status", core::toString(o.sensor_status[static_cast<std::size_t>(idx)]));
+      status.add(p + "messages", sc.messages);
+      status.add(p + "input rate [Hz, wall]", static_cast<double>(sc.messages) / elapsed);
+      status.add(p + "unusable readings", sc.unusable);
+      status.add(p + "duplicate stamps", sc.duplicate);
+      status.add(p + "out-of-order stamps", sc.out_of_order);
+      status.add(p + "time resets", sc.time_resets);
+      status.add(p + "NaN readings", sc.ranges.nan);
+      status.add(p + "+Inf readings", sc.ranges.pos_inf);
+      status.add(p + "-Inf readings", sc.ranges.neg_inf);
+      status.add(p + "below range_min", sc.ranges.below_min);
+      status.add(p + "above range_max", sc.ranges.above_max);
+      status.add(p + "bad scan geometry", s.geometry_errors);
+      status.add(p + "unknown frame ids", s.unknown_frames);
+      status.add(p + "empty clouds", s.empty_clouds);
+      status.add(p + "tf failures", s.tf_failures);
+    }
+    status.add("observations published", published_);
+    status.add("observations with every feature missing", published_all_missing_);
+    status.summary(all_ok ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN,
+                   all_ok ? "all sensors reporting" : "some features missing (see sensor status)");
+  }
+
+  std::mutex mutex_;
+  std::unique_ptr<core::FeatureExtractor> extractor_;
+  std::vector<Sensor> sensors_;
+  FeatureSet features_;
+  std::string base_frame_, publish_on_;
+  ros::Time newest_;
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  ros::Publisher observation_pub_;
+  ros::Timer timer_;
+  std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  ros::WallTimer diagnostics_timer_;
+  ros::WallTime started_;
+  std::size_t published_ = 0, published_all_missing_ = 0;
+};
+
+}  // namespace topo_em
+
+PLUGINLIB_EXPORT_CLASS(topo_em::FeaturesNodelet, nodelet::Nodelet)

@@ -1,0 +1,381 @@
+// Mapper: Observation -> latched TopoMap, by the online dynamic EM of core/online_mapper.h.
+// The subscriber only queues observations; a worker thread owns the mapper, feeds it and
+// re-fits it every ~refit_period_observations observations or ~refit_period seconds of
+// sensor time, so a slow re-fit never drops or delays an observation.
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <dynamic_reconfigure/server.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/ros.h>
+
+#include <topo_em/LoadMap.h>
+#include <topo_em/MapperConfig.h>
+#include <topo_em/Observation.h>
+#include <topo_em/SaveMap.h>
+#include <topo_em/TopoMap.h>
+
+#include "topo_em/core/online_mapper.h"
+#include "topo_em/io/map_file.h"
+#include "topo_em/ros/conversions.h"
+#include "topo_em/ros/params.h"
+
+namespace topo_em {
+
+class MapperNodelet : public nodelet::Nodelet {
+ public:
+  ~MapperNodelet() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    if (worker_.joinable()) worker_.join();
+    if (save_on_shutdown_ && mapper_ && mapper_->hasMap()) {
+      std::string error;
+      if (!io::saveMap(mapper_->map(), map_file_, &error)) ROS_ERROR("mapper: map not saved on shutdown: %s", error.c_str());
+    }
+  }
+
+ private:
+  struct Queued {
+    Eigen::VectorXd values;
+    double stamp;
+  };
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    std::string error;
+    int queue_size = 1000;
+    if (!readParams(pnh, &params_.dynamic_em, &error) || !readParams(pnh, &params_.transitions, &error) ||
+        !readParam(pnh, "max_gap", &params_.max_gap, &error) ||
+        !readParam(pnh, "refit_period_observations", &refit_period_observations_, &error) ||
+        !readParam(pnh, "refit_period", &refit_period_, &error) ||
+        !readParam(pnh, "features", &configured_features_, &error) ||
+        !readParam(pnh, "feature_lower", &lower_override_, &error) ||
+        !readParam(pnh, "feature_upper", &upper_override_, &error) ||
+        !readParam(pnh, "map_file", &map_file_, &error) ||
+        !readParam(pnh, "load_map_on_start", &load_on_start_, &error) ||
+        !readParam(pnh, "save_map_on_shutdown", &save_on_shutdown_, &error) ||
+        !readParam(pnh, "queue_size", &queue_size, &error)) {
+      NODELET_FATAL("%s; the mapper does not start", error.c_str());
+      return;
+    }
+    if (refit_period_observations_ < 1 || !(refit_period_ >= 0.0)) {
+      NODELET_FATAL("~refit_period_observations must be >= 1 and ~refit_period >= 0; the mapper does not start");
+      return;
+    }
+    map_pub_ = nh.advertise<TopoMap>("topo_map", 1, /*latch=*/true);
+    observation_sub_ = nh.subscribe("observation", queue_size, &MapperNodelet::onObservation, this);
+    save_srv_ = pnh.advertiseService("save_map", &MapperNodelet::onSave, this);
+    load_srv_ = pnh.advertiseService("load_map", &MapperNodelet::onLoad, this);
+
+    reconfigure_ = std::make_unique<dynamic_reconfigure::Server<MapperConfig>>(reconfigure_mutex_, pnh);
+    MapperConfig config;  // the parameter server's values (read above) are the starting point
+    config.entropy_threshold = params_.dynamic_em.entropy_threshold;
+    config.em_delta_threshold = params_.dynamic_em.em.delta_threshold;
+    config.refit_period_observations = refit_period_observations_;
+    config.refit_period = refit_period_;
+    reconfigure_->updateConfig(config);
+    reconfigure_->setCallback([this](MapperConfig& c, uint32_t level) { onReconfigure(c, level); });
+
+    diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
+    diagnostics_->setHardwareID("none");
+    diagnostics_->add("mapper", this, &MapperNodelet::diagnose);
+    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+      diagnostics_->update();
+    });
+    worker_ = std::thread(&MapperNodelet::work, this);
+  }
+
+  void onReconfigure(MapperConfig& config, uint32_t /*level*/) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    pending_params_ = params_;
+    pending_params_.dynamic_em.entropy_threshold = config.entropy_threshold;
+    pending_params_.dynamic_em.em.delta_threshold = config.em_delta_threshold;
+    const std::string problem = pending_params_.dynamic_em.em.validate();
+    if (!problem.empty()) {
+      NODELET_WARN("reconfigure refused: %s", problem.c_str());
+      return;
+    }
+    params_changed_ = true;
+    refit_period_observations_ = std::max(1, config.refit_period_observations);
+    refit_period_ = std::max(0.0, config.refit_period);
+  }
+
+  void onObservation(const Observation::ConstPtr& msg) {
+    try {
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++observations_;
+      if (features_.size() == 0) {
+        std::string error;
+        if (!initialiseFeatures(*msg, &error)) {
+          ++observations_rejected_;
+          NODELET_WARN_THROTTLE(5.0, "cannot start mapping: %s", error.c_str());
+          return;
+        }
+      }
+      Queued q;
+      const ObservationMatch match = observationToVector(*msg, features_.names, &q.values);
+      if (!match.unknown.empty()) {
+        ++observations_with_unknown_features_;
+        NODELET_WARN_THROTTLE(10.0, "observation carries %zu feature(s) the map does not have (first: %s): ignored; "
+                              "restart the mapper to map with a new feature set", match.unknown.size(),
+                              match.unknown.front().c_str());
+      }
+      q.stamp = msg->header.stamp.toSec();
+      if (queue_.size() >= kMaxQueued) {
+        queue_.pop_front();
+        ++observations_overflowed_;
+        NODELET_WARN_THROTTLE(5.0, "mapper worker is behind: oldest queued observation dropped [%zu]",
+                              observations_overflowed_);
+      }
+      queue_.push_back(std::move(q));
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "Observation callback: %s", e.what());
+      return;
+    }
+    wake_.notify_one();
+  }
+
+  // Caller holds mutex_. The first observation fixes the feature set (or ~features does).
+  bool initialiseFeatures(const Observation& msg, std::string* error) {
+    FeatureSet incoming = featureSet(msg);
+    FeatureSet set;
+    if (configured_features_.empty()) {
+      set = incoming;
+    } else {
+      set.names = configured_features_;
+      set.lower.resize(static_cast<Eigen::Index>(set.names.size()));
+      set.upper.resize(static_cast<Eigen::Index>(set.names.size()));
+      for (std::size_t k = 0; k < set.names.size(); ++k) {
+        std::size_t found = incoming.size();
+        for (std::size_t i = 0; i < incoming.size(); ++i)
+          if (incoming.names[i] == set.names[k]) found = i;
+        if (found == incoming.size()) {
+          *error = "configured feature '" + set.names[k] + "' is not in the observations";
+          return false;
+        }
+        set.units.push_back(incoming.units[found]);
+        set.lower[static_cast<Eigen::Index>(k)] = incoming.lower[static_cast<Eigen::Index>(found)];
+        set.upper[static_cast<Eigen::Index>(k)] = incoming.upper[static_cast<Eigen::Index>(found)];
+      }
+    }
+    if (set.size() == 0) {
+      *error = "observation has no features";
+      return false;
+    }
+    const std::size_t m = set.size();
+    if ((!lower_override_.empty() && lower_override_.size() != m) || (!upper_override_.empty() && upper_override_.size() != m)) {
+      *error = "~feature_lower/~feature_upper must have " + std::to_string(m) + " values, one per feature";
+      return false;
+    }
+    if (!lower_override_.empty()) set.lower = Eigen::Map<const Eigen::VectorXd>(lower_override_.data(), m);
+    if (!upper_override_.empty()) set.upper = Eigen::Map<const Eigen::VectorXd>(upper_override_.data(), m);
+    params_.dynamic_em.feature_lower = set.lower;
+    params_.dynamic_em.feature_upper = set.upper;
+    const std::string problem = params_.validate();
+    if (!problem.empty()) {
+      *error = problem;
+      return false;
+    }
+    features_ = set;
+    mapper_ = std::make_unique<core::OnlineMapper>(params_, set.names, set.units);
+    NODELET_INFO("mapping %zu features (first: %s)", m, set.names.front().c_str());
+    if (load_on_start_ && !map_file_.empty()) {
+      std::string message;
+      if (loadLocked(map_file_, &message)) NODELET_INFO("%s", message.c_str());
+      else NODELET_ERROR("~load_map_on_start: %s", message.c_str());
+    }
+    return true;
+  }
+
+  // Lock order: mapper_mutex_ (owner of *mapper_ while it is used) before mutex_ (queue,
+  // counters, flags). The subscriber callback takes mutex_ only, so it never waits for a re-fit.
+  void work() {
+    while (true) {
+      std::deque<Queued> batch;
+      bool rebuild = false;
+      core::OnlineMapperParams rebuild_params;
+      int period = 1;
+      double period_s = 0.0;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+        if (stop_) return;
+        batch.swap(queue_);
+        rebuild = params_changed_;
+        rebuild_params = pending_params_;
+        params_changed_ = false;
+        period = refit_period_observations_;
+        period_s = refit_period_;
+      }
+      std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
+      if (rebuild) {
+        // New thresholds: a new mapper warm-started from the current map; its store refills as data arrive.
+        auto next = std::make_unique<core::OnlineMapper>(rebuild_params, features_.names, features_.units);
+        if (mapper_->hasMap()) next->setMap(mapper_->map());
+        std::lock_guard<std::mutex> lock(mutex_);
+        params_ = rebuild_params;
+        mapper_ = std::move(next);
+      }
+      bool due = false;
+      for (const Queued& q : batch) {
+        mapper_->addObservation(q.values, q.stamp);
+        ++since_refit_;
+        if (last_refit_stamp_ < 0.0 || q.stamp < last_refit_stamp_) last_refit_stamp_ = q.stamp;
+        due = due || since_refit_ >= period || (period_s > 0.0 && q.stamp - last_refit_stamp_ >= period_s);
+      }
+      if (due) refit(batch.back().stamp);
+    }
+  }
+
+  // Caller holds mapper_mutex_.
+  void refit(double stamp) {
+    const ros::WallTime start = ros::WallTime::now();
+    const core::FitResult result = mapper_->refit();
+    const double ms = (ros::WallTime::now() - start).toSec() * 1e3;
+    since_refit_ = 0;
+    last_refit_stamp_ = stamp;
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++refits_;
+    last_refit_ms_ = ms;
+    if (!result.fitted) {
+      last_fit_message_ = result.message;
+      return;
+    }
+    last_fit_message_.clear();
+    if (result.hit_outer_cap || !result.report.converged) ++refits_unconverged_;
+    num_states_ = mapper_->map().numStates();
+    map_pub_.publish(toMsg(mapper_->map()));
+    NODELET_DEBUG("re-fit: %d states, %d EM iterations, %.1f ms", result.num_states, result.report.em_iterations, ms);
+  }
+
+  bool loadLocked(const std::string& filename, std::string* message) {
+    core::TopoMap map;
+    std::string error;
+    if (!io::loadMap(filename, &map, &error)) {
+      *message = "map not loaded, keeping the running map: " + error;
+      return false;
+    }
+    if (!io::checkCompatible(map, features_.names, &error)) {
+      *message = "map not loaded, keeping the running map: " + error;
+      return false;
+    }
+    const std::string problem = mapper_->setMap(map);
+    if (!problem.empty()) {
+      *message = "map not loaded, keeping the running map: " + problem;
+      return false;
+    }
+    num_states_ = mapper_->map().numStates();
+    map_pub_.publish(toMsg(mapper_->map()));
+    *message = "loaded " + std::to_string(map.numStates()) + " states from " + filename;
+    return true;
+  }
+
+  bool onSave(SaveMap::Request& req, SaveMap::Response& res) {
+    try {
+      const std::string filename = req.filename.empty() ? map_file_ : req.filename;
+      std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (filename.empty()) {
+        res.message = "no filename given and ~map_file is empty";
+      } else if (!mapper_ || !mapper_->hasMap()) {
+        res.message = "no map yet";
+      } else {
+        std::string error;
+        res.success = io::saveMap(mapper_->map(), filename, &error);
+        res.message = res.success ? "saved " + std::to_string(mapper_->map().numStates()) + " states to " + filename
+                                  : error;
+      }
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.message = e.what();
+    }
+    if (res.success) NODELET_INFO("save_map: %s", res.message.c_str());
+    else NODELET_WARN("save_map: %s", res.message.c_str());
+    return true;
+  }
+
+  bool onLoad(LoadMap::Request& req, LoadMap::Response& res) {
+    try {
+      const std::string filename = req.filename.empty() ? map_file_ : req.filename;
+      std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!mapper_) res.message = "the mapper has not seen an observation yet, so its feature set is unknown";
+      else res.success = loadLocked(filename, &res.message);
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.message = e.what();
+    }
+    if (res.success) NODELET_INFO("load_map: %s", res.message.c_str());
+    else NODELET_WARN("load_map: %s", res.message.c_str());
+    return true;
+  }
+
+  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!mapper_) {
+      status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "waiting for observations");
+    } else if (!last_fit_message_.empty()) {
+      status.summary(diagnostic_msgs::DiagnosticStatus::WARN, last_fit_message_);
+    } else {
+      status.summary(diagnostic_msgs::DiagnosticStatus::OK, "mapping");
+    }
+    status.add("observations", observations_);
+    status.add("observations rejected", observations_rejected_);
+    status.add("observations with unknown features", observations_with_unknown_features_);
+    status.add("observations dropped (worker behind)", observations_overflowed_);
+    status.add("queued", queue_.size());
+    status.add("refits", refits_);
+    status.add("refits not converged", refits_unconverged_);
+    status.add("last refit [ms]", last_refit_ms_);
+    status.add("states", num_states_);
+  }
+
+  static constexpr std::size_t kMaxQueued = 100000;
+
+  std::mutex mapper_mutex_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::thread worker_;
+  bool stop_ = false;
+  std::deque<Queued> queue_;
+  core::OnlineMapperParams params_, pending_params_;
+  bool params_changed_ = false;
+  std::unique_ptr<core::OnlineMapper> mapper_;
+  FeatureSet features_;
+  std::vector<std::string> configured_features_;
+  std::vector<double> lower_override_, upper_override_;
+  int refit_period_observations_ = 50;
+  double refit_period_ = 0.0;
+  int since_refit_ = 0;  // worker only
+  int num_states_ = 0;
+  double last_refit_stamp_ = -1.0;
+  std::string map_file_;
+  bool load_on_start_ = false, save_on_shutdown_ = false;
+  std::string last_fit_message_;
+  double last_refit_ms_ = 0.0;
+  std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;
+  std::size_t observations_overflowed_ = 0, refits_ = 0, refits_unconverged_ = 0;
+
+  ros::Publisher map_pub_;
+  ros::Subscriber observation_sub_;
+  ros::ServiceServer save_srv_, load_srv_;
+  boost::recursive_mutex reconfigure_mutex_;
+  std::unique_ptr<dynamic_reconfigure::Server<MapperConfig>> reconfigure_;
+  std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  ros::WallTimer diagnostics_timer_;
+};
+
+}  // namespace topo_em
+
+PLUGINLIB_EXPORT_CLASS(topo_em::MapperNodelet, nodelet::Nodelet)

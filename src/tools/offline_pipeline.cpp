@@ -1,0 +1,1100 @@
+#include "topo_em/tools/offline_pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <utility>
+
+#include <yaml-cpp/yaml.h>
+
+namespace topo_em {
+namespace tools {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// YAML scalars typed the way rosparam types them. rosparam loads files with PyYAML, which
+// resolves plain scalars by the YAML 1.1 rules below (resolver.py); the nodelets then see
+// XmlRpc ints, doubles, bools and strings. Quoted scalars are strings.
+
+enum class Kind { kNull, kBool, kInt, kDouble, kString, kList, kMap, kUnsupported };
+
+const char* kindName(Kind k) {
+  switch (k) {
+    case Kind::kNull: return "null";
+    case Kind::kBool: return "bool";
+    case Kind::kInt: return "int";
+    case Kind::kDouble: return "double";
+    case Kind::kString: return "string";
+    case Kind::kList: return "list";
+    case Kind::kMap: return "dictionary";
+    case Kind::kUnsupported: return "rosparam deg()/rad() expression (not supported offline: write radians)";
+  }
+  return "unknown";
+}
+
+struct Scalar {
+  Kind kind = Kind::kNull;
+  bool b = false;
+  long long i = 0;
+  double d = 0.0;
+  std::string s;
+};
+
+std::string withoutUnderscores(const std::string& s) {
+  std::string out;
+  for (char c : s)
+    if (c != '_') out.push_back(c);
+  return out;
+}
+
+// "1:20:30" -> 1*3600 + 20*60 + 30 (YAML 1.1 sexagesimal); the last part may carry a fraction.
+double sexagesimal(const std::string& text) {
+  double value = 0.0;
+  std::stringstream ss(text);
+  std::string part;
+  while (std::getline(ss, part, ':')) value = value * 60.0 + std::strtod(part.c_str(), nullptr);
+  return value;
+}
+
+bool parseInt(std::string text, long long* out) {
+  text = withoutUnderscores(text);
+  bool negative = false;
+  if (!text.empty() && (text[0] == '-' || text[0] == '+')) {
+    negative = text[0] == '-';
+    text.erase(0, 1);
+  }
+  long double v = 0;
+  if (text.find(':') != std::string::npos) {
+    v = sexagesimal(text);
+  } else {
+    int base = 10;
+    std::size_t skip = 0;
+    if (text.size() > 1 && text[0] == '0' && (text[1] == 'b' || text[1] == 'x')) {
+      base = text[1] == 'b' ? 2 : 16;
+      skip = 2;
+    } else if (text.size() > 1 && text[0] == '0') {
+      base = 8;
+      skip = 1;
+    }
+    for (std::size_t k = skip; k < text.size(); ++k) {
+      const char c = text[k];
+      const int digit = c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : c - 'A' + 10;
+      v = v * base + digit;
+      if (v > 1e19L) return false;
+    }
+  }
+  if (negative) v = -v;
+  // XmlRpc ints are 32 bits: rosparam cannot store a larger int.
+  if (v > std::numeric_limits<int>::max() || v < std::numeric_limits<int>::min()) return false;
+  *out = static_cast<long long>(v);
+  return true;
+}
+
+double parseFloat(std::string text) {
+  text = withoutUnderscores(text);
+  const std::string lower = [&] {
+    std::string l = text;
+    std::transform(l.begin(), l.end(), l.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return l;
+  }();
+  if (lower == ".nan") return std::numeric_limits<double>::quiet_NaN();
+  if (lower == ".inf" || lower == "+.inf") return std::numeric_limits<double>::infinity();
+  if (lower == "-.inf") return -std::numeric_limits<double>::infinity();
+  if (text.find(':') != std::string::npos) {
+    const bool negative = text[0] == '-';
+    const double v = sexagesimal(text[0] == '-' || text[0] == '+' ? text.substr(1) : text);
+    return negative ? -v : v;
+  }
+  return std::strtod(text.c_str(), nullptr);
+}
+
+Scalar resolve(const YAML::Node& node) {
+  Scalar out;
+  if (!node.IsDefined() || node.IsNull()) return out;
+  if (node.IsSequence()) {
+    out.kind = Kind::kList;
+    return out;
+  }
+  if (node.IsMap()) {
+    out.kind = Kind::kMap;
+    return out;
+  }
+  const std::string& text = node.Scalar();
+  const std::string& tag = node.Tag();
+  static const std::regex bool_re("^(?:yes|Yes|YES|no|No|NO|true|True|TRUE|false|False|FALSE|on|On|ON|off|Off|OFF)$");
+  static const std::regex int_re(
+      "^(?:[-+]?0b[0-1_]+|[-+]?0[0-7_]+|[-+]?(?:0|[1-9][0-9_]*)|[-+]?0x[0-9a-fA-F_]+|[-+]?[1-9][0-9_]*(?::[0-5]?[0-9])+)$");
+  static const std::regex float_re(
+      "^(?:[-+]?(?:[0-9][0-9_]*)\\.[0-9_]*(?:[eE][-+][0-9]+)?|\\.[0-9_]+(?:[eE][-+][0-9]+)?"
+      "|[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\\.[0-9_]*|[-+]?\\.(?:inf|Inf|INF)|\\.(?:nan|NaN|NAN))$");
+  static const std::regex angle_re("^(?:deg|rad)\\([^\\)]*\\)$");  // rosparam's own implicit resolvers
+  const std::string std_tag = "tag:yaml.org,2002:";
+  auto asBool = [&] {
+    out.kind = Kind::kBool;
+    out.b = text == "yes" || text == "Yes" || text == "YES" || text == "true" || text == "True" || text == "TRUE" ||
+            text == "on" || text == "On" || text == "ON";
+  };
+  auto asString = [&] {
+    out.kind = Kind::kString;
+    out.s = text;
+  };
+  if (tag == "!" || tag == std_tag + "str") {
+    asString();
+  } else if (tag == std_tag + "bool") {
+    if (std::regex_match(text, bool_re)) asBool();
+    else asString();
+  } else if (tag == std_tag + "int") {
+    if (parseInt(text, &out.i)) out.kind = Kind::kInt;
+    else asString();
+  } else if (tag == std_tag + "float") {
+    out.kind = Kind::kDouble;
+    out.d = parseFloat(text);
+  } else if (std::regex_match(text, bool_re)) {
+    asBool();
+  } else if (std::regex_match(text, int_re)) {
+    if (parseInt(text, &out.i)) out.kind = Kind::kInt;
+    else asString();
+  } else if (std::regex_match(text, float_re)) {
+    out.kind = Kind::kDouble;
+    out.d = parseFloat(text);
+  } else if (std::regex_match(text, angle_re)) {
+    out.kind = Kind::kUnsupported;
+  } else {
+    asString();
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Readers with the semantics of src/ros/params.cpp: an absent key keeps the value, a key of an
+// incompatible type is an error naming it, an int is accepted for a double.
+
+class Params {
+ public:
+  Params(const YAML::Node& node, std::string prefix) : node_(node), prefix_(std::move(prefix)) {}
+
+  bool has(const std::string& key) const {
+    used_.insert(key);
+    return node_.IsMap() && node_[key].IsDefined();
+  }
+  YAML::Node at(const std::string& key) const {
+    used_.insert(key);
+    return node_[key];
+  }
+  std::string name(const std::string& key) const { return prefix_ + key; }
+
+  bool wrong(const std::string& key, const char* expected, Kind found, std::string* error) const {
+    if (error) *error = "parameter " + name(key) + " must be a " + expected + ", got a " + kindName(found);
+    return false;
+  }
+
+  bool get(const std::string& key, double* v, std::string* error) const {
+    if (!has(key)) return true;
+    const Scalar s = resolve(at(key));
+    if (s.kind == Kind::kDouble) *v = s.d;
+    else if (s.kind == Kind::kInt) *v = static_cast<double>(s.i);
+    else return wrong(key, "number", s.kind, error);
+    return true;
+  }
+  bool get(const std::string& key, int* v, std::string* error) const {
+    if (!has(key)) return true;
+    const Scalar s = resolve(at(key));
+    if (s.kind != Kind::kInt) return wrong(key, "int", s.kind, error);
+    *v = static_cast<int>(s.i);
+    return true;
+  }
+  bool get(const std::string& key, bool* v, std::string* error) const {
+    if (!has(key)) return true;
+    const Scalar s = resolve(at(key));
+    if (s.kind != Kind::kBool) return wrong(key, "bool", s.kind, error);
+    *v = s.b;
+    return true;
+  }
+  bool get(const std::string& key, std::string* v, std::string* error) const {
+    if (!has(key)) return true;
+    const Scalar s = resolve(at(key));
+    if (s.kind != Kind::kString) return wrong(key, "string", s.kind, error);
+    *v = s.s;
+    return true;
+  }
+  bool get(const std::string& key, std::vector<double>* v, std::string* error) const {
+    if (!has(key)) return true;
+    const YAML::Node n = at(key);
+    const Scalar s = resolve(n);
+    if (s.kind != Kind::kList) return wrong(key, "list of numbers", s.kind, error);
+    std::vector<double> out;
+    for (const YAML::Node& e : n) {
+      const Scalar x = resolve(e);
+      if (x.kind == Kind::kDouble) out.push_back(x.d);
+      else if (x.kind == Kind::kInt) out.push_back(static_cast<double>(x.i));
+      else return wrong(key, "list of numbers", Kind::kList, error);
+    }
+    *v = std::move(out);
+    return true;
+  }
+  bool get(const std::string& key, std::vector<std::string>* v, std::string* error) const {
+    if (!has(key)) return true;
+    const YAML::Node n = at(key);
+    const Scalar s = resolve(n);
+    if (s.kind != Kind::kList) return wrong(key, "list of strings", s.kind, error);
+    std::vector<std::string> out;
+    for (const YAML::Node& e : n) {
+      const Scalar x = resolve(e);
+      if (x.kind != Kind::kString) return wrong(key, "list of strings", Kind::kList, error);
+      out.push_back(x.s);
+    }
+    *v = std::move(out);
+    return true;
+  }
+
+  /// Keys of this map the readers never asked for, as warnings.
+  void unused(std::vector<std::string>* warnings) const {
+    if (!warnings || !node_.IsMap()) return;
+    for (const auto& kv : node_) {
+      const std::string key = kv.first.Scalar();
+      if (!used_.count(key)) warnings->push_back("parameter " + name(key) + " is not a parameter of this nodelet: ignored");
+    }
+  }
+
+ private:
+  YAML::Node node_;
+  std::string prefix_;
+  mutable std::set<std::string> used_;
+};
+
+bool validated(const std::string& section, const std::string& problem, std::string* error) {
+  if (problem.empty()) return true;
+  if (error) *error = "parameters under " + section + ": " + problem;
+  return false;
+}
+
+bool readHmm(const Params& p, core::HmmParams* h, std::string* error) {
+  return p.get("default_self_transition", &h->default_self_transition, error) &&
+         p.get("transition_floor", &h->transition_floor, error) &&
+         p.get("new_state_prior", &h->new_state_prior, error) &&
+         p.get("max_log_emission_ratio", &h->max_log_emission_ratio, error) &&
+         p.get("initial_belief_from_weights", &h->initial_belief_from_weights, error) &&
+         validated("localizer", h->validate(), error);
+}
+
+bool readDynamicEm(const Params& p, core::DynamicEmParams* d, std::string* error) {
+  std::string entropy_mode = core::toString(d->entropy_mode);
+  std::string new_state_init = core::toString(d->new_state_init);
+  int store_capacity = static_cast<int>(d->store_capacity);
+  int min_observations = static_cast<int>(d->min_observations);
+  int seed = static_cast<int>(d->seed);
+  std::vector<double> resolution(d->em.feature_resolution.data(),
+                                 d->em.feature_resolution.data() + d->em.feature_resolution.size());
+  if (!(p.get("initial_states", &d->initial_states, error) && p.get("max_states", &d->max_states, error) &&
+        p.get("entropy_mode", &entropy_mode, error) && p.get("entropy_threshold", &d->entropy_threshold, error) &&
+        p.get("new_state_init", &new_state_init, error) && p.get("penalty_factor", &d->penalty_factor, error) &&
+        p.get("oscillation_interval", &d->oscillation_interval, error) &&
+        p.get("oscillation_threshold", &d->oscillation_threshold, error) &&
+        p.get("max_outer_steps", &d->max_outer_steps, error) && p.get("store_capacity", &store_capacity, error) &&
+        p.get("min_observations", &min_observations, error) && p.get("seed", &seed, error) &&
+        p.get("em_max_iterations", &d->em.max_iterations, error) &&
+        p.get("em_stability_window", &d->em.stability_window, error) &&
+        p.get("em_delta_threshold", &d->em.delta_threshold, error) &&
+        p.get("em_feature_resolution", &resolution, error) &&
+        p.get("em_resolution_fraction", &d->em.resolution_fraction, error)))
+    return false;
+  if (entropy_mode == core::toString(core::EntropyMode::Normalized)) d->entropy_mode = core::EntropyMode::Normalized;
+  else if (entropy_mode == core::toString(core::EntropyMode::Paper)) d->entropy_mode = core::EntropyMode::Paper;
+  else return validated("mapper", "entropy_mode must be \"normalized\" or \"paper\", not \"" + entropy_mode + "\"", error);
+  bool init_known = false;
+  for (core::NewStateInit init :
+       {core::NewStateInit::Combination, core::NewStateInit::Uniform, core::NewStateInit::PoorlyRepresented})
+    if (new_state_init == core::toString(init)) {
+      d->new_state_init = init;
+      init_known = true;
+    }
+  if (!init_known)
+    return validated("mapper",
+                     "new_state_init must be \"combination\", \"uniform\" or \"poorly_represented\", not \"" +
+                         new_state_init + "\"",
+                     error);
+  if (store_capacity < 1 || min_observations < 0 || seed < 0)
+    return validated("mapper", "store_capacity must be >= 1, min_observations and seed >= 0", error);
+  d->store_capacity = static_cast<std::size_t>(store_capacity);
+  d->min_observations = static_cast<std::size_t>(min_observations);
+  d->seed = static_cast<std::uint64_t>(seed);
+  d->em.feature_resolution =
+      Eigen::Map<const Eigen::VectorXd>(resolution.data(), static_cast<Eigen::Index>(resolution.size()));
+  return validated("mapper", d->em.validate(), error);
+}
+
+bool readMapper(const Params& p, MapperSection* m, std::string* error) {
+  // Read by the mapper nodelet but meaningless offline: type-checked so that a file the
+  // nodelet refuses is refused here too.
+  std::string map_file;
+  bool load_on_start = false, save_on_shutdown = false;
+  int queue_size = 0;
+  if (!(readDynamicEm(p, &m->online.dynamic_em, error) &&
+        p.get("dirichlet_alpha", &m->online.transitions.dirichlet_alpha, error) &&
+        validated("mapper", m->online.transitions.validate(), error) && p.get("max_gap", &m->online.max_gap, error) &&
+        p.get("refit_period_observations", &m->refit_period_observations, error) &&
+        p.get("refit_period", &m->refit_period, error) && p.get("features", &m->features, error) &&
+        p.get("feature_lower", &m->feature_lower, error) && p.get("feature_upper", &m->feature_upper, error) &&
+        p.get("map_file", &map_file, error) && p.get("load_map_on_start", &load_on_start, error) &&
+        p.get("save_map_on_shutdown", &save_on_shutdown, error) && p.get("queue_size", &queue_size, error)))
+    return false;
+  if (m->refit_period_observations < 1 || !(m->refit_period >= 0.0))
+    return validated("mapper", "refit_period_observations must be >= 1 and refit_period >= 0", error);
+  return true;
+}
+
+bool readLocalizer(const Params& p, core::HmmParams* h, std::string* error) {
+  std::string map_file;
+  int queue_size = 0;
+  return readHmm(p, h, error) && p.get("map_file", &map_file, error) && p.get("queue_size", &queue_size, error);
+}
+
+bool readTransducers(const YAML::Node& list, const std::string& where, SensorSource* in, std::string* error,
+                     std::vector<std::string>* warnings) {
+  if (!list.IsSequence() || list.size() == 0) {
+    if (error) *error = where + " must be a non-empty list of {frame, x, y, yaw, cone_angle, min_range, max_range}";
+    return false;
+  }
+  for (std::size_t t = 0; t < list.size(); ++t) {
+    const std::string w = where + "[" + std::to_string(t) + "]";
+    if (!list[t].IsMap()) {
+      if (error) *error = w + " must be a dictionary";
+      return false;
+    }
+    const Params e(list[t], w + ".");
+    core::SonarTransducer tr;
+    // The features nodelet's defaults (params.cpp readTransducers).
+    tr.aperture = 0.5236;  // 30 degrees: Polaroid 6500 series
+    tr.max_range = 5.0;
+    std::string frame = "sonar_" + std::to_string(t);
+    if (!(e.get("frame", &frame, error) && e.get("x", &tr.x, error) && e.get("y", &tr.y, error) &&
+          e.get("yaw", &tr.yaw, error) && e.get("cone_angle", &tr.aperture, error) &&
+          e.get("min_range", &tr.min_range, error) && e.get("max_range", &tr.max_range, error)))
+      return false;
+    e.unused(warnings);
+    in->sonar.transducers.push_back(tr);
+    in->transducer_frames.push_back(frame);
+  }
+  return true;
+}
+
+bool readFeatures(const Params& p, FeaturesSection* config, std::string* error, std::vector<std::string>* warnings) {
+  const YAML::Node sensors = p.at("sensors");
+  if (!sensors.IsDefined() || !sensors.IsSequence() || sensors.size() == 0) {
+    if (error)
+      *error = "parameter " + p.name("sensors") +
+               " must be a non-empty list of sensors {name, type, topic, ...} (see launch/config/features.yaml)";
+    return false;
+  }
+  core::FeatureExtractor::Params& ex = config->extractor;
+  ex.sensors.clear();
+  config->sources.clear();
+  for (std::size_t k = 0; k < sensors.size(); ++k) {
+    const std::string where = p.name("sensors") + "[" + std::to_string(k) + "]";
+    if (!sensors[k].IsMap()) {
+      if (error) *error = where + " must be a dictionary";
+      return false;
+    }
+    const Params v(sensors[k], where + ".");
+    SensorSource in;
+    core::SensorConfig sc;
+    std::string type = "laser";
+    double field_of_view = M_PI;
+    sc.max_range = 80.0;  // SICK LMS 2xx: the features nodelet's default (params.cpp)
+    if (!(v.get("name", &in.name, error) && v.get("type", &type, error) && v.get("topic", &in.topic, error) &&
+          v.get("timeout", &sc.timeout, error)))
+      return false;
+    if (in.name.empty()) {
+      if (error) *error = where + ".name must be set";
+      return false;
+    }
+    if (in.topic.empty()) in.topic = in.name;
+    if (type == "laser") {
+      in.type = SensorInputType::kLaserScan;
+      in.kind = core::SensorKind::kLaser;
+      if (!(v.get("max_range", &sc.max_range, error) && v.get("field_of_view", &field_of_view, error) &&
+            v.get("min_valid_beams", &in.laser.min_valid_beams, error) &&
+            v.get("min_valid_fraction", &in.laser.min_valid_fraction, error) &&
+            v.get("nan_is_no_return", &in.laser.nan_is_no_return, error)))
+        return false;
+      in.laser.max_range = sc.max_range;
+      sc.max_area = core::laserMaxFreeArea(field_of_view, sc.max_range);
+      const std::string problem = in.laser.validate();
+      if (!problem.empty()) {
+        if (error) *error = where + ": " + problem;
+        return false;
+      }
+    } else if (type == "sonar_range" || type == "sonar_pointcloud" || type == "sonar_pointcloud2") {
+      in.type = type == "sonar_range"        ? SensorInputType::kSonarRange
+                : type == "sonar_pointcloud" ? SensorInputType::kSonarPointCloud
+                                             : SensorInputType::kSonarPointCloud2;
+      in.kind = core::SensorKind::kSonar;
+      if (!v.has("transducers")) {
+        if (error) *error = where + ".transducers must list the ring's transducers";
+        return false;
+      }
+      if (!readTransducers(v.at("transducers"), where + ".transducers", &in, error, warnings)) return false;
+      const std::string problem = in.sonar.validate();
+      if (!problem.empty()) {
+        if (error) *error = where + ": " + problem;
+        return false;
+      }
+      const core::SonarFreeAreaCalculator calc(in.sonar);
+      sc.max_range = calc.maxRange();
+      sc.max_area = calc.maxArea();
+    } else {
+      if (error)
+        *error = where + ".type must be laser, sonar_range, sonar_pointcloud or sonar_pointcloud2, not \"" + type + "\"";
+      return false;
+    }
+    v.unused(warnings);
+    sc.name = in.name;
+    sc.kind = in.kind;
+    ex.sensors.push_back(sc);
+    config->sources.push_back(in);
+  }
+  if (!(p.get("features", &ex.features, error) && p.get("window", &ex.window, error) &&
+        p.get("min_count", &ex.min_count, error) && p.get("time_reset_threshold", &ex.time_reset_threshold, error) &&
+        p.get("base_frame", &config->base_frame, error) && p.get("publish_on", &config->publish_on, error) &&
+        p.get("publish_rate", &config->publish_rate, error)))
+    return false;
+  if (config->publish_on.empty()) config->publish_on = config->sources.front().name;
+  bool known = false;
+  for (const SensorSource& in : config->sources) known = known || in.name == config->publish_on;
+  if (!known) return validated("features", "publish_on names no configured sensor: " + config->publish_on, error);
+  if (!(config->publish_rate >= 0.0)) return validated("features", "publish_rate must be >= 0", error);
+  // ex.validate() (feature names against sensors, window, min_count) is left to the pipeline,
+  // which runs it after the command line has had its say (--features, the CARMEN window).
+  return true;
+}
+
+bool parseSectionNode(ConfigSection section, const YAML::Node& node, const std::string& prefix, PipelineConfig* out,
+                      std::string* error, std::vector<std::string>* warnings) {
+  if (node.IsDefined() && !node.IsNull() && !node.IsMap()) {
+    if (error) *error = "parameters " + prefix + " must be a dictionary of parameters";
+    return false;
+  }
+  // Null (an empty file or an empty section) reads as "nothing set".
+  const YAML::Node map = node.IsMap() ? node : YAML::Node(YAML::NodeType::Map);
+  const Params p(map, prefix);
+  std::vector<std::string> local;
+  switch (section) {
+    case ConfigSection::kFeatures: {
+      FeaturesSection f;
+      if (!readFeatures(p, &f, error, &local)) return false;
+      out->features = std::move(f);
+      out->has_features_section = true;
+      break;
+    }
+    case ConfigSection::kMapper: {
+      MapperSection m;
+      if (!readMapper(p, &m, error)) return false;
+      out->mapper = std::move(m);
+      break;
+    }
+    case ConfigSection::kLocalizer: {
+      core::HmmParams h;
+      if (!readLocalizer(p, &h, error)) return false;
+      out->localizer = h;
+      break;
+    }
+  }
+  p.unused(&local);
+  if (warnings) warnings->insert(warnings->end(), local.begin(), local.end());
+  return true;
+}
+
+bool loadYaml(const std::string& text, YAML::Node* node, std::string* error) {
+  try {
+    *node = YAML::Load(text);
+    return true;
+  } catch (const YAML::Exception& e) {
+    if (error) *error = std::string("not valid YAML: ") + e.what();
+    return false;
+  }
+}
+
+}  // namespace
+
+const char* toString(SensorInputType type) {
+  switch (type) {
+    case SensorInputType::kLaserScan: return "laser";
+    case SensorInputType::kSonarRange: return "sonar_range";
+    case SensorInputType::kSonarPointCloud: return "sonar_pointcloud";
+    case SensorInputType::kSonarPointCloud2: return "sonar_pointcloud2";
+  }
+  return "?";
+}
+
+const char* toString(ConfigSection section) {
+  switch (section) {
+    case ConfigSection::kFeatures: return "features";
+    case ConfigSection::kMapper: return "mapper";
+    case ConfigSection::kLocalizer: return "localizer";
+  }
+  return "?";
+}
+
+bool parsePipelineConfig(const std::string& yaml_text, PipelineConfig* config, std::string* error,
+                         std::vector<std::string>* warnings) {
+  YAML::Node root;
+  if (!loadYaml(yaml_text, &root, error)) return false;
+  if (root.IsDefined() && !root.IsNull() && !root.IsMap()) {
+    if (error) *error = "the parameter file must be a dictionary with the sections features, mapper, localizer";
+    return false;
+  }
+  PipelineConfig out;
+  if (root.IsMap()) {
+    for (const auto& kv : root) {
+      const std::string key = kv.first.Scalar();
+      if (key != "features" && key != "mapper" && key != "localizer") {
+        if (error)
+          *error = "unknown top-level key '" + key +
+                   "': the parameter file has the sections features, mapper and localizer (pass a single nodelet's "
+                   "file with --features-params, --mapper-params or --localizer-params)";
+        return false;
+      }
+    }
+    for (ConfigSection s : {ConfigSection::kFeatures, ConfigSection::kMapper, ConfigSection::kLocalizer}) {
+      const YAML::Node node = root[toString(s)];
+      if (!node.IsDefined()) continue;
+      if (!parseSectionNode(s, node, std::string(toString(s)) + "/", &out, error, warnings)) return false;
+    }
+  }
+  *config = std::move(out);
+  return true;
+}
+
+bool parseConfigSection(ConfigSection section, const std::string& yaml_text, PipelineConfig* config,
+                        std::string* error, std::vector<std::string>* warnings) {
+  YAML::Node root;
+  if (!loadYaml(yaml_text, &root, error)) return false;
+  PipelineConfig out = *config;
+  if (!parseSectionNode(section, root, std::string(toString(section)) + "/", &out, error, warnings)) return false;
+  *config = std::move(out);
+  return true;
+}
+
+bool readTextFile(const std::string& path, std::string* text, std::string* error) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    if (error) *error = "cannot open " + path;
+    return false;
+  }
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) {
+    if (error) *error = "cannot read " + path;
+    return false;
+  }
+  *text = ss.str();
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+RangeSweepAssembler::RangeSweepAssembler(std::size_t transducers)
+    : sweep_(transducers, -std::numeric_limits<double>::infinity()), seen_(transducers, false) {}
+
+void RangeSweepAssembler::flush(std::vector<RangeSweep>* done) {
+  done->push_back({sweep_, stamp_});
+  std::fill(sweep_.begin(), sweep_.end(), -std::numeric_limits<double>::infinity());
+  std::fill(seen_.begin(), seen_.end(), false);
+  stamp_ = 0.0;
+}
+
+void RangeSweepAssembler::add(std::size_t index, double stamp, double range, double max_range,
+                              std::vector<RangeSweep>* done) {
+  if (index >= sweep_.size()) return;
+  if (seen_[index]) flush(done);
+  if (std::isfinite(range) && range >= max_range) range = std::numeric_limits<double>::infinity();  // no echo
+  sweep_[index] = range;
+  seen_[index] = true;
+  stamp_ = std::max(stamp_, stamp);
+  if (std::all_of(seen_.begin(), seen_.end(), [](bool s) { return s; })) flush(done);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+OfflinePipeline::OfflinePipeline(PipelineConfig config) : config_(std::move(config)) {
+  extractor_ = std::make_unique<core::FeatureExtractor>(config_.features.extractor);
+  error_ = setUp();
+  // An invalid pipeline still has a mapper (it ignores readings), so the accessors stay valid.
+  if (!mapper_) mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, names_, units_);
+}
+
+std::string OfflinePipeline::setUp() {
+  if (!extractor_->ok()) return ("bad feature configuration: " + extractor_->error());
+  const auto& sensors = extractor_->params().sensors;
+  if (config_.has_features_section && config_.features.sources.size() != sensors.size())
+    return ("features: sensors and sources disagree");
+  const std::string publish_on = config_.features.publish_on.empty() ? sensors.front().name : config_.features.publish_on;
+  const int publish_index = extractor_->sensorIndex(publish_on);
+  if (publish_index < 0) return ("features: publish_on names no configured sensor: " + publish_on);
+  publish_on_ = static_cast<std::size_t>(publish_index);
+  if (!(config_.features.publish_rate >= 0.0) || !std::isfinite(config_.features.publish_rate))
+    return ("features: publish_rate must be finite and >= 0");
+
+  // The mapper nodelet's initialiseFeatures(): its ~features (or all), bounds from the
+  // observations unless overridden.
+  const std::vector<std::string> all = extractor_->featureNames();
+  const std::vector<std::string> all_units = extractor_->featureUnits();
+  const auto bounds = extractor_->featureBounds();
+  const std::vector<std::string>& wanted = config_.mapper.features.empty() ? all : config_.mapper.features;
+  for (const std::string& name : wanted) {
+    const auto it = std::find(all.begin(), all.end(), name);
+    if (it == all.end()) return ("mapper: configured feature '" + name + "' is not in the observations");
+    selection_.push_back(static_cast<int>(it - all.begin()));
+  }
+  const std::size_t m = selection_.size();
+  lower_.resize(static_cast<Eigen::Index>(m));
+  upper_.resize(static_cast<Eigen::Index>(m));
+  for (std::size_t k = 0; k < m; ++k) {
+    names_.push_back(all[static_cast<std::size_t>(selection_[k])]);
+    units_.push_back(all_units[static_cast<std::size_t>(selection_[k])]);
+    lower_[static_cast<Eigen::Index>(k)] = bounds.first[selection_[k]];
+    upper_[static_cast<Eigen::Index>(k)] = bounds.second[selection_[k]];
+  }
+  const auto& lo = config_.mapper.feature_lower;
+  const auto& up = config_.mapper.feature_upper;
+  if ((!lo.empty() && lo.size() != m) || (!up.empty() && up.size() != m))
+    return ("mapper: feature_lower/feature_upper must have " + std::to_string(m) + " values, one per feature");
+  if (!lo.empty()) lower_ = Eigen::Map<const Eigen::VectorXd>(lo.data(), static_cast<Eigen::Index>(m));
+  if (!up.empty()) upper_ = Eigen::Map<const Eigen::VectorXd>(up.data(), static_cast<Eigen::Index>(m));
+  config_.mapper.online.dynamic_em.feature_lower = lower_;
+  config_.mapper.online.dynamic_em.feature_upper = upper_;
+  std::string problem = config_.mapper.online.validate();
+  if (!problem.empty()) return ("mapper: " + problem);
+  if (config_.mapper.refit_period_observations < 1 || !(config_.mapper.refit_period >= 0.0))
+    return ("mapper: refit_period_observations must be >= 1 and refit_period >= 0");
+  problem = config_.localizer.validate();
+  if (!problem.empty()) return ("localizer: " + problem);
+  mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, names_, units_);
+  return "";
+}
+
+int OfflinePipeline::sourceIndex(const std::string& name) const { return extractor_->sensorIndex(name); }
+
+OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, double stamp,
+                                                           const core::FreeAreaReading& reading) {
+  ++counters_.readings;
+  ReadingResult result;
+  const auto& sensors = extractor_->params().sensors;
+  if (!ok() || source >= sensors.size()) {
+    ++counters_.readings_ignored;
+    return result;
+  }
+  const core::SensorConfig& sensor = sensors[source];
+  result.status = sensor.kind == core::SensorKind::kLaser ? extractor_->addLaser(sensor.name, stamp, reading)
+                                                          : extractor_->addSonar(sensor.name, stamp, reading);
+  switch (result.status) {
+    case core::AddStatus::kAdded:
+    case core::AddStatus::kUnusable:
+      break;
+    case core::AddStatus::kTimeReset:
+      ++counters_.time_resets;
+      break;
+    default:
+      ++counters_.readings_ignored;
+      return result;
+  }
+  // The nodelet publishes on each publish_on message; with publish_rate > 0 its parameter file
+  // documents the timer as the replacement ("... or, when > 0, at this rate"), which is what is
+  // done here.
+  if (source == publish_on_ && config_.features.publish_rate <= 0.0) {
+    emit(stamp);
+    result.emitted = true;
+  }
+  newest_ = have_newest_ ? std::max(newest_, stamp) : stamp;
+  have_newest_ = true;
+  return result;
+}
+
+std::size_t OfflinePipeline::advanceClock(double now) {
+  const double rate = config_.features.publish_rate;
+  if (!ok() || rate <= 0.0 || !std::isfinite(now)) return 0;
+  const double period = 1.0 / rate;
+  if (!clock_started_) {
+    clock_started_ = true;
+    next_tick_ = now + period;
+    return 0;
+  }
+  if (now < next_tick_ - 2.0 * period) next_tick_ = now + period;  // clock went back (bag loop): restart the timer
+  std::size_t emitted = 0;
+  while (next_tick_ <= now) {
+    if (have_newest_) {
+      emit(newest_);
+      ++emitted;
+    }
+    next_tick_ += period;
+  }
+  return emitted;
+}
+
+void OfflinePipeline::emit(double stamp) {
+  const core::Observation o = extractor_->observe(stamp);
+  ObservationRecord rec;
+  rec.stamp = stamp;
+  rec.values.resize(static_cast<Eigen::Index>(selection_.size()));
+  int present = 0;
+  for (std::size_t k = 0; k < selection_.size(); ++k) {
+    const double v = o.values[selection_[k]];
+    // The Observation message cannot carry a non-finite value: the nodelet marks it missing.
+    rec.values[static_cast<Eigen::Index>(k)] = std::isfinite(v) ? v : std::numeric_limits<double>::quiet_NaN();
+    present += std::isfinite(v) ? 1 : 0;
+  }
+  ++counters_.observations;
+  if (present == static_cast<int>(selection_.size())) ++counters_.complete_observations;
+  if (present == 0) ++counters_.empty_observations;
+  mapper_->addObservation(rec.values, stamp);
+  observations_.push_back(std::move(rec));
+
+  // The mapper nodelet's worker loop, one observation per batch.
+  ++since_refit_;
+  if (last_refit_stamp_ < 0.0 || stamp < last_refit_stamp_) last_refit_stamp_ = stamp;
+  const bool due = since_refit_ >= config_.mapper.refit_period_observations ||
+                   (config_.mapper.refit_period > 0.0 && stamp - last_refit_stamp_ >= config_.mapper.refit_period);
+  if (due) {
+    refit();
+    last_refit_stamp_ = stamp;
+  }
+}
+
+void OfflinePipeline::refit() {
+  const auto start = std::chrono::steady_clock::now();
+  const core::FitResult r = mapper_->refit();
+  counters_.refit_wall_ms +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  since_refit_ = 0;
+  ++counters_.refits;
+  if (!r.fitted) ++counters_.refits_not_fitted;
+  else if (r.hit_outer_cap || !r.report.converged) ++counters_.refits_unconverged;
+}
+
+PipelineResult OfflinePipeline::finish(bool viterbi) {
+  PipelineResult result;
+  if (!ok()) {
+    result.error = error_;
+    return result;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  result.final_fit = mapper_->refit();
+  counters_.refit_wall_ms +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  ++counters_.refits;
+  if (!result.final_fit.fitted) ++counters_.refits_not_fitted;
+  else if (result.final_fit.hit_outer_cap || !result.final_fit.report.converged) ++counters_.refits_unconverged;
+  if (!mapper_->hasMap()) {
+    result.error = "no map could be fitted: " +
+                   (result.final_fit.message.empty() ? std::string("no observation") : result.final_fit.message);
+    return result;
+  }
+  result.map = mapper_->map();
+  const std::size_t t_count = observations_.size();
+  result.states.resize(t_count);
+
+  if (viterbi) {
+    Eigen::MatrixXd o(static_cast<Eigen::Index>(t_count), static_cast<Eigen::Index>(names_.size()));
+    for (std::size_t t = 0; t < t_count; ++t) o.row(static_cast<Eigen::Index>(t)) = observations_[t].values.transpose();
+    const core::ViterbiResult path = core::viterbi(result.map, o, config_.localizer);
+    if (!path.error.empty()) {
+      result.error = "viterbi: " + path.error;
+      return result;
+    }
+    const core::SmootherResult smoothed = core::smooth(result.map, o, config_.localizer);
+    if (!smoothed.error.empty()) {
+      result.error = "forward-backward: " + smoothed.error;
+      return result;
+    }
+    counters_.unlikely_steps = path.unlikely_rows;
+    for (std::size_t t = 0; t < t_count; ++t) {
+      StateEstimate& s = result.states[t];
+      s.state_index = path.path[t];
+      s.state_id = result.map.states[static_cast<std::size_t>(s.state_index)].id;
+      s.posterior = smoothed.posteriors(static_cast<Eigen::Index>(t), s.state_index);
+    }
+    result.log_likelihood = path.log_probability;
+  } else {
+    // The localizer nodelet: forward filter, reset when the stamp goes back (a bag loop).
+    core::HmmFilter filter(config_.localizer);
+    const std::string problem = filter.setMap(result.map);
+    if (!problem.empty()) {
+      result.error = "localizer: " + problem;
+      return result;
+    }
+    for (std::size_t t = 0; t < t_count; ++t) {
+      if (t > 0 && observations_[t].stamp < observations_[t - 1].stamp) {
+        filter.reset();
+        ++counters_.localizer_resets;
+      }
+      const core::HmmUpdate u = filter.update(observations_[t].values);
+      StateEstimate& s = result.states[t];
+      s.state_index = u.best_index;
+      s.state_id = u.best_id;
+      s.posterior = u.best_probability;
+      s.status = u.status;
+      if (u.status == core::HmmUpdateStatus::kUpdated) result.log_likelihood += u.log_predictive;
+      if (u.status == core::HmmUpdateStatus::kAllUnlikely) ++counters_.unlikely_steps;
+    }
+  }
+  result.ok = true;
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* config) {
+  FeaturesSection& f = config->features;
+  if (!config->has_features_section) {
+    // No features section: one source per default sensor of the core extractor, with the
+    // calculators' defaults (the laser capped at its sensor's range, as the nodelet does).
+    f.sources.clear();
+    for (const core::SensorConfig& sc : f.extractor.sensors) {
+      SensorSource s;
+      s.name = sc.name;
+      s.topic = sc.name;
+      s.kind = sc.kind;
+      s.type = sc.kind == core::SensorKind::kLaser ? SensorInputType::kLaserScan : SensorInputType::kSonarPointCloud;
+      s.laser.max_range = sc.max_range;
+      f.sources.push_back(s);
+    }
+  }
+  const auto laser = std::find_if(f.sources.begin(), f.sources.end(),
+                                  [](const SensorSource& s) { return s.kind == core::SensorKind::kLaser; });
+  if (laser == f.sources.end()) return "no laser sensor is configured (features/sensors)";
+  f.publish_on = laser->name;
+  f.publish_rate = 0.0;
+  f.extractor.window = options.window_scans;
+  f.extractor.min_count = options.min_count;
+  f.extractor.features = options.features.empty()
+                             ? std::vector<std::string>{laser->name + "_area_mean", laser->name + "_area_variance"}
+                             : options.features;
+  const std::string problem = f.extractor.validate();
+  return problem.empty() ? "" : "features for the CARMEN log: " + problem;
+}
+
+bool feedCarmenLog(const io::CarmenLog& log, OfflinePipeline* pipeline, CarmenFeedReport* report, std::string* error,
+                   const std::function<void(std::size_t, std::size_t)>& progress) {
+  CarmenFeedReport rep;
+  const bool has_flaser = std::any_of(log.lasers.begin(), log.lasers.end(),
+                                      [](const core::CarmenLaser& l) { return l.tag == "FLASER"; });
+  rep.laser_tag = has_flaser ? "FLASER" : "ROBOTLASER1";
+  std::vector<const core::CarmenLaser*> front;
+  for (const core::CarmenLaser& l : log.lasers) {
+    if (l.tag == rep.laser_tag) front.push_back(&l);
+    else ++rep.other_lasers_ignored;
+  }
+  if (front.empty()) {
+    if (error) *error = "the log has no FLASER or ROBOTLASER1 scan";
+    return false;
+  }
+  const PipelineConfig& config = pipeline->config();
+  const int laser_index = pipeline->sourceIndex(config.features.publish_on);
+  if (!pipeline->ok() || laser_index < 0 || static_cast<std::size_t>(laser_index) >= config.features.sources.size()) {
+    if (error) *error = pipeline->ok() ? "the pipeline was not configured with configureForCarmen()" : pipeline->error();
+    return false;
+  }
+  const SensorSource& laser_source = config.features.sources[static_cast<std::size_t>(laser_index)];
+  const core::LaserFreeAreaCalculator laser(laser_source.laser);
+  constexpr double kFlaserDefaultRangeMax = 80.0;  // CARMEN's, when the log does not say [m]
+  const double fallback_max = laser_source.laser.max_range > 0.0 ? laser_source.laser.max_range : kFlaserDefaultRangeMax;
+  const double range_max = log.paramAsDouble("robot_front_laser_max", fallback_max);
+
+  int sonar_index = -1;
+  for (std::size_t k = 0; k < config.features.sources.size() && sonar_index < 0; ++k)
+    if (config.features.sources[k].kind == core::SensorKind::kSonar) sonar_index = static_cast<int>(k);
+  double sonar_min = 0.0, sonar_max = 5.0;
+  if (sonar_index >= 0) {
+    const SensorSource& s = config.features.sources[static_cast<std::size_t>(sonar_index)];
+    if (!s.sonar.transducers.empty()) {
+      sonar_min = s.sonar.transducers.front().min_range;
+      sonar_max = s.sonar.transducers.front().max_range;
+    } else {
+      sonar_max = pipeline->extractor().params().sensors[static_cast<std::size_t>(sonar_index)].max_range;
+    }
+  }
+
+  // Sonar records go in between the scans, at their timestamp mapped linearly onto the scan
+  // clock, kept strictly inside (k, k + 1) so they precede scan k + 1's observation.
+  std::size_t next_sonar = 0;
+  auto feedSonarBefore = [&](std::size_t k) {
+    while (next_sonar < log.sonars.size() && (k >= front.size() || log.sonars[next_sonar].timestamp < front[k]->timestamp)) {
+      const core::CarmenSonar& rec = log.sonars[next_sonar++];
+      if (sonar_index < 0) {
+        ++rep.sonar_ignored;
+        continue;
+      }
+      double clock;
+      if (k == 0) {
+        clock = -0.5;
+      } else {
+        const double t0 = front[k - 1]->timestamp;
+        const double t1 = k < front.size() ? front[k]->timestamp : t0 + 1.0;
+        const double frac = t1 > t0 ? (rec.timestamp - t0) / (t1 - t0) : 0.5;
+        clock = static_cast<double>(k - 1) + std::min(0.999, std::max(0.001, frac));
+      }
+      core::SonarFreeAreaCalculator::Params sp =
+          config.features.sources[static_cast<std::size_t>(sonar_index)].sonar;
+      sp.transducers = core::carmenSonarRing(rec, sonar_min, sonar_max);
+      pipeline->addReading(static_cast<std::size_t>(sonar_index), clock,
+                           core::SonarFreeAreaCalculator(sp).compute(rec.ranges));
+      ++rep.sonar_readings;
+    }
+  };
+
+  rep.scans.reserve(front.size());
+  core::CarmenScan scan;
+  for (std::size_t k = 0; k < front.size(); ++k) {
+    feedSonarBefore(k);
+    core::toScanView(*front[k], 0.0, range_max, &scan);
+    const core::LaserFreeArea reading = laser.compute(scan.view);
+    if (reading.usable && rep.range_max == 0.0) rep.range_max = reading.max_range;
+    pipeline->addReading(static_cast<std::size_t>(laser_index), static_cast<double>(k), reading);
+    rep.scans.push_back({front[k]->timestamp, front[k]->pose, reading.usable});
+    if (progress && (k % 64 == 0 || k + 1 == front.size())) progress(k + 1, front.size());
+  }
+  feedSonarBefore(front.size());
+  if (report) *report = std::move(rep);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+bool openForWriting(const std::string& path, std::ofstream* out, std::string* error) {
+  out->open(path, std::ios::trunc);
+  if (!*out) {
+    if (error) *error = "cannot write " + path;
+    return false;
+  }
+  return true;
+}
+
+bool closeWritten(const std::string& path, std::ofstream* out, std::string* error) {
+  out->close();
+  if (!*out) {
+    if (error) *error = "error writing " + path;
+    return false;
+  }
+  return true;
+}
+
+std::string formatNumber(double v, const char* format) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+std::string trim(const std::string& s) {
+  const std::size_t b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  const std::size_t e = s.find_last_not_of(" \t\r\n");
+  std::string t = s.substr(b, e - b + 1);
+  if (t.size() >= 2 && t.front() == '"' && t.back() == '"') t = t.substr(1, t.size() - 2);
+  return t;
+}
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> fields;
+  std::stringstream ss(line);
+  std::string f;
+  while (std::getline(ss, f, ',')) fields.push_back(trim(f));
+  if (!line.empty() && line.back() == ',') fields.push_back("");
+  return fields;
+}
+
+}  // namespace
+
+bool writeStatesCsv(const std::string& path, const std::vector<double>& stamps, const std::vector<StateEstimate>& states,
+                    std::string* error) {
+  if (stamps.size() != states.size()) {
+    if (error) *error = "internal: " + std::to_string(stamps.size()) + " stamps for " + std::to_string(states.size()) + " states";
+    return false;
+  }
+  std::ofstream out;
+  if (!openForWriting(path, &out, error)) return false;
+  out << "index,stamp,state_id,posterior\n";
+  for (std::size_t t = 0; t < states.size(); ++t)
+    out << t << ',' << formatNumber(stamps[t], "%.6f") << ',' << states[t].state_id << ','
+        << formatNumber(states[t].posterior, "%.9g") << '\n';
+  return closeWritten(path, &out, error);
+}
+
+bool writeFeaturesCsv(const std::string& path, const std::vector<std::string>& names, const std::vector<double>& stamps,
+                      const std::vector<ObservationRecord>& observations, std::string* error) {
+  if (stamps.size() != observations.size()) {
+    if (error) *error = "internal: " + std::to_string(stamps.size()) + " stamps for " + std::to_string(observations.size()) + " observations";
+    return false;
+  }
+  std::ofstream out;
+  if (!openForWriting(path, &out, error)) return false;
+  out << "index,stamp";
+  for (const std::string& n : names) out << ',' << n;
+  out << '\n';
+  for (std::size_t t = 0; t < observations.size(); ++t) {
+    out << t << ',' << formatNumber(stamps[t], "%.6f");
+    for (Eigen::Index k = 0; k < observations[t].values.size(); ++k) {
+      out << ',';
+      const double v = observations[t].values[k];
+      if (std::isfinite(v)) out << formatNumber(v, "%.17g");
+    }
+    out << '\n';
+  }
+  return closeWritten(path, &out, error);
+}
+
+bool readLabelsCsv(const std::string& path, std::size_t size, std::vector<std::string>* labels, std::size_t* outside,
+                   std::string* error) {
+  auto fail = [&](const std::string& why) {
+    if (error) *error = path + ": " + why;
+    return false;
+  };
+  std::ifstream in(path);
+  if (!in) return fail("cannot open");
+  std::string line;
+  if (!std::getline(in, line)) return fail("empty file");
+  const std::vector<std::string> header = splitCsv(line);
+  const auto column = [&](const std::string& name) {
+    return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  const std::size_t index_col = column("scan_index"), label_col = column("label");
+  if (index_col >= header.size() || label_col >= header.size())
+    return fail("the header must name the columns scan_index and label");
+  std::vector<std::string> out(size);
+  std::vector<bool> seen(size, false);
+  std::size_t beyond = 0, line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    const std::vector<std::string> f = splitCsv(line);
+    if (f.size() <= std::max(index_col, label_col))
+      return fail("line " + std::to_string(line_no) + ": " + std::to_string(f.size()) + " fields, the header has " +
+                  std::to_string(header.size()));
+    const std::string& idx = f[index_col];
+    if (idx.empty() || idx.find_first_not_of("0123456789") != std::string::npos || idx.size() > 15)
+      return fail("line " + std::to_string(line_no) + ": scan_index '" + idx + "' is not a non-negative integer");
+    const std::size_t i = static_cast<std::size_t>(std::stoull(idx));
+    if (i >= size) {
+      ++beyond;
+      continue;
+    }
+    if (seen[i]) return fail("line " + std::to_string(line_no) + ": scan_index " + idx + " repeated");
+    seen[i] = true;
+    out[i] = f[label_col];
+  }
+  *labels = std::move(out);
+  if (outside) *outside = beyond;
+  return true;
+}
+
+}  // namespace tools
+}  // namespace topo_em

@@ -1,0 +1,153 @@
+"""Runs a simulation: the robot's drive, people, odometry and every sensor reading, as arrays.
+
+Nothing here touches ROS; bag_writer turns a Recording into messages. All stamps are integer
+nanoseconds from a fixed epoch, so two runs with one seed are bit-identical.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from .motion import (DriveParams, OdometryParams, People, PeopleParams, drive, ideal_odometry,
+                     integrate_odometry)
+from .sensors import Laser, LaserParams, SonarParams, SonarRing, ideal_laser, ideal_sonar
+from .world import LASER, SONAR
+from .worlds import WORLDS, make_world
+
+SONAR_FORMATS = ("pointcloud", "range", "pointcloud2")
+
+
+@dataclass
+class SimConfig:
+    world: str = "paper"
+    seed: int = 1
+    duration: float = 120.0         # bag length [s]; 0 = until the loops are done
+    loops: int = 0                  # route repetitions; 0 = as many as the duration allows
+    speed: float = 0.4              # [m/s]
+    people: int = -1                # moving people; -1 = the world's default
+    laser_rate: float = 10.0        # [Hz]
+    sonar_rate: float = 10.0        # ring firings [Hz]
+    odom_rate: float = 50.0         # /odom and /tf [Hz]
+    clock_rate: float = 100.0       # /clock [Hz]; 0 = no /clock
+    sonar_format: str = "pointcloud"
+    ideal: bool = False             # noise-free sensors and odometry
+    start_time: float = 1000.0      # stamp of the first message [s]
+    laser: LaserParams = field(default_factory=LaserParams)
+    sonar: SonarParams = field(default_factory=SonarParams)
+    odometry: OdometryParams = field(default_factory=OdometryParams)
+    people_params: PeopleParams = field(default_factory=PeopleParams)
+
+    def validate(self):
+        if self.world not in WORLDS:
+            return "unknown world %r (have: %s)" % (self.world, ", ".join(sorted(WORLDS)))
+        if not (0 <= self.seed < 2 ** 63):
+            return "seed must be in [0, 2^63)"
+        if not (math.isfinite(self.duration) and 0.0 <= self.duration <= 24 * 3600.0):
+            return "duration must be in [0, 86400] s"
+        if not (0 <= self.loops <= 1000):
+            return "loops must be in [0, 1000]"
+        if self.duration == 0.0 and self.loops == 0:
+            return "give a duration, a number of loops, or both"
+        if not (-1 <= self.people <= 100):
+            return "people must be in [0, 100] (or -1 for the world's default)"
+        for name in ("laser_rate", "sonar_rate", "odom_rate"):
+            rate = getattr(self, name)
+            if not (0.1 <= rate <= 1000.0):
+                return "%s must be in [0.1, 1000] Hz, got %g" % (name, rate)
+        if not (self.clock_rate == 0.0 or 0.1 <= self.clock_rate <= 10000.0):
+            return "clock_rate must be 0 (off) or in [0.1, 10000] Hz"
+        if self.sonar_format not in SONAR_FORMATS:
+            return "sonar_format must be one of %s" % ", ".join(SONAR_FORMATS)
+        if not (0.0 <= self.start_time <= 2.0 ** 31):
+            return "start_time must be in [0, 2^31) s"
+        for part in (DriveParams(speed=self.speed), self.laser, self.sonar, self.odometry):
+            problem = part.validate()
+            if problem:
+                return problem
+        return ""
+
+
+def _stamps_ns(start_ns, rate, duration):
+    """Stamps k / rate from start for every k with k / rate < duration, as integer ns."""
+    n = int(math.ceil(duration * rate - 1e-9))
+    k = np.arange(max(n, 0), dtype=np.int64)
+    return start_ns + np.round(k * (1e9 / rate)).astype(np.int64)
+
+
+@dataclass
+class Recording:
+    """Everything one simulation produced, ready to be written."""
+    config: SimConfig
+    world: object
+    duration: float                  # simulated time covered [s]
+    distance: float                  # path driven [m]
+    loops_done: int
+    start_ns: int
+    laser: Laser
+    sonar: SonarRing
+    laser_ns: np.ndarray             # (L,) stamps
+    scans: np.ndarray                # (L, beams) float32 published ranges
+    truth: np.ndarray                # (L, 3) true base_link pose in map (x, y, yaw) at each scan
+    labels: list                     # (L,) place label at each scan
+    sonar_ns: np.ndarray             # (R,)
+    sonar_ranges: np.ndarray         # (R, count) [m], nan = no echo
+    odom_ns: np.ndarray              # (O,)
+    odom: np.ndarray                 # (O, 5) x y yaw v w in the odom frame
+    clock_ns: np.ndarray             # (C,)
+
+
+def simulate(config):
+    """Runs `config` (validate() it first) and returns a Recording."""
+    world = make_world(config.world)
+    drive_params = DriveParams(speed=config.speed)
+    traj = drive(world.route, world.start_yaw, config.loops, config.duration, drive_params)
+    duration = float(traj.t[-1])
+    if config.duration > 0.0 and config.loops == 0:
+        duration = config.duration
+
+    laser_params = ideal_laser(config.laser) if config.ideal else config.laser
+    sonar_params = ideal_sonar(config.sonar) if config.ideal else config.sonar
+    odom_params = ideal_odometry() if config.ideal else config.odometry
+    # Independent streams: changing one sensor's rate leaves the others' draws alone.
+    people_rng, laser_rng, sonar_rng, odom_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(4))
+    n_people = world.default_people if config.people < 0 else config.people
+    people = People(world, n_people, duration, config.people_params, people_rng)
+
+    start_ns = int(round(config.start_time * 1e9))
+    laser = Laser(laser_params)
+    sonar = SonarRing(sonar_params)
+    laser_segments = world.segments_for(LASER)
+    sonar_segments = world.segments_for(SONAR)
+
+    laser_ns = _stamps_ns(start_ns, config.laser_rate, duration)
+    t_laser = (laser_ns - start_ns) * 1e-9
+    lx, ly, lyaw = traj.pose_at(t_laser)
+    scans = np.empty((len(laser_ns), laser_params.beams), dtype=np.float32)
+    labels = []
+    for i, t in enumerate(t_laser):
+        scans[i] = laser.measure(laser_segments, people.discs_at(t), lx[i], ly[i], lyaw[i], laser_rng)
+        labels.append(world.label_at(lx[i], ly[i]))
+
+    sonar_ns = _stamps_ns(start_ns, config.sonar_rate, duration)
+    t_sonar = (sonar_ns - start_ns) * 1e-9
+    sx, sy, syaw = traj.pose_at(t_sonar)
+    sonar_ranges = np.empty((len(sonar_ns), sonar_params.count))
+    for i, t in enumerate(t_sonar):
+        sonar_ranges[i] = sonar.measure(sonar_segments, people.discs_at(t), sx[i], sy[i], syaw[i],
+                                        sonar_rng)
+
+    odom_ns = _stamps_ns(start_ns, config.odom_rate, duration)
+    t_odom = (odom_ns - start_ns) * 1e-9
+    ox, oy, oyaw = traj.pose_at(t_odom, wrap=False)
+    odom = np.column_stack(integrate_odometry(ox, oy, oyaw, 1.0 / config.odom_rate, odom_params,
+                                              odom_rng))
+
+    clock_ns = (_stamps_ns(start_ns, config.clock_rate, duration) if config.clock_rate > 0
+                else np.zeros(0, dtype=np.int64))
+    return Recording(config=config, world=world, duration=duration, distance=traj.distance,
+                     loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
+                     sonar=sonar, laser_ns=laser_ns, scans=scans,
+                     truth=np.column_stack([lx, ly, lyaw]), labels=labels, sonar_ns=sonar_ns,
+                     sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom, clock_ns=clock_ns)

@@ -1,0 +1,367 @@
+// Dynamic EM (dynamic_em.h): number of states, ids, store, init modes, entropy modes, determinism.
+#include "topo_em/core/dynamic_em.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+
+using namespace topo_em::core;
+
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Places in a 2-feature space with very different units: free area [m^2] in 0..100 and its
+// variance [m^4] in 0..1000. The robot dwells 50 observations in a place, then moves on.
+struct Places {
+  std::vector<Eigen::Vector2d> mu{{10, 100}, {50, 600}, {80, 200}, {30, 900}};
+  Eigen::Vector2d sd{2.0, 30.0};
+  std::mt19937_64 rng;
+  std::normal_distribution<double> g;
+  explicit Places(std::uint64_t seed) : rng(seed) {}
+  Eigen::VectorXd draw(int place) {
+    return Eigen::Vector2d(mu[static_cast<std::size_t>(place)][0] + sd[0] * g(rng),
+                           mu[static_cast<std::size_t>(place)][1] + sd[1] * g(rng));
+  }
+};
+
+DynamicEmParams params2d() {
+  DynamicEmParams p;
+  p.feature_lower = Eigen::Vector2d(0, 0);
+  p.feature_upper = Eigen::Vector2d(100, 1000);
+  return p;
+}
+
+void feed(DynamicEm* d, Places* pl, int t, int num_places, int first_place = 0, double t0 = 0.0) {
+  for (int i = 0; i < t; ++i) d->addObservation(pl->draw(first_place + (i / 50) % num_places), t0 + 0.1 * i);
+}
+
+// Index of the map state nearest (in sd units) to a place mean, and that distance.
+std::pair<int, double> nearest(const TopoMap& m, const Eigen::Vector2d& mu, const Eigen::Vector2d& sd) {
+  int best = -1;
+  double bd = 1e300;
+  for (int j = 0; j < m.numStates(); ++j) {
+    const double d = (m.states[static_cast<std::size_t>(j)].mean - mu).cwiseQuotient(sd).norm();
+    if (d < bd) {
+      bd = d;
+      best = j;
+    }
+  }
+  return {best, bd};
+}
+
+void expectThreePlaces(const DynamicEm& d, const Places& pl, int first_place = 0) {
+  const TopoMap m = d.map();
+  EXPECT_EQ(m.validate(), "");
+  ASSERT_EQ(m.numStates(), 3);
+  std::set<int> matched;
+  for (int p = first_place; p < first_place + 3; ++p) {
+    const auto nd = nearest(m, pl.mu[static_cast<std::size_t>(p)], pl.sd);
+    EXPECT_LT(nd.second, 0.3) << "place " << p;  // mean within 0.3 sd of the place
+    matched.insert(nd.first);
+  }
+  EXPECT_EQ(matched.size(), 3u);
+}
+
+}  // namespace
+
+TEST(DynamicEmParams, Validate) {
+  EXPECT_EQ(params2d().validate(), "");
+  EXPECT_NE(DynamicEmParams().validate(), "");  // no bounds: M unknown
+  DynamicEmParams p = params2d();
+  p.entropy_mode = EntropyMode::Paper;  // the default H_min > 0 is meaningless for (13)
+  EXPECT_NE(p.validate().find("paper"), std::string::npos);
+  p.entropy_threshold = -5.0;
+  EXPECT_EQ(p.validate(), "");
+  p = params2d();
+  p.feature_upper[1] = -1.0;
+  EXPECT_NE(p.validate(), "");
+  DynamicEm bad(p);
+  bad.addObservation(Eigen::Vector2d(1, 1), 0.0);
+  const FitResult r = bad.refit();
+  EXPECT_FALSE(r.fitted);
+  EXPECT_NE(r.message.find("invalid"), std::string::npos);
+}
+
+TEST(DynamicEm, ThreePlacesAtOneThousandObservations) {
+  DynamicEm d(params2d());
+  Places pl(7);
+  feed(&d, &pl, 1000, 3);
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_EQ(r.num_states, 3);
+  EXPECT_TRUE(r.stopped_by_oscillation);
+  EXPECT_FALSE(r.hit_outer_cap);
+  EXPECT_EQ(r.accepted_additions, 2);  // from N0 = 1
+  EXPECT_GE(r.rejected_additions, 1);  // the 4th state was tried and refused
+  expectThreePlaces(d, pl);
+}
+
+// 100x the data, all of it in the store: BIC's log t penalty keeps the 4th state out.
+TEST(DynamicEm, ThreePlacesAtOneHundredThousandObservations) {
+  DynamicEmParams p = params2d();
+  p.store_capacity = 100000;
+  DynamicEm d(p);
+  Places pl(8);
+  feed(&d, &pl, 100000, 3);
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_EQ(r.report.observations_used, 100000u);
+  EXPECT_EQ(r.num_states, 3);
+  EXPECT_GE(r.rejected_additions, 1);
+  expectThreePlaces(d, pl);
+}
+
+// Too many initial states: spurious splits have high entropy; the BIC-checked removal merges them.
+TEST(DynamicEm, TooManyInitialStatesAreRemoved) {
+  DynamicEmParams p = params2d();
+  p.initial_states = 6;
+  DynamicEm d(p);
+  Places pl(9);
+  feed(&d, &pl, 1500, 3);
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_EQ(r.num_states, 3);
+  EXPECT_EQ(r.accepted_removals + r.entropy_removals - r.accepted_additions, 3);
+  expectThreePlaces(d, pl);
+}
+
+TEST(DynamicEm, EachInitModeFindsThePlaces) {
+  for (NewStateInit mode : {NewStateInit::Combination, NewStateInit::Uniform, NewStateInit::PoorlyRepresented}) {
+    DynamicEmParams p = params2d();
+    p.new_state_init = mode;
+    p.initial_states = mode == NewStateInit::Combination ? 2 : 1;
+    p.seed = 3;
+    DynamicEm d(p);
+    Places pl(10);
+    feed(&d, &pl, 1200, 3);
+    const FitResult r = d.refit();
+    ASSERT_TRUE(r.fitted) << toString(mode);
+    EXPECT_EQ(r.num_states, 3) << toString(mode);
+    EXPECT_GE(r.accepted_additions + r.rejected_additions, 1) << toString(mode);
+    EXPECT_EQ(r.init_fallbacks, 0) << toString(mode);
+    expectThreePlaces(d, pl);
+  }
+  // Combination needs two means: from one state it falls back (counted) and still gets there.
+  DynamicEmParams p = params2d();
+  p.new_state_init = NewStateInit::Combination;
+  DynamicEm d(p);
+  Places pl(10);
+  feed(&d, &pl, 1200, 3);
+  const FitResult r = d.refit();
+  EXPECT_GE(r.init_fallbacks, 1);
+  EXPECT_EQ(r.num_states, 3);
+}
+
+TEST(DynamicEm, IdsStableAcrossRefitsAndNeverReused) {
+  DynamicEmParams p = params2d();
+  p.store_capacity = 1500;
+  DynamicEm d(p);
+  Places pl(11);
+  feed(&d, &pl, 1500, 3);
+  ASSERT_TRUE(d.refit().fitted);
+  const TopoMap m1 = d.map();
+  ASSERT_EQ(m1.numStates(), 3);
+  std::set<std::uint32_t> seen;
+  for (const MapState& s : m1.states) seen.insert(s.id);
+
+  // More of the same places (half the store replaced): every place keeps its id.
+  feed(&d, &pl, 750, 3, 0, 150.0);
+  const FitResult r2 = d.refit();
+  ASSERT_TRUE(r2.fitted);
+  const TopoMap m2 = d.map();
+  ASSERT_EQ(m2.numStates(), 3);
+  for (int place = 0; place < 3; ++place) {
+    const auto a = nearest(m1, pl.mu[static_cast<std::size_t>(place)], pl.sd);
+    const auto b = nearest(m2, pl.mu[static_cast<std::size_t>(place)], pl.sd);
+    EXPECT_EQ(m1.states[static_cast<std::size_t>(a.first)].id, m2.states[static_cast<std::size_t>(b.first)].id);
+  }
+  EXPECT_TRUE(r2.added_ids.empty());
+  EXPECT_TRUE(r2.removed_ids.empty());
+
+  // The robot leaves place 0 for good and discovers place 3; the store forgets place 0.
+  const std::uint32_t id0 = m2.states[static_cast<std::size_t>(nearest(m2, pl.mu[0], pl.sd).first)].id;
+  feed(&d, &pl, 1500, 3, 1, 300.0);
+  const FitResult r3 = d.refit();
+  ASSERT_TRUE(r3.fitted);
+  const TopoMap m3 = d.map();
+  expectThreePlaces(d, pl, 1);
+  EXPECT_EQ(m3.indexOf(id0), -1);
+  EXPECT_NE(std::find(r3.removed_ids.begin(), r3.removed_ids.end(), id0), r3.removed_ids.end());
+  for (int place = 1; place < 3; ++place) {  // survivors keep their ids
+    const auto a = nearest(m2, pl.mu[static_cast<std::size_t>(place)], pl.sd);
+    const auto b = nearest(m3, pl.mu[static_cast<std::size_t>(place)], pl.sd);
+    EXPECT_EQ(m2.states[static_cast<std::size_t>(a.first)].id, m3.states[static_cast<std::size_t>(b.first)].id);
+  }
+  const std::uint32_t id3 = m3.states[static_cast<std::size_t>(nearest(m3, pl.mu[3], pl.sd).first)].id;
+  EXPECT_EQ(seen.count(id3), 0u);  // a new id, not a reused one
+  for (std::uint32_t id : r3.added_ids) EXPECT_EQ(seen.count(id), 0u);
+  EXPECT_GT(id3, *seen.rbegin());
+}
+
+TEST(DynamicEm, DeterministicBitForBit) {
+  auto run = [](std::uint64_t seed) {
+    DynamicEmParams p = params2d();
+    p.seed = seed;
+    p.new_state_init = NewStateInit::Uniform;
+    DynamicEm d(p);
+    Places pl(12);
+    feed(&d, &pl, 2000, 3);
+    d.refit();
+    feed(&d, &pl, 300, 3, 0, 200.0);
+    d.refit();
+    return d;
+  };
+  const DynamicEm a = run(5), b = run(5);
+  const TopoMap ma = a.map(), mb = b.map();
+  ASSERT_EQ(ma.numStates(), mb.numStates());
+  for (int j = 0; j < ma.numStates(); ++j) {
+    const MapState &sa = ma.states[static_cast<std::size_t>(j)], &sb = mb.states[static_cast<std::size_t>(j)];
+    EXPECT_EQ(sa.id, sb.id);
+    EXPECT_EQ(std::memcmp(&sa.weight, &sb.weight, sizeof(double)), 0);
+    EXPECT_EQ(std::memcmp(sa.mean.data(), sb.mean.data(), sizeof(double) * 2), 0);
+    EXPECT_EQ(std::memcmp(sa.covariance.data(), sb.covariance.data(), sizeof(double) * 4), 0);
+    EXPECT_EQ(std::memcmp(&sa.entropy, &sb.entropy, sizeof(double)), 0);
+  }
+  const Eigen::MatrixXd ra = a.storeResponsibilities(), rb = b.storeResponsibilities();
+  EXPECT_EQ(std::memcmp(ra.data(), rb.data(), sizeof(double) * static_cast<std::size_t>(ra.size())), 0);
+}
+
+TEST(DynamicEm, EntropyModesMatchTheirDefinitions) {
+  for (EntropyMode mode : {EntropyMode::Normalized, EntropyMode::Paper}) {
+    DynamicEmParams p = params2d();
+    p.entropy_mode = mode;
+    if (mode == EntropyMode::Paper) p.entropy_threshold = -1e9;  // never removes: BIC decides
+    DynamicEm d(p);
+    Places pl(13);
+    feed(&d, &pl, 1000, 3);
+    ASSERT_TRUE(d.refit().fitted);
+    const TopoMap m = d.map();
+    EXPECT_EQ(m.entropy_mode, toString(mode));
+    EXPECT_EQ(m.numStates(), 3);
+    const Eigen::MatrixXd w = d.storeResponsibilities();
+    const Eigen::VectorXd h = mode == EntropyMode::Paper ? paperEntropy(w) : normalizedEntropy(w);
+    for (int j = 0; j < m.numStates(); ++j) {
+      EXPECT_DOUBLE_EQ(m.states[static_cast<std::size_t>(j)].entropy, h[j]);
+      EXPECT_NEAR(m.states[static_cast<std::size_t>(j)].observation_count, w.col(j).sum(), 1e-9);
+    }
+    if (mode == EntropyMode::Normalized) {  // ~1000/3 observations per place: H ~ log 333
+      for (const MapState& s : m.states) EXPECT_NEAR(std::exp(s.entropy), s.observation_count, 0.05 * s.observation_count);
+    }
+  }
+}
+
+// A place represented by a handful of observations: BIC alone would add a state for 8 far
+// observations (their likelihood gain is huge); H_min = log 20 refuses a state with exp(H) ~ 8.
+TEST(DynamicEm, StateWithFewObservationsRefusedByEntropy) {
+  for (double h_min : {std::log(20.0), 0.0}) {
+    DynamicEmParams p = params2d();
+    p.entropy_threshold = h_min;
+    DynamicEm d(p);
+    Places pl(14);
+    feed(&d, &pl, 900, 3);
+    ASSERT_TRUE(d.refit().fitted);
+    ASSERT_EQ(d.map().numStates(), 3);
+    for (int i = 0; i < 8; ++i) d.addObservation(pl.draw(3), 100.0 + i);
+    const FitResult r = d.refit();
+    if (h_min > 0.0) {
+      EXPECT_EQ(r.num_states, 3);
+      EXPECT_GE(r.rejected_additions, 1);
+      for (const MapState& s : d.map().states) EXPECT_GT(s.entropy, h_min);
+    } else {
+      EXPECT_EQ(r.num_states, 4);
+      const auto nd = nearest(d.map(), pl.mu[3], pl.sd);
+      EXPECT_LT(nd.second, 1.0);
+      EXPECT_NEAR(d.map().states[static_cast<std::size_t>(nd.first)].observation_count, 8.0, 0.5);
+    }
+  }
+}
+
+TEST(DynamicEm, BoundedStoreOnline) {
+  DynamicEmParams p = params2d();
+  p.store_capacity = 2000;
+  DynamicEm d(p);
+  Places pl(15);
+  int iterations_first = 0;
+  for (int chunk = 0; chunk < 10; ++chunk) {
+    feed(&d, &pl, 5000, 3, 0, chunk * 500.0);
+    const FitResult r = d.refit();
+    ASSERT_TRUE(r.fitted);
+    EXPECT_EQ(r.report.observations_used, 2000u);  // cost bounded by the capacity
+    EXPECT_EQ(r.num_states, 3);
+    if (chunk == 0) iterations_first = r.outer_steps;
+    else EXPECT_LT(r.outer_steps, iterations_first);  // warm start: no growth from N0 again
+  }
+  EXPECT_EQ(d.storeSize(), 2000u);
+  EXPECT_EQ(d.observationsReceived(), 50000u);
+  EXPECT_EQ(d.observationsEvicted(), 48000u);
+  const Eigen::VectorXd st = d.storeStamps();
+  ASSERT_EQ(st.size(), 2000);
+  for (Eigen::Index i = 1; i < st.size(); ++i) EXPECT_LT(st[i - 1], st[i]);
+  EXPECT_NEAR(st[st.size() - 1], 9 * 500.0 + 0.1 * 4999, 1e-9);
+  const Eigen::MatrixXd w = d.storeResponsibilities();
+  ASSERT_EQ(w.rows(), 2000);
+  ASSERT_EQ(w.cols(), 3);
+  for (Eigen::Index i = 0; i < w.rows(); ++i) EXPECT_NEAR(w.row(i).sum(), 1.0, 1e-12);
+  // After more data without a refit, the store responsibilities follow the store.
+  feed(&d, &pl, 10, 3, 0, 1e5);
+  EXPECT_EQ(d.storeResponsibilities().rows(), 2000);
+}
+
+TEST(DynamicEm, BadInputCountedNeverStored) {
+  DynamicEm d(params2d());
+  d.addObservation(Eigen::Vector3d(1, 2, 3), 0.0);                 // wrong size
+  d.addObservation(Eigen::Vector2d(kNaN, kNaN), 0.0);              // nothing observed
+  d.addObservation(Eigen::Vector2d(std::numeric_limits<double>::infinity(), kNaN), 0.0);
+  d.addObservation(Eigen::Vector2d(5.0, -std::numeric_limits<double>::infinity()), 0.0);
+  d.addObservation(Eigen::Vector2d(500.0, 10.0), 0.0);             // outside the bounds: kept
+  EXPECT_EQ(d.observationsReceived(), 5u);
+  EXPECT_EQ(d.observationsDropped(), 3u);
+  EXPECT_EQ(d.nonFiniteValues(), 2u);
+  EXPECT_EQ(d.outOfBoundsValues(), 1u);
+  EXPECT_EQ(d.storeSize(), 2u);
+  const FitResult r = d.refit();  // 2 < min_observations
+  EXPECT_FALSE(r.fitted);
+  EXPECT_NE(r.message.find("usable"), std::string::npos);
+  EXPECT_EQ(d.map().numStates(), 0);
+  EXPECT_EQ(d.responsibilities(Eigen::Vector2d(1, 1)).size(), 0);
+}
+
+TEST(DynamicEm, DegenerateStoreGivesOneFiniteState) {
+  DynamicEm d(params2d());
+  for (int i = 0; i < 500; ++i) d.addObservation(Eigen::Vector2d(42.0, 420.0), i);
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  const TopoMap m = d.map();
+  EXPECT_EQ(m.validate(), "");
+  EXPECT_EQ(m.numStates(), 1);
+  EXPECT_GT(r.covariance_floors, 0u);
+  EXPECT_NEAR(m.states[0].mean[0], 42.0, 1e-9);
+  EXPECT_TRUE(d.responsibilities(Eigen::Vector2d(42.0, kNaN)).allFinite());
+}
+
+TEST(DynamicEm, ThirtyPercentMissingStillThreePlaces) {
+  DynamicEm d(params2d());
+  Places pl(16);
+  std::mt19937_64 rng(4);
+  std::bernoulli_distribution drop(0.3);
+  for (int i = 0; i < 2000; ++i) {
+    Eigen::VectorXd o = pl.draw((i / 50) % 3);
+    for (int k = 0; k < 2; ++k)
+      if (drop(rng)) o[k] = kNaN;
+    d.addObservation(o, 0.1 * i);
+  }
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_GT(r.last_em.incomplete_observations, 700u);
+  expectThreePlaces(d, pl);
+  const Eigen::VectorXd w = d.responsibilities(Eigen::Vector2d(kNaN, 600.0));  // only the variance seen
+  ASSERT_EQ(w.size(), 3);
+  EXPECT_GT(w.maxCoeff(), 0.99);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-12);
+}

@@ -1,0 +1,487 @@
+// Fixed-N EM (em.h): E-step, M-step, stopping rule, missing data, degenerate data, entropies.
+#include "topo_em/core/em.h"
+#include "topo_em/core/gaussian.h"
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+
+using namespace topo_em::core;
+
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+const double kPi = 3.14159265358979323846;
+
+double normalPdf(double x, double mu, double var) {
+  return std::exp(-0.5 * (x - mu) * (x - mu) / var) / std::sqrt(2.0 * kPi * var);
+}
+
+Mixture mixture1d(double c1, double mu1, double v1, double mu2, double v2) {
+  Mixture m;
+  m.weights = Eigen::Vector2d(c1, 1.0 - c1);
+  m.means = {Eigen::VectorXd::Constant(1, mu1), Eigen::VectorXd::Constant(1, mu2)};
+  m.covariances = {Eigen::MatrixXd::Constant(1, 1, v1), Eigen::MatrixXd::Constant(1, 1, v2)};
+  return m;
+}
+
+// Three 2-D places: means (0,0), (6,1), (2,7); covariances below; weights 0.5/0.3/0.2.
+struct ThreePlaces {
+  std::vector<Eigen::Vector2d> mu{{0, 0}, {6, 1}, {2, 7}};
+  std::vector<Eigen::Matrix2d> cov;
+  Eigen::Vector3d weight{0.5, 0.3, 0.2};
+  ThreePlaces() {
+    Eigen::Matrix2d a, b, c;
+    a << 1.0, 0.3, 0.3, 0.5;
+    b << 0.4, -0.1, -0.1, 0.8;
+    c << 0.6, 0.0, 0.0, 0.6;
+    cov = {a, b, c};
+  }
+  Eigen::MatrixXd sample(int t, std::uint64_t seed) const {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g;
+    std::uniform_real_distribution<double> u;
+    Eigen::MatrixXd x(t, 2);
+    for (int i = 0; i < t; ++i) {
+      const double r = u(rng);
+      const int c = r < weight[0] ? 0 : (r < weight[0] + weight[1] ? 1 : 2);
+      const Eigen::Matrix2d l = cov[static_cast<std::size_t>(c)].llt().matrixL();
+      const Eigen::Vector2d z(g(rng), g(rng));
+      x.row(i) = (mu[static_cast<std::size_t>(c)] + l * z).transpose();
+    }
+    return x;
+  }
+  // A start that EM must still move: means off by ~1, unit covariances, equal weights.
+  Mixture start() const {
+    Mixture m;
+    m.weights = Eigen::Vector3d::Constant(1.0 / 3.0);
+    m.means = {Eigen::Vector2d(1, -1), Eigen::Vector2d(5, 2), Eigen::Vector2d(3, 6)};
+    for (int j = 0; j < 3; ++j) m.covariances.push_back(Eigen::Matrix2d::Identity());
+    return m;
+  }
+};
+
+// Textbook EM in feature units, written independently of em.cpp (eqs. 7-10).
+Mixture plainEmStep(const Eigen::MatrixXd& x, const Mixture& mix) {
+  const int n = mix.numStates();
+  const Eigen::Index t = x.rows();
+  Eigen::MatrixXd w(t, n);
+  for (Eigen::Index i = 0; i < t; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const Eigen::VectorXd d = x.row(i).transpose() - mix.means[static_cast<std::size_t>(j)];
+      const Eigen::MatrixXd& r = mix.covariances[static_cast<std::size_t>(j)];
+      const double q = d.dot(r.inverse() * d);
+      w(i, j) = mix.weights[j] * std::exp(-0.5 * q) / std::sqrt(std::pow(2 * kPi, static_cast<double>(x.cols())) * r.determinant());
+    }
+    w.row(i) /= w.row(i).sum();
+  }
+  Mixture out;
+  out.weights = w.colwise().sum().transpose() / static_cast<double>(t);
+  for (int j = 0; j < n; ++j) {
+    const double nj = w.col(j).sum();
+    const Eigen::VectorXd mu = (x.transpose() * w.col(j)) / nj;
+    Eigen::MatrixXd r = Eigen::MatrixXd::Zero(x.cols(), x.cols());
+    for (Eigen::Index i = 0; i < t; ++i) {
+      const Eigen::VectorXd d = x.row(i).transpose() - mu;
+      r += w(i, j) * d * d.transpose();
+    }
+    out.means.push_back(mu);
+    out.covariances.push_back(r / nj);
+  }
+  return out;
+}
+
+bool bitEqual(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() &&
+         std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
+}
+
+void expectFiniteSpd(const EmResult& r) {
+  EXPECT_EQ(r.mixture.validate(), "");
+  EXPECT_TRUE(r.responsibilities.allFinite());
+  EXPECT_TRUE(std::isfinite(r.report.log_likelihood));
+  for (Eigen::Index i = 0; i < r.responsibilities.rows(); ++i)
+    EXPECT_NEAR(r.responsibilities.row(i).sum(), 1.0, 1e-12);
+}
+
+}  // namespace
+
+TEST(EmParams, ValidateNamesTheProblem) {
+  EXPECT_EQ(EmParams().validate(), "");
+  EmParams p;
+  p.stability_window = 0;
+  EXPECT_NE(p.validate().find("stability_window"), std::string::npos);
+  p = EmParams();
+  p.feature_resolution = Eigen::Vector2d(0.1, -1.0);
+  EXPECT_NE(p.validate().find("feature_resolution"), std::string::npos);
+}
+
+// Two states in 1-D: c = (0.3, 0.7), mu = (0, 2), sigma^2 = (1, 4); w_ij by hand from (7).
+TEST(EStep, HandComputedTwoStates1d) {
+  const Mixture mix = mixture1d(0.3, 0.0, 1.0, 2.0, 4.0);
+  Eigen::MatrixXd x(4, 1);
+  x << -1.0, 0.0, 1.0, 3.0;
+  const EmData data(x);
+  double ll = 0.0;
+  const Eigen::MatrixXd w = ExpectationMaximization().responsibilities(data, mix, &ll);
+  double ll_hand = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    const double a = 0.3 * normalPdf(x(i, 0), 0.0, 1.0), b = 0.7 * normalPdf(x(i, 0), 2.0, 4.0);
+    EXPECT_NEAR(w(i, 0), a / (a + b), 1e-13) << "row " << i;
+    EXPECT_NEAR(w(i, 1), b / (a + b), 1e-13) << "row " << i;
+    ll_hand += std::log(a + b);
+  }
+  // x = 1: a = 0.3 e^-0.5 / sqrt(2 pi) = 0.07259122, b = 0.7 e^-0.125 / (2 sqrt(2 pi)) = 0.12322286.
+  EXPECT_NEAR(w(2, 0), 0.07259122 / (0.07259122 + 0.12322286), 1e-7);
+  EXPECT_NEAR(w(2, 0), 0.3707150, 1e-7);
+  EXPECT_NEAR(ll, ll_hand, 1e-12);
+  const Eigen::VectorXd w1 = ExpectationMaximization::responsibilities(mix, Eigen::VectorXd::Constant(1, 1.0));
+  EXPECT_NEAR(w1[0], w(2, 0), 1e-13);
+}
+
+// Far from both states the densities underflow to 0; the log domain still gives the ratio:
+// log(w1/w2) = log(0.3/0.7) - x^2/2 + (x-2)^2/8 + log 2, i.e. w1 = 0 to double precision.
+TEST(EStep, LogDomainNeverZeroOverZero) {
+  const Mixture mix = mixture1d(0.3, 0.0, 1.0, 2.0, 4.0);
+  Eigen::MatrixXd x(2, 1);
+  x << 1e6, -1e6;
+  const Eigen::MatrixXd w = ExpectationMaximization().responsibilities(EmData(x), mix);
+  ASSERT_TRUE(w.allFinite());
+  EXPECT_EQ(w(0, 1), 1.0);
+  EXPECT_EQ(w(1, 1), 1.0);
+  // Close enough that both are representable: x = 40 gives log(w1/w2) = -689.84.
+  const double xs = 40.0;
+  const double lr = std::log(0.3 / 0.7) - xs * xs / 2 + (xs - 2) * (xs - 2) / 8 + std::log(2.0);
+  const Eigen::VectorXd w1 = ExpectationMaximization::responsibilities(mix, Eigen::VectorXd::Constant(1, xs));
+  EXPECT_NEAR(std::log(w1[0]) - std::log(w1[1]), lr, 1e-9);
+}
+
+// One iteration = E-step from the initial mixture then (8), (9), (10), checked by hand on 5 points.
+TEST(MStep, EquationsOnTinyData) {
+  Eigen::MatrixXd x(5, 2);
+  x << 0.0, 0.0, 1.0, 0.5, 0.2, 1.0, 4.0, 4.0, 5.0, 3.5;
+  Mixture init;
+  init.weights = Eigen::Vector2d(0.5, 0.5);
+  init.means = {Eigen::Vector2d(0.5, 0.5), Eigen::Vector2d(4.0, 4.0)};
+  init.covariances = {Eigen::Matrix2d::Identity(), 2.0 * Eigen::Matrix2d::Identity()};
+  EmParams p;
+  p.max_iterations = 1;
+  const EmData data(x);
+  const EmResult r = ExpectationMaximization(p).fit(data, init);
+  EXPECT_EQ(r.report.iterations, 1);
+  const Eigen::MatrixXd w = ExpectationMaximization(p).responsibilities(data, init);
+  for (int j = 0; j < 2; ++j) {
+    const double nj = w.col(j).sum();
+    EXPECT_NEAR(r.mixture.weights[j], nj / 5.0, 1e-14);  // (10), lambda = t
+    const Eigen::Vector2d mu = x.transpose() * w.col(j) / nj;  // (8)
+    EXPECT_LT((r.mixture.means[static_cast<std::size_t>(j)] - mu).norm(), 1e-13);
+    Eigen::Matrix2d rj = Eigen::Matrix2d::Zero();  // (9)
+    for (int i = 0; i < 5; ++i) rj += w(i, j) * (x.row(i).transpose() - mu) * (x.row(i).transpose() - mu).transpose();
+    rj /= nj;
+    EXPECT_LT((r.mixture.covariances[static_cast<std::size_t>(j)] - rj).norm(), 1e-13);
+  }
+  // State 0 owns the first three points almost surely: mu_0 = (0.4, 0.5) to ~1e-3.
+  EXPECT_NEAR(r.mixture.means[0][0], 0.4, 2e-3);
+  EXPECT_NEAR(r.mixture.means[0][1], 0.5, 2e-3);
+}
+
+TEST(Em, RecoversThreeGaussians) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(3000, 11);
+  const EmResult r = ExpectationMaximization().fit(EmData(x), tp.start());
+  expectFiniteSpd(r);
+  EXPECT_TRUE(r.report.converged);
+  EXPECT_FALSE(r.report.hit_iteration_cap);
+  // Standard errors at 600-1500 points per place are <= 0.04 on means; 0.15 is ~4 sigma.
+  for (int j = 0; j < 3; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    EXPECT_LT((r.mixture.means[js] - tp.mu[js]).norm(), 0.15) << "state " << j;
+    EXPECT_LT((r.mixture.covariances[js] - tp.cov[js]).cwiseAbs().maxCoeff(), 0.15) << "state " << j;
+    EXPECT_NEAR(r.mixture.weights[j], tp.weight[j], 0.03) << "state " << j;
+  }
+}
+
+TEST(Em, CompleteDataEqualsPlainEm) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(600, 5);
+  EmParams p;
+  p.max_iterations = 25;
+  p.delta_threshold = 0.0;
+  const EmData data(x);
+  const EmResult fast = ExpectationMaximization(p).fit(data, tp.start());
+  EmParams pg = p;
+  pg.use_complete_fast_path = false;
+  const EmResult general = ExpectationMaximization(pg).fit(data, tp.start());
+  EXPECT_TRUE(fast.report.hit_iteration_cap);
+  EXPECT_EQ(fast.report.iterations, 25);
+  // The incomplete-data code on complete rows (Ghahramani-Jordan with nothing missing) and the
+  // block kernel differ only in summation order and exp implementation.
+  EXPECT_LT((fast.responsibilities - general.responsibilities).cwiseAbs().maxCoeff(), 1e-11);
+  Mixture ref = tp.start();
+  for (int k = 0; k < 25; ++k) ref = plainEmStep(x, ref);
+  for (int j = 0; j < 3; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    EXPECT_LT((fast.mixture.means[js] - ref.means[js]).norm(), 1e-10);
+    EXPECT_LT((general.mixture.means[js] - ref.means[js]).norm(), 1e-10);
+    EXPECT_LT((fast.mixture.covariances[js] - ref.covariances[js]).norm(), 1e-10);
+    EXPECT_NEAR(fast.mixture.weights[j], ref.weights[j], 1e-12);
+  }
+  EXPECT_NEAR(fast.report.log_likelihood, general.report.log_likelihood, 1e-8);
+}
+
+TEST(Em, ThirtyPercentMissingStillRecovers) {
+  const ThreePlaces tp;
+  Eigen::MatrixXd x = tp.sample(4000, 21);
+  std::mt19937_64 rng(99);
+  std::bernoulli_distribution drop(0.3);
+  std::size_t removed = 0;
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    for (Eigen::Index k = 0; k < x.cols(); ++k)
+      if (drop(rng)) {
+        x(i, k) = kNaN;
+        ++removed;
+      }
+  const EmData data(x);
+  const EmResult r = ExpectationMaximization().fit(data, tp.start());
+  expectFiniteSpd(r);
+  EXPECT_EQ(r.report.missing_values + 2 * r.report.dropped_observations, removed);
+  EXPECT_GT(r.report.incomplete_observations, 1500u);
+  EXPECT_GT(r.report.dropped_observations, 250u);  // ~9 % of rows lose both features
+  for (int j = 0; j < 3; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    EXPECT_LT((r.mixture.means[js] - tp.mu[js]).norm(), 0.2) << "state " << j;
+    EXPECT_LT((r.mixture.covariances[js] - tp.cov[js]).cwiseAbs().maxCoeff(), 0.2) << "state " << j;
+    EXPECT_NEAR(r.mixture.weights[j], tp.weight[j], 0.04) << "state " << j;
+  }
+  // Dropped rows get the prior c_j.
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    if (std::isnan(x(i, 0)) && std::isnan(x(i, 1))) {
+      EXPECT_NEAR((r.responsibilities.row(i).transpose() - r.mixture.weights).norm(), 0.0, 1e-15);
+      break;
+    }
+}
+
+// Imputing the mean instead of the conditional expectation shrinks the covariances; the
+// conditional-expectation M-step keeps them. Place 0 has correlation 0.3/sqrt(0.5) = 0.42.
+TEST(Em, MissingUsesConditionalNotMeanImputation) {
+  const ThreePlaces tp;
+  Eigen::MatrixXd x = tp.sample(4000, 23);
+  std::mt19937_64 rng(3);
+  std::bernoulli_distribution drop(0.3);
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    if (drop(rng)) x(i, 1) = kNaN;
+  const EmResult r = ExpectationMaximization().fit(EmData(x), tp.start());
+  EXPECT_NEAR(r.mixture.covariances[0](1, 1), tp.cov[0](1, 1), 0.07);
+  EXPECT_NEAR(r.mixture.covariances[0](0, 1), tp.cov[0](0, 1), 0.07);
+}
+
+TEST(Em, InfIsMissingAndCounted) {
+  const ThreePlaces tp;
+  Eigen::MatrixXd x = tp.sample(500, 8);
+  x(3, 0) = std::numeric_limits<double>::infinity();
+  x(7, 1) = -std::numeric_limits<double>::infinity();
+  x(9, 0) = kNaN;
+  const EmResult r = ExpectationMaximization().fit(EmData(x), tp.start());
+  expectFiniteSpd(r);
+  EXPECT_EQ(r.report.non_finite_values, 2u);
+  EXPECT_EQ(r.report.missing_values, 3u);
+  EXPECT_EQ(r.report.incomplete_observations, 3u);
+}
+
+TEST(StoppingRule, DeltaOverLastLIterations) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(200, 4);
+  const EmData data(x);
+  // A start far from the answer, so that w still moves in the first iterations.
+  Mixture start = tp.start();
+  start.means = {Eigen::Vector2d(2, 2), Eigen::Vector2d(3, 2), Eigen::Vector2d(2, 3)};
+  EmParams p;
+  p.delta_threshold = 0.0;
+  p.max_iterations = 5;
+  const EmResult r5 = ExpectationMaximization(p).fit(data, start);
+  EXPECT_TRUE(r5.report.hit_iteration_cap);
+  EXPECT_FALSE(r5.report.converged);
+  // w(k) is the final E-step of a k-iteration run; the fifth iteration (k = 4, 0-based)
+  // compares w(4) with w(3), w(2), w(1) (L = 3), eq. (11) summed over states, eq. (12).
+  std::vector<Eigen::MatrixXd> w;
+  for (int k = 1; k <= 4; ++k) {
+    p.max_iterations = k;
+    w.push_back(ExpectationMaximization(p).fit(data, start).responsibilities);
+  }
+  const double delta = (w[3] - w[2]).cwiseAbs().sum() + (w[3] - w[1]).cwiseAbs().sum() + (w[3] - w[0]).cwiseAbs().sum();
+  EXPECT_GT(delta, 1.0);
+  // The ring keeps w in float: relative error 6e-8 on entries summing to L t = 600.
+  EXPECT_NEAR(r5.report.delta, delta, 4e-5);
+  // A threshold no delta can exceed (delta <= 2 L t): stabilised at the first check, k = L.
+  EmParams q;
+  q.delta_threshold = 10.0;
+  const EmResult rq = ExpectationMaximization(q).fit(data, tp.start());
+  EXPECT_TRUE(rq.report.converged);
+  EXPECT_EQ(rq.report.iterations, q.stability_window + 1);
+}
+
+TEST(Degenerate, AllObservationsIdentical) {
+  Eigen::MatrixXd x = Eigen::MatrixXd::Constant(300, 3, 2.5);
+  const Eigen::Vector3d lo(0, 0, 0), hi(10, 10, 10);
+  const EmData data(x, lo, hi);
+  EXPECT_DOUBLE_EQ(data.scale()[0], 5.0);  // no spread: half the sensor range
+  const Mixture init = ExpectationMaximization::paperInitialisation(3, lo, hi, data, 1);
+  const EmResult r = ExpectationMaximization().fit(data, init);
+  expectFiniteSpd(r);
+  EXPECT_GT(r.report.covariance_floors, 0u);
+  // The floor is resolution_fraction * scale = 5e-3 per feature: R >= (5e-3)^2 I.
+  for (const Eigen::MatrixXd& c : r.mixture.covariances) {
+    EXPECT_GE(c.diagonal().minCoeff(), 0.99 * 25e-6);
+    EXPECT_LT(c.diagonal().maxCoeff(), 1e-3);
+  }
+}
+
+TEST(Degenerate, ConstantFeatureCollinearFeaturesAndScales) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd base = tp.sample(1000, 31);
+  Eigen::MatrixXd x(1000, 5);
+  x.col(0) = base.col(0);                          // [m^2]
+  x.col(1) = (1e8 + 1e4 * base.col(1).array()).matrix();             // [m^4], huge offset and scale
+  x.col(2) = Eigen::VectorXd::Constant(1000, 7.0); // constant
+  x.col(3) = (2.0 * base.col(0).array() + 1.0).matrix();             // collinear with column 0
+  x.col(4) = base.col(0) - 1e-4 * base.col(1);     // nearly collinear
+  Eigen::VectorXd lo(5), hi(5);
+  lo << -10, 0, 0, -20, -10;
+  hi << 10, 2e8, 20, 20, 10;
+  const EmData data(x, lo, hi);
+  const Mixture init = ExpectationMaximization::paperInitialisation(3, lo, hi, data, 4);
+  const EmResult r = ExpectationMaximization().fit(data, init);
+  expectFiniteSpd(r);
+  EXPECT_GT(r.report.covariance_floors, 0u);
+  // Through the feature units, the 3 places are still told apart by the m^4 feature.
+  Mixture good;
+  good.weights = Eigen::Vector3d::Constant(1.0 / 3.0);
+  for (int j = 0; j < 3; ++j) {
+    Eigen::VectorXd mu(5);
+    const Eigen::Vector2d& b = tp.mu[static_cast<std::size_t>(j)];
+    mu << b[0], 1e8 + 1e4 * b[1], 7.0, 2 * b[0] + 1, b[0] - 1e-4 * b[1];
+    good.means.push_back(mu);
+    Eigen::VectorXd s(5);
+    s << 1, 1e4, 1, 2, 1;
+    good.covariances.push_back(s.array().square().matrix().asDiagonal());
+  }
+  const EmResult rg = ExpectationMaximization().fit(data, good);
+  expectFiniteSpd(rg);
+  for (int j = 0; j < 3; ++j) {
+    const auto js = static_cast<std::size_t>(j);
+    EXPECT_NEAR(rg.mixture.means[js][0], tp.mu[js][0], 0.15);
+    EXPECT_NEAR((rg.mixture.means[js][1] - 1e8) / 1e4, tp.mu[js][1], 0.15);
+    EXPECT_NEAR(rg.mixture.means[js][2], 7.0, 1e-9);
+  }
+}
+
+TEST(Degenerate, StateThatLosesAllObservations) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(500, 2);
+  Mixture init = tp.start();
+  init.means[2] = Eigen::Vector2d(1e4, -1e4);  // explains nothing
+  init.covariances[2] = 1e-2 * Eigen::Matrix2d::Identity();
+  const EmResult r = ExpectationMaximization().fit(EmData(x), init);
+  expectFiniteSpd(r);
+  EXPECT_GT(r.report.empty_state_updates, 0u);
+  EXPECT_LT(r.mixture.weights[2], 1e-12);
+  EXPECT_LT(r.responsibilities.col(2).maxCoeff(), 1e-12);
+}
+
+TEST(Degenerate, InvalidInitialMixtureIsRepaired) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(300, 6);
+  Mixture init = tp.start();
+  init.covariances[0] << 1.0, 2.0, 2.0, 1.0;  // indefinite
+  init.weights << -1.0, kNaN, 0.5;
+  const EmResult r = ExpectationMaximization().fit(EmData(x), init);
+  expectFiniteSpd(r);
+  EXPECT_GE(r.report.invalid_initial_fixes, 3u);
+}
+
+TEST(Determinism, SameDataSameSeedBitForBit) {
+  const ThreePlaces tp;
+  const Eigen::MatrixXd x = tp.sample(2000, 17);
+  const EmData d1(x), d2(x);
+  const Mixture i1 = ExpectationMaximization::paperInitialisation(4, Eigen::Vector2d(-3, -3), Eigen::Vector2d(9, 9), d1, 42);
+  const Mixture i2 = ExpectationMaximization::paperInitialisation(4, Eigen::Vector2d(-3, -3), Eigen::Vector2d(9, 9), d2, 42);
+  const EmResult a = ExpectationMaximization().fit(d1, i1), b = ExpectationMaximization().fit(d2, i2);
+  EXPECT_TRUE(bitEqual(a.responsibilities, b.responsibilities));
+  EXPECT_TRUE(bitEqual(a.mixture.weights, b.mixture.weights));
+  for (std::size_t j = 0; j < 4; ++j) {
+    EXPECT_TRUE(bitEqual(a.mixture.means[j], b.mixture.means[j]));
+    EXPECT_TRUE(bitEqual(a.mixture.covariances[j], b.mixture.covariances[j]));
+  }
+  // Paper initialisation: c = 1/N, mu inside the bounds, R = I in standardised units.
+  for (std::size_t j = 0; j < 4; ++j) {
+    EXPECT_DOUBLE_EQ(i1.weights[static_cast<Eigen::Index>(j)], 0.25);
+    EXPECT_TRUE((i1.means[j].array() >= -3.0).all() && (i1.means[j].array() <= 9.0).all());
+    EXPECT_TRUE(i1.covariances[j].isApprox(Eigen::MatrixXd(d1.scale().array().square().matrix().asDiagonal())));
+  }
+}
+
+TEST(Entropy, PaperLiteralOnHandExample) {
+  Eigen::MatrixXd w(3, 2);
+  w << 1.0, 0.0, 0.5, 0.5, 0.2, 0.8;
+  const Eigen::VectorXd h = paperEntropy(w);
+  EXPECT_NEAR(h[0], 0.5 * std::log(0.5) + 0.2 * std::log(0.2), 1e-15);
+  EXPECT_NEAR(h[1], 0.5 * std::log(0.5) + 0.8 * std::log(0.8), 1e-15);
+  EXPECT_NEAR(h[0], -0.6684612, 1e-7);
+  EXPECT_NEAR(h[1], -0.5250884, 1e-7);
+  // (13) cannot say "too few": no observation and 1000 certain observations both give 0.
+  Eigen::MatrixXd hard = Eigen::MatrixXd::Zero(1000, 2);
+  hard.col(0).setOnes();
+  EXPECT_EQ(paperEntropy(hard)[0], 0.0);
+  EXPECT_EQ(paperEntropy(hard)[1], 0.0);
+}
+
+TEST(Entropy, NormalizedIsLogEffectiveCount) {
+  Eigen::MatrixXd w(3, 2);
+  w << 1.0, 0.0, 0.5, 0.5, 0.2, 0.8;
+  const Eigen::VectorXd h = normalizedEntropy(w);
+  const double q[3] = {1.0 / 1.7, 0.5 / 1.7, 0.2 / 1.7};
+  double ref = 0.0;
+  for (double v : q) ref -= v * std::log(v);
+  EXPECT_NEAR(h[0], ref, 1e-14);
+  Eigen::MatrixXd hard = Eigen::MatrixXd::Zero(1000, 2);
+  hard.topRows(37).col(0).setOnes();
+  hard.bottomRows(963).col(1).setOnes();
+  EXPECT_NEAR(std::exp(normalizedEntropy(hard)[0]), 37.0, 1e-9);
+  EXPECT_NEAR(std::exp(normalizedEntropy(hard)[1]), 963.0, 1e-9);
+  EXPECT_EQ(normalizedEntropy(Eigen::MatrixXd::Zero(5, 1))[0], 0.0);
+}
+
+TEST(Mixture, ParameterCountAndValidate) {
+  EXPECT_DOUBLE_EQ(mixtureParameterCount(3, 2), 3 * (1 + 2 + 3) - 1);
+  EXPECT_DOUBLE_EQ(mixtureParameterCount(8, 4), 8 * (1 + 4 + 10) - 1);
+  const ThreePlaces tp;
+  Mixture m = tp.start();
+  EXPECT_EQ(m.validate(), "");
+  m.covariances[1] << 1, 2, 2, 1;
+  EXPECT_NE(m.validate(), "");
+}
+
+// The E-step's exp: as accurate as std::exp over the whole log-responsibility range.
+TEST(ExpNonPositive, MatchesStdExpToTwoUlp) {
+  const int n = 200001;
+  std::vector<double> x(n), y(n);
+  for (int i = 0; i < n; ++i) x[static_cast<std::size_t>(i)] = -708.0 * i / (n - 1);
+  x[1] = -1e-300;
+  x[2] = -0.5 * std::log(2.0);  // the edges of the reduced range
+  x[3] = -1.5 * std::log(2.0);
+  expNonPositive(x.data(), y.data(), n);
+  double worst = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double e = std::exp(x[static_cast<std::size_t>(i)]);
+    worst = std::max(worst, std::abs(y[static_cast<std::size_t>(i)] - e) / e);
+  }
+  EXPECT_LT(worst, 4.5e-16);
+  EXPECT_EQ(y[0], 1.0);
+  EXPECT_GT(y[n - 1], 0.0);
+  EXPECT_TRUE(std::isfinite(y[n - 1]));
+}

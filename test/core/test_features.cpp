@@ -1,0 +1,286 @@
+// Windowed statistics, the feature registry and missing values.
+#include "topo_em/core/features.h"
+
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+namespace topo_em {
+namespace core {
+namespace {
+
+FreeAreaReading reading(double area, double range_mean = 1.0) {
+  FreeAreaReading r;
+  r.usable = true;
+  r.area = area;
+  r.perimeter = 10.0;
+  r.compactness = 0.5;
+  r.range_mean = range_mean;
+  r.range_std = 0.25;
+  r.max_range_ratio = 0.1;
+  r.discontinuity_ratio = 0.2;
+  r.counts.total = 10;
+  r.counts.returns = 9;
+  r.counts.no_return = 1;
+  return r;
+}
+
+FreeAreaReading unusable() {
+  FreeAreaReading r;
+  r.counts.total = 10;
+  r.counts.dropped = 10;
+  return r;
+}
+
+TEST(WindowedStatistic, HandComputedSequence) {
+  WindowedStatistic::Params p;
+  p.window = 1.0;
+  p.min_count = 3;
+  WindowedStatistic w(p);
+  EXPECT_EQ(w.add(0.0, 1.0), WindowedStatistic::AddResult::kAdded);
+  w.add(0.3, 2.0);
+  EXPECT_FALSE(w.ready(0.3));
+  w.add(0.6, 4.0);
+  EXPECT_TRUE(w.ready(0.6));
+  w.add(0.9, 7.0);
+  // 1 2 4 7: mean 3.5, population variance (6.25 + 2.25 + 0.25 + 12.25) / 4 = 5.25.
+  WindowedStatistic::Moments m = w.moments(0.9);
+  EXPECT_EQ(m.count, 4u);
+  EXPECT_DOUBLE_EQ(m.mean, 3.5);
+  EXPECT_DOUBLE_EQ(m.variance, 5.25);
+  // At 1.2 the window (0.2, 1.2] drops the sample at 0.0: 2 4 7 3, mean 4, variance 14 / 4.
+  w.add(1.2, 3.0);
+  m = w.moments(1.2);
+  EXPECT_EQ(m.count, 4u);
+  EXPECT_DOUBLE_EQ(m.mean, 4.0);
+  EXPECT_DOUBLE_EQ(m.variance, 3.5);
+  // A query later than every sample sees only what is still inside its window: (1.05, 2.05].
+  m = w.moments(2.05);
+  EXPECT_EQ(m.count, 1u);
+  EXPECT_DOUBLE_EQ(m.mean, 3.0);
+  EXPECT_DOUBLE_EQ(m.variance, 0.0);
+  EXPECT_EQ(w.moments(5.0).count, 0u);
+}
+
+TEST(WindowedStatistic, DuplicatesBackwardsAndNonFinite) {
+  WindowedStatistic w;
+  w.add(10.0, 1.0);
+  w.add(10.5, 2.0);
+  EXPECT_EQ(w.add(10.5, 9.0), WindowedStatistic::AddResult::kDuplicate);
+  EXPECT_EQ(w.add(10.6, std::nan("")), WindowedStatistic::AddResult::kRejected);
+  EXPECT_EQ(w.add(std::numeric_limits<double>::infinity(), 1.0), WindowedStatistic::AddResult::kRejected);
+  EXPECT_EQ(w.size(), 2u);
+  EXPECT_EQ(w.add(3.0, 5.0), WindowedStatistic::AddResult::kReset);
+  EXPECT_EQ(w.size(), 1u);
+  EXPECT_DOUBLE_EQ(w.moments(3.0).mean, 5.0);
+}
+
+TEST(WindowedStatistic, Validate) {
+  WindowedStatistic::Params p;
+  EXPECT_EQ(p.validate(), "");
+  p.window = 0.0;
+  EXPECT_NE(p.validate(), "");
+  p.window = 1.0;
+  p.min_count = 0;
+  EXPECT_NE(p.validate(), "");
+}
+
+TEST(FeatureExtractor, DefaultsAreThePapersFourFeatures) {
+  const FeatureExtractor fx;
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  const std::vector<std::string> names = {"laser_area_mean", "laser_area_variance", "sonar_area_mean",
+                                          "sonar_area_variance"};
+  EXPECT_EQ(fx.featureNames(), names);
+  const std::vector<std::string> units = {"m^2", "m^4", "m^2", "m^4"};
+  EXPECT_EQ(fx.featureUnits(), units);
+  const auto bounds = fx.featureBounds();
+  const double laser_area = 0.5 * 80.0 * 80.0 * 3.14159265358979323846;
+  EXPECT_NEAR(bounds.second[0], laser_area, 1e-6);
+  EXPECT_NEAR(bounds.second[1], 0.25 * laser_area * laser_area, 1e-3);
+  EXPECT_EQ(bounds.first[0], 0.0);
+  EXPECT_EQ(bounds.first[3], 0.0);
+}
+
+FeatureExtractor::Params twoSensors() {
+  FeatureExtractor::Params p;
+  p.sensors = {{"laser", SensorKind::kLaser, 1.0, 10.0, 100.0}, {"sonar", SensorKind::kSonar, 0.5, 5.0, 50.0}};
+  p.window = 1.0;
+  p.min_count = 3;
+  p.time_reset_threshold = 0.5;
+  return p;
+}
+
+TEST(FeatureExtractor, WindowedMeanAndVarianceAsHandComputed) {
+  FeatureExtractor fx(twoSensors());
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  const double stamps[] = {0.0, 0.3, 0.6, 0.9};
+  const double laser[] = {1.0, 2.0, 4.0, 7.0};
+  const double sonar[] = {3.0, 3.0, 5.0, 5.0};
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(fx.addLaser("laser", stamps[i], reading(laser[i])), AddStatus::kAdded);
+    EXPECT_EQ(fx.addSonar("sonar", stamps[i] + 0.05, reading(sonar[i])), AddStatus::kAdded);
+  }
+  const Observation o = fx.observe(0.96);
+  ASSERT_EQ(o.values.size(), 4);
+  EXPECT_DOUBLE_EQ(o.values[0], 3.5);
+  EXPECT_DOUBLE_EQ(o.values[1], 5.25);
+  EXPECT_DOUBLE_EQ(o.values[2], 4.0);  // window (-0.04, 0.96]: 3 3 5 5
+  EXPECT_DOUBLE_EQ(o.values[3], 1.0);
+  EXPECT_FALSE(o.allMissing());
+  for (bool m : o.missing) EXPECT_FALSE(m);
+  EXPECT_NEAR(o.newest_reading_stamp, 0.95, 1e-12);  // the sonar's last stamp, not the query
+  EXPECT_EQ(o.names, fx.featureNames());
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kOk);
+}
+
+TEST(FeatureExtractor, MissingSensorsAreNaNNotZeroNorStale) {
+  FeatureExtractor fx(twoSensors());
+  for (int i = 0; i < 5; ++i) fx.addLaser("laser", 0.1 * i, reading(2.0));
+  // The sonar never spoke.
+  Observation o = fx.observe(0.4);
+  EXPECT_FALSE(o.missing[0]);
+  EXPECT_TRUE(o.missing[2] && o.missing[3]);
+  EXPECT_TRUE(std::isnan(o.values[2]) && std::isnan(o.values[3]));
+  EXPECT_EQ(o.sensor_status[1], SensorStatus::kNeverSeen);
+
+  // Laser silent for more than its 1 s timeout.
+  o = fx.observe(0.4 + 1.01);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kTimedOut);
+  EXPECT_TRUE(o.missing[0] && o.missing[1]);
+  EXPECT_TRUE(std::isnan(o.values[0]));
+  EXPECT_TRUE(o.allMissing());
+  EXPECT_DOUBLE_EQ(o.newest_reading_stamp, 1.41);  // nothing observed: the query stamp
+
+  // Within the timeout but past the window: too few samples.
+  o = fx.observe(0.4 + 0.95);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kTooFewSamples);
+  EXPECT_TRUE(o.missing[0]);
+
+  // The newest reading unusable: missing although the window holds usable ones.
+  EXPECT_EQ(fx.addLaser("laser", 0.5, unusable()), AddStatus::kUnusable);
+  o = fx.observe(0.5);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kUnusable);
+  EXPECT_TRUE(o.missing[0] && o.missing[1]);
+  // ...and back as soon as a usable one arrives (the window kept its earlier samples).
+  fx.addLaser("laser", 0.6, reading(2.0));
+  o = fx.observe(0.6);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kOk);
+  EXPECT_DOUBLE_EQ(o.values[0], 2.0);
+  EXPECT_EQ(fx.counters().sensors[0].unusable, 1u);
+  EXPECT_EQ(fx.counters().sensors[0].usable, 6u);
+}
+
+TEST(FeatureExtractor, MinCountGatesTheWindow) {
+  FeatureExtractor fx(twoSensors());
+  fx.addSonar("sonar", 1.0, reading(1.0));
+  fx.addSonar("sonar", 1.1, reading(1.0));
+  EXPECT_EQ(fx.observe(1.1).sensor_status[1], SensorStatus::kTooFewSamples);
+  fx.addSonar("sonar", 1.2, reading(4.0));
+  const Observation o = fx.observe(1.2);
+  EXPECT_EQ(o.sensor_status[1], SensorStatus::kOk);
+  EXPECT_DOUBLE_EQ(o.values[2], 2.0);
+  EXPECT_DOUBLE_EQ(o.values[3], 2.0);  // 1 1 4: mean 2, squared deviations 1 1 4 -> 6 / 3
+}
+
+TEST(FeatureExtractor, StampsDuplicatesOutOfOrderAndBagLoops) {
+  FeatureExtractor fx(twoSensors());
+  for (int i = 0; i < 5; ++i) ASSERT_EQ(fx.addLaser("laser", 100.0 + 0.1 * i, reading(1.0)), AddStatus::kAdded);
+  EXPECT_EQ(fx.addLaser("laser", 100.4, reading(9.0)), AddStatus::kDuplicate);
+  EXPECT_EQ(fx.addLaser("laser", 100.2, reading(9.0)), AddStatus::kOutOfOrder);
+  EXPECT_EQ(fx.addLaser("laser", std::nan(""), reading(9.0)), AddStatus::kBadStamp);
+  EXPECT_DOUBLE_EQ(fx.observe(100.4).values[0], 1.0);  // none of the rejected got in
+  fx.addSonar("sonar", 100.3, reading(1.0));
+
+  // A rosbag loop: back by 80 s. Every window (the sonar's too) is cleared.
+  EXPECT_EQ(fx.addLaser("laser", 20.0, reading(5.0)), AddStatus::kTimeReset);
+  Observation o = fx.observe(20.0);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kTooFewSamples);
+  EXPECT_EQ(o.sensor_status[1], SensorStatus::kNeverSeen);
+  fx.addLaser("laser", 20.1, reading(5.0));
+  fx.addLaser("laser", 20.2, reading(8.0));
+  o = fx.observe(20.2);
+  EXPECT_DOUBLE_EQ(o.values[0], 6.0);
+  // The sonar's old-timeline stamp is welcome again after the reset.
+  EXPECT_EQ(fx.addSonar("sonar", 20.15, reading(1.0)), AddStatus::kAdded);
+
+  const SensorCounters& c = fx.counters().sensors[0];
+  EXPECT_EQ(c.duplicate, 1u);
+  EXPECT_EQ(c.out_of_order, 1u);
+  EXPECT_EQ(c.bad_stamp, 1u);
+  EXPECT_EQ(c.time_resets, 1u);
+  EXPECT_EQ(fx.counters().time_resets, 1u);
+  EXPECT_EQ(c.messages, 11u);
+  EXPECT_EQ(c.ranges.total, 80u);  // 8 accepted readings x 10
+}
+
+TEST(FeatureExtractor, UnknownSensorsAndWrongKinds) {
+  FeatureExtractor fx(twoSensors());
+  EXPECT_EQ(fx.addLaser("front_laser", 1.0, reading(1.0)), AddStatus::kUnknownSensor);
+  EXPECT_EQ(fx.addSonar("laser", 1.0, reading(1.0)), AddStatus::kWrongKind);
+  EXPECT_EQ(fx.counters().unknown_sensor, 1u);
+  EXPECT_EQ(fx.counters().sensors[0].wrong_kind, 1u);
+  EXPECT_EQ(fx.observe(1.0).sensor_status[0], SensorStatus::kNeverSeen);
+}
+
+TEST(FeatureExtractor, RegistrySwitchesFeaturesOnByName) {
+  FeatureExtractor::Params p = twoSensors();
+  p.sensors.push_back({"laser_rear", SensorKind::kLaser, 1.0, 20.0, 200.0});
+  p.features = {"laser_range_mean", "laser_rear_area_mean", "laser_discontinuity_ratio", "sonar_compactness",
+                "sonar_range_std", "laser_max_range_ratio", "laser_area_variance"};
+  p.min_count = 1;
+  FeatureExtractor fx(p);
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  EXPECT_EQ(fx.featureNames(), p.features);
+  const std::vector<std::string> units = {"m", "m^2", "1", "1", "m", "1", "m^4"};
+  EXPECT_EQ(fx.featureUnits(), units);
+  EXPECT_EQ(fx.features()[1].sensor, "laser_rear");
+  const auto b = fx.featureBounds();
+  EXPECT_EQ(b.second[0], 10.0);   // laser max_range
+  EXPECT_EQ(b.second[1], 200.0);  // laser_rear max_area
+  EXPECT_EQ(b.second[4], 2.5);    // sonar max_range / 2
+  EXPECT_EQ(b.second[6], 2500.0);  // 100^2 / 4
+
+  fx.addLaser("laser", 1.0, reading(3.0, 4.0));
+  fx.addLaser("laser_rear", 1.0, reading(7.0));
+  fx.addSonar("sonar", 1.0, reading(1.0));
+  const Observation o = fx.observe(1.0);
+  EXPECT_DOUBLE_EQ(o.values[0], 4.0);
+  EXPECT_DOUBLE_EQ(o.values[1], 7.0);
+  EXPECT_DOUBLE_EQ(o.values[2], 0.2);
+  EXPECT_DOUBLE_EQ(o.values[3], 0.5);
+  EXPECT_DOUBLE_EQ(o.values[4], 0.25);
+  EXPECT_DOUBLE_EQ(o.values[5], 0.1);
+  EXPECT_DOUBLE_EQ(o.values[6], 0.0);  // one sample: population variance 0
+
+  const std::vector<std::string> laser_keys = FeatureExtractor::availableKeys(SensorKind::kLaser);
+  const std::vector<std::string> sonar_keys = FeatureExtractor::availableKeys(SensorKind::kSonar);
+  EXPECT_EQ(laser_keys.size(), sonar_keys.size() + 1);  // discontinuity_ratio: lasers only
+}
+
+TEST(FeatureExtractor, InvalidParamsSayWhatIsWrong) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"sonar_discontinuity_ratio"};
+  EXPECT_NE(p.validate().find("unknown feature"), std::string::npos);
+  p.features = {"radar_area_mean"};
+  EXPECT_NE(p.validate(), "");
+  p.features = {"laser_area_mean", "laser_area_mean"};
+  EXPECT_NE(p.validate().find("duplicate"), std::string::npos);
+  p = twoSensors();
+  p.sensors[1].name = "laser";
+  EXPECT_NE(p.validate().find("duplicate sensor"), std::string::npos);
+  p = twoSensors();
+  p.sensors[0].max_area = 0.0;
+  EXPECT_NE(p.validate(), "");
+  p = twoSensors();
+  p.window = -1.0;
+  EXPECT_NE(p.validate(), "");
+  const FeatureExtractor bad(p);
+  EXPECT_FALSE(bad.ok());
+  EXPECT_EQ(bad.numFeatures(), 0);
+  EXPECT_EQ(bad.observe(1.0).values.size(), 0);
+}
+
+}  // namespace
+}  // namespace core
+}  // namespace topo_em

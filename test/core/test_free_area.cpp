@@ -1,0 +1,536 @@
+// Free area of laser scans and sonar rings against exact geometry.
+#include "topo_em/core/free_area.h"
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace topo_em {
+namespace core {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+const float kInf = std::numeric_limits<float>::infinity();
+const float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+LaserScanView view(const std::vector<float>& r, double angle_min, double inc, double range_min, double range_max) {
+  LaserScanView v;
+  v.angle_min = angle_min;
+  v.angle_increment = inc;
+  v.range_min = range_min;
+  v.range_max = range_max;
+  v.ranges = r.data();
+  v.size = r.size();
+  return v;
+}
+
+// Shoelace area of the beam end points of a 360-degree scan (all beams used).
+double endpointPolygonArea(const std::vector<double>& r, double angle_min, double inc) {
+  double a2 = 0.0;
+  const std::size_t n = r.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t j = (i + 1) % n;
+    const double ti = angle_min + inc * static_cast<double>(i), tj = angle_min + inc * static_cast<double>(j);
+    a2 += r[i] * std::cos(ti) * r[j] * std::sin(tj) - r[j] * std::cos(tj) * r[i] * std::sin(ti);
+  }
+  return 0.5 * a2;
+}
+
+// ---- laser ---------------------------------------------------------------------------------
+
+TEST(LaserFreeArea, CircularRoomFromCentreIsTheInscribedPolygon) {
+  const double r = 5.0;  // exact in float
+  for (int n : {360, 720, 1440}) {
+    std::vector<float> ranges(n, static_cast<float>(r));
+    const double inc = 2.0 * kPi / n;
+    const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(ranges, -kPi, inc, 0.1, 30.0));
+    ASSERT_TRUE(a.usable);
+    // The regular n-gon, exactly (up to double rounding).
+    EXPECT_NEAR(a.area, 0.5 * n * r * r * std::sin(inc), 1e-9 * r * r);
+    EXPECT_NEAR(a.perimeter, 2.0 * n * r * std::sin(kPi / n), 1e-9 * r);
+    // Against pi r^2: an underestimate by the stated relative error 2 pi^2 / (3 n^2)
+    // (5.1e-5 at n = 360), to within its own next-order term.
+    const double rel = (kPi * r * r - a.area) / (kPi * r * r);
+    EXPECT_GT(rel, 0.0);
+    EXPECT_NEAR(rel, 2.0 * kPi * kPi / (3.0 * n * n), 1e-3 * 2.0 * kPi * kPi / (3.0 * n * n) + 1e-12);
+    EXPECT_NEAR(a.range_mean, r, 1e-12);
+    EXPECT_NEAR(a.range_std, 0.0, 1e-12);
+    EXPECT_EQ(a.max_range_ratio, 0.0);
+    EXPECT_GT(a.compactness, 0.9999);
+    EXPECT_LE(a.compactness, 1.0);
+    EXPECT_EQ(a.counts.returns, static_cast<std::size_t>(n));
+  }
+}
+
+TEST(LaserFreeArea, CircularRoomOffCentre) {
+  // Sensor at p inside a circle of radius R centred at the origin: beam range from the
+  // ray-circle intersection. The polygon is inscribed in the circle, so the area is below
+  // pi R^2 by at most the n circular segments cut off by its chords.
+  const double R = 4.0, px = 1.0, py = 0.5;
+  const int n = 720;
+  const double inc = 2.0 * kPi / n, amin = -kPi;
+  std::vector<float> ranges(n);
+  std::vector<double> used(n);
+  double max_chord = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double t = amin + inc * i;
+    const double dx = std::cos(t), dy = std::sin(t);
+    const double b = px * dx + py * dy;
+    const double d = -b + std::sqrt(b * b - (px * px + py * py - R * R));
+    ranges[i] = static_cast<float>(d);
+    used[i] = ranges[i];
+  }
+  for (int i = 0; i < n; ++i) {
+    const int j = (i + 1) % n;
+    const double ti = amin + inc * i, tj = amin + inc * j;
+    max_chord = std::max(max_chord, std::hypot(used[i] * std::cos(ti) - used[j] * std::cos(tj),
+                                               used[i] * std::sin(ti) - used[j] * std::sin(tj)));
+  }
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(ranges, amin, inc, 0.1, 30.0));
+  ASSERT_TRUE(a.usable);
+  EXPECT_NEAR(a.area, endpointPolygonArea(used, amin, inc), 1e-9);
+  const double phi = 2.0 * std::asin(max_chord / (2.0 * R));
+  const double bound = n * 0.5 * R * R * (phi - std::sin(phi));
+  // Float ranges put vertices up to ~2.4e-7 m off the circle: 2 pi R * 2.4e-7 ~ 6e-6 m^2 more.
+  EXPECT_LE(kPi * R * R - a.area, bound + 1e-5);
+  EXPECT_GE(kPi * R * R - a.area, -1e-5);
+}
+
+// Area of the strip |y| <= h intersected with the disc of radius R (centre on the strip axis).
+double stripDisc(double h, double R) { return 2.0 * (h * std::sqrt(R * R - h * h) + R * R * std::asin(h / R)); }
+
+TEST(LaserFreeArea, StraightCorridor360MatchesStripDiscArea) {
+  // 360-degree laser on the centreline of an endless corridor of width w, everything beyond
+  // the cap R counted at R. R is chosen so the wall meets the range circle exactly on beam k:
+  // then each wedge is all wall (exact: a triangle with its base on the wall) or all arc
+  // (a chord: deficit 0.5 R^2 (inc - sin inc)), so the polygon's area is known exactly.
+  const double w = 2.0, h = w / 2.0;
+  const double inc = 0.5 * kDeg;
+  const int k = 10;
+  const double R = h / std::sin(k * inc);
+  const int n = 720;
+  std::vector<float> ranges(n);
+  for (int i = 0; i < n; ++i) {
+    const double s = std::abs(std::sin(-kPi + inc * i));
+    ranges[i] = s < 1e-12 ? kInf : static_cast<float>(h / s);  // parallel to the walls: no return
+  }
+  LaserFreeAreaCalculator::Params p;
+  p.max_range = R;
+  const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(ranges, -kPi, inc, 0.05, 80.0));
+  ASSERT_TRUE(a.usable);
+  const double chords = 4.0 * k;  // two arcs (front, back), each spanning 2k increments
+  const double exact_polygon = stripDisc(h, R) - chords * 0.5 * R * R * (inc - std::sin(inc));
+  // Float ranges at ~11.5 m are off by up to 5e-7 m: ~1e-5 m^2 over the whole polygon.
+  EXPECT_NEAR(a.area, exact_polygon, 2e-5);
+  // The discretisation error against the continuous strip-disc area is that chord deficit:
+  EXPECT_NEAR(stripDisc(h, R) - a.area, chords * 0.5 * R * R * (inc - std::sin(inc)), 2e-5);
+  EXPECT_LT((stripDisc(h, R) - a.area) / stripDisc(h, R), 1e-4);
+  EXPECT_EQ(a.max_range, R);
+  // No-return beams: the 4k - 2 strictly inside the two arcs, the 4 on their ends either way.
+  EXPECT_GE(a.counts.no_return, static_cast<std::size_t>(4 * k - 2));
+  EXPECT_LE(a.counts.no_return, static_cast<std::size_t>(4 * k + 2));
+  EXPECT_EQ(a.counts.pos_inf, 2u);
+}
+
+TEST(LaserFreeArea, StraightCorridor180IsAnOpenFan) {
+  // A SICK-style 181-beam scan facing along the corridor: the fan is closed through the sensor.
+  const double w = 3.0, h = w / 2.0;
+  const double inc = 1.0 * kDeg;
+  const int k = 5;
+  const double R = h / std::sin(k * inc);
+  std::vector<float> ranges(181);
+  for (int i = 0; i < 181; ++i) {
+    const double s = std::abs(std::sin(-0.5 * kPi + inc * i));
+    ranges[i] = s < 1e-12 ? kInf : static_cast<float>(h / s);
+  }
+  LaserFreeAreaCalculator::Params p;
+  p.max_range = R;
+  const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(ranges, -0.5 * kPi, inc, 0.05, 80.0));
+  ASSERT_TRUE(a.usable);
+  const double chords = 2.0 * k;
+  EXPECT_NEAR(a.area, 0.5 * stripDisc(h, R) - chords * 0.5 * R * R * (inc - std::sin(inc)), 2e-5);
+}
+
+TEST(LaserFreeArea, NoReturnBeamsCountAtMaxRange) {
+  const int n = 360;
+  const double inc = 2.0 * kPi / n;
+  const double ngon80 = 0.5 * n * 80.0 * 80.0 * std::sin(inc);
+  LaserFreeAreaCalculator::Params p;
+  p.min_returns = 0;  // an all-no-return scan is accepted only when asked for
+  {
+    std::vector<float> r(n, kInf);
+    const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(r, 0.0, inc, 0.1, 80.0));
+    ASSERT_TRUE(a.usable);
+    EXPECT_NEAR(a.area, ngon80, 1e-9 * ngon80);
+    EXPECT_EQ(a.counts.pos_inf, static_cast<std::size_t>(n));
+    EXPECT_EQ(a.max_range_ratio, 1.0);
+  }
+  {
+    std::vector<float> r(n, 81.91f);  // SICK's "no return" code above range_max
+    const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(r, 0.0, inc, 0.1, 80.0));
+    ASSERT_TRUE(a.usable);
+    EXPECT_NEAR(a.area, ngon80, 1e-9 * ngon80);
+    EXPECT_EQ(a.counts.above_max, static_cast<std::size_t>(n));
+  }
+  {
+    std::vector<float> r(n, kNaN);
+    const LaserFreeArea as_no_return = LaserFreeAreaCalculator(p).compute(view(r, 0.0, inc, 0.1, 80.0));
+    EXPECT_TRUE(as_no_return.usable);
+    EXPECT_NEAR(as_no_return.area, ngon80, 1e-9 * ngon80);
+    p.nan_is_no_return = false;
+    const LaserFreeArea as_invalid = LaserFreeAreaCalculator(p).compute(view(r, 0.0, inc, 0.1, 80.0));
+    EXPECT_FALSE(as_invalid.usable);
+    EXPECT_EQ(as_invalid.area, 0.0);
+    EXPECT_EQ(as_invalid.counts.nan, static_cast<std::size_t>(n));
+    EXPECT_EQ(as_invalid.counts.dropped, static_cast<std::size_t>(n));
+  }
+  {
+    std::vector<float> r(n, kInf);
+    const LaserFreeArea blind = LaserFreeAreaCalculator().compute(view(r, 0.0, inc, 0.1, 80.0));
+    EXPECT_FALSE(blind.usable);  // default min_returns = 1
+  }
+}
+
+TEST(LaserFreeArea, DroppedBeamsAreBridged) {
+  const int n = 360;
+  const double r = 5.0, inc = 2.0 * kPi / n;
+  std::vector<float> ranges(n, static_cast<float>(r));
+  for (int i = 10; i < 15; ++i) ranges[i] = -kInf;  // too close (REP 117)
+  for (int i = 15; i < 20; ++i) ranges[i] = 0.01f;  // below range_min
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(ranges, 0.0, inc, 0.1, 30.0));
+  ASSERT_TRUE(a.usable);
+  // Beams 9 and 20 are joined directly: 11 unit wedges replaced by one of 11 increments.
+  const double expected = 0.5 * r * r * ((n - 11) * std::sin(inc) + std::sin(11 * inc));
+  EXPECT_NEAR(a.area, expected, 1e-9);
+  EXPECT_EQ(a.counts.neg_inf, 5u);
+  EXPECT_EQ(a.counts.below_min, 5u);
+  EXPECT_EQ(a.counts.dropped, 10u);
+  EXPECT_EQ(a.counts.used(), static_cast<std::size_t>(n - 10));
+}
+
+TEST(LaserFreeArea, GapWiderThanPiClosesThroughTheSensor) {
+  // Only beams over [0, 90] degrees of a 360-degree scan: the 270-degree closing gap would
+  // give a negative triangle; the polygon goes through the origin instead.
+  const int n = 360;
+  const double r = 2.0, inc = 2.0 * kPi / n;
+  std::vector<float> ranges(n, -kInf);
+  for (int i = 0; i <= 90; ++i) ranges[i] = static_cast<float>(r);
+  LaserFreeAreaCalculator::Params p;
+  p.min_valid_fraction = 0.2;
+  const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(ranges, 0.0, inc, 0.1, 30.0));
+  ASSERT_TRUE(a.usable);
+  EXPECT_NEAR(a.area, 90 * 0.5 * r * r * std::sin(inc), 1e-12);
+  EXPECT_NEAR(a.perimeter, 90 * 2.0 * r * std::sin(0.5 * inc) + 2.0 * r, 1e-12);
+}
+
+TEST(LaserFreeArea, PerReadingScalars) {
+  std::vector<float> ranges = {1.f, 2.f, 3.f, kInf, 1.f, 3.f};
+  LaserFreeAreaCalculator::Params p;
+  p.min_valid_beams = 2;
+  const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(ranges, 0.0, 0.1, 0.1, 4.0));
+  ASSERT_TRUE(a.usable);
+  // used ranges 1 2 3 4 1 3: mean 14/6, population variance (sum r^2)/6 - mean^2.
+  const double mean = 14.0 / 6.0;
+  EXPECT_NEAR(a.range_mean, mean, 1e-12);
+  EXPECT_NEAR(a.range_std, std::sqrt(40.0 / 6.0 - mean * mean), 1e-12);
+  EXPECT_NEAR(a.max_range_ratio, 1.0 / 6.0, 1e-12);
+  // Neighbour differences 1 1 1 3 2: those > 0.5 m are all 5 of 5.
+  EXPECT_NEAR(a.discontinuity_ratio, 1.0, 1e-12);
+  double expected = 0.0;
+  const double used[] = {1, 2, 3, 4, 1, 3};
+  for (int i = 0; i + 1 < 6; ++i) expected += 0.5 * used[i] * used[i + 1] * std::sin(0.1);
+  EXPECT_NEAR(a.area, expected, 1e-12);
+}
+
+TEST(LaserFreeArea, NegativeIncrementIsTheMirrorImage) {
+  std::vector<float> ranges(181);
+  for (int i = 0; i < 181; ++i) ranges[i] = static_cast<float>(1.0 + 0.01 * i);
+  const LaserFreeAreaCalculator calc;
+  const LaserFreeArea ccw = calc.compute(view(ranges, -0.5 * kPi, kDeg, 0.1, 30.0));
+  const LaserFreeArea cw = calc.compute(view(ranges, 0.5 * kPi, -kDeg, 0.1, 30.0));
+  ASSERT_TRUE(cw.usable);
+  EXPECT_EQ(cw.geometry, ScanGeometryStatus::kNegativeIncrement);
+  EXPECT_EQ(ccw.geometry, ScanGeometryStatus::kOk);
+  EXPECT_DOUBLE_EQ(cw.area, ccw.area);
+}
+
+TEST(LaserFreeArea, BadInputIsUnusableAndFinite) {
+  const LaserFreeAreaCalculator calc;
+  std::vector<float> ok(100, 2.f);
+  std::vector<float> none;
+  struct Case {
+    LaserScanView v;
+    ScanGeometryStatus expected;
+  };
+  std::vector<Case> cases = {
+      {view(none, 0.0, 0.01, 0.1, 10.0), ScanGeometryStatus::kEmpty},
+      {view(ok, 0.0, 0.0, 0.1, 10.0), ScanGeometryStatus::kZeroIncrement},
+      {view(ok, std::nan(""), 0.01, 0.1, 10.0), ScanGeometryStatus::kNonFiniteAngle},
+      {view(ok, 0.0, std::numeric_limits<double>::infinity(), 0.1, 10.0), ScanGeometryStatus::kNonFiniteAngle},
+      {view(ok, 0.0, 0.1, 0.1, 10.0), ScanGeometryStatus::kFieldOfViewTooLarge},  // 99 * 0.1 rad > 2 pi
+      {view(ok, 0.0, 0.01, 0.1, std::nan("")), ScanGeometryStatus::kBadRangeLimits},
+      {view(ok, 0.0, 0.01, 5.0, 1.0), ScanGeometryStatus::kBadRangeLimits},
+      {view(ok, 0.0, 0.01, 0.1, 0.0), ScanGeometryStatus::kBadRangeLimits},
+  };
+  for (const Case& c : cases) {
+    const LaserFreeArea a = calc.compute(c.v);
+    EXPECT_FALSE(a.usable) << toString(c.expected);
+    EXPECT_EQ(a.geometry, c.expected) << toString(a.geometry);
+    EXPECT_EQ(a.area, 0.0);
+    EXPECT_TRUE(std::isfinite(a.range_mean) && std::isfinite(a.compactness));
+  }
+  LaserScanView null_ranges = view(ok, 0.0, 0.01, 0.1, 10.0);
+  null_ranges.ranges = nullptr;
+  EXPECT_FALSE(calc.compute(null_ranges).usable);
+
+  // Too few valid beams: 9 of 100 finite, the rest NaN treated as invalid.
+  std::vector<float> sparse(100, kNaN);
+  for (int i = 0; i < 9; ++i) sparse[i] = 1.f;
+  LaserFreeAreaCalculator::Params p;
+  p.nan_is_no_return = false;
+  p.min_valid_fraction = 0.0;
+  const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(sparse, 0.0, 0.01, 0.1, 10.0));
+  EXPECT_FALSE(a.usable);  // min_valid_beams = 10
+  EXPECT_EQ(a.counts.returns, 9u);
+  // Half the beams below range_min: min_valid_fraction 0.5 still passes at exactly half...
+  std::vector<float> half(100, 2.f);
+  for (int i = 0; i < 50; ++i) half[i] = 0.0f;
+  EXPECT_TRUE(calc.compute(view(half, 0.0, 0.01, 0.1, 10.0)).usable);
+  half[50] = 0.0f;  // ...and fails one beam below it
+  EXPECT_FALSE(calc.compute(view(half, 0.0, 0.01, 0.1, 10.0)).usable);
+}
+
+TEST(ScanGeometry, Check) {
+  EXPECT_EQ(checkScanGeometry(-0.5 * kPi, 0.5 * kPi, kDeg, 181), ScanGeometryStatus::kOk);
+  EXPECT_EQ(checkScanGeometry(-0.5 * kPi, 0.5 * kPi, kDeg, 180), ScanGeometryStatus::kOk);  // one short: tolerated
+  EXPECT_EQ(checkScanGeometry(-0.5 * kPi, 0.5 * kPi, kDeg, 179), ScanGeometryStatus::kInconsistentSize);
+  EXPECT_EQ(checkScanGeometry(-0.5 * kPi, 0.5 * kPi, kDeg, 360), ScanGeometryStatus::kInconsistentSize);
+  EXPECT_EQ(checkScanGeometry(0.5 * kPi, -0.5 * kPi, -kDeg, 181), ScanGeometryStatus::kNegativeIncrement);
+  EXPECT_EQ(checkScanGeometry(0.0, 1.0, 0.0, 181), ScanGeometryStatus::kZeroIncrement);
+  EXPECT_EQ(checkScanGeometry(0.0, std::nan(""), kDeg, 181), ScanGeometryStatus::kNonFiniteAngle);
+  EXPECT_EQ(checkScanGeometry(0.0, 1.0, kDeg, 0), ScanGeometryStatus::kEmpty);
+  EXPECT_EQ(checkScanGeometry(0.0, 4.0 * kPi, kDeg, 721), ScanGeometryStatus::kFieldOfViewTooLarge);
+  EXPECT_EQ(checkScanGeometry(-kPi, kPi - kDeg, kDeg, 360), ScanGeometryStatus::kOk);
+  EXPECT_STREQ(toString(ScanGeometryStatus::kInconsistentSize), "inconsistent_size");
+}
+
+TEST(LaserFreeArea, MaxFreeAreaBound) {
+  EXPECT_NEAR(laserMaxFreeArea(kPi, 80.0), 0.5 * 6400.0 * kPi, 1e-9);
+  EXPECT_NEAR(laserMaxFreeArea(3.0 * kPi, 2.0), 0.5 * 4.0 * 2.0 * kPi, 1e-12);  // capped at a full turn
+}
+
+// ---- sonar ---------------------------------------------------------------------------------
+
+SonarTransducer cone(double x, double y, double yaw, double aperture, double max_range = 5.0) {
+  SonarTransducer t;
+  t.x = x;
+  t.y = y;
+  t.yaw = yaw;
+  t.aperture = aperture;
+  t.min_range = 0.05;
+  t.max_range = max_range;
+  return t;
+}
+
+TEST(SectorUnion, OneSector) {
+  const SectorUnion u = sectorUnion({cone(0.3, -0.2, 0.7, 0.5)}, {2.0});
+  EXPECT_NEAR(u.area, 0.5 * 0.5 * 4.0, 1e-12);
+  EXPECT_NEAR(u.perimeter, 2.0 * 2.0 + 2.0 * 0.5, 1e-12);
+}
+
+TEST(SectorUnion, SameApexOverlapIsTheUnionOfAngles) {
+  // Headings 0 and 20 degrees, 30-degree cones: [-15, 5] at R1 alone, [5, 35] covered by R2 > R1.
+  const double a = 30.0 * kDeg;
+  const SectorUnion u = sectorUnion({cone(0.0, 0.0, 0.0, a), cone(0.0, 0.0, 20.0 * kDeg, a)}, {2.0, 3.0});
+  EXPECT_NEAR(u.area, 0.5 * (20.0 * kDeg) * 4.0 + 0.5 * (30.0 * kDeg) * 9.0, 1e-12);
+  // Equal radii: one sector of 50 degrees.
+  const SectorUnion v = sectorUnion({cone(0.0, 0.0, 0.0, a), cone(0.0, 0.0, 20.0 * kDeg, a)}, {3.0, 3.0});
+  EXPECT_NEAR(v.area, 0.5 * (50.0 * kDeg) * 9.0, 1e-12);
+  EXPECT_NEAR(v.perimeter, 2.0 * 3.0 + 3.0 * 50.0 * kDeg, 1e-9);
+}
+
+TEST(SectorUnion, IdenticalAndNestedSectors) {
+  const SonarTransducer c = cone(0.1, 0.2, 1.0, 0.4);
+  EXPECT_NEAR(sectorUnion({c, c, c}, {2.0, 2.0, 2.0}).area, 0.5 * 0.4 * 4.0, 1e-12);
+  EXPECT_NEAR(sectorUnion({c, c}, {2.0, 1.0}).area, 0.5 * 0.4 * 4.0, 1e-12);
+  // A narrow cone well inside a wide one.
+  EXPECT_NEAR(sectorUnion({cone(0, 0, 0, 1.0), cone(0.5, 0.0, 0.0, 0.2)}, {3.0, 1.0}).area, 0.5 * 1.0 * 9.0, 1e-12);
+}
+
+TEST(SectorUnion, TilingAtOneApexIsADisc) {
+  std::vector<SonarTransducer> ring;
+  for (int k = 0; k < 12; ++k) ring.push_back(cone(0.0, 0.0, k * 30.0 * kDeg, 30.0 * kDeg));
+  const SectorUnion u = sectorUnion(ring, std::vector<double>(12, 2.5));
+  EXPECT_NEAR(u.area, kPi * 2.5 * 2.5, 1e-9);
+  EXPECT_NEAR(u.perimeter, 2.0 * kPi * 2.5, 1e-9);  // shared edges are interior
+}
+
+TEST(SonarFreeArea, ConesAgainstTheWallsOfASquareRoom) {
+  // Four transducers at (+-a, 0), (0, +-a) facing outward in a square room of half side L:
+  // each axis meets its wall at right angles, so the first echo within the cone is at L - a
+  // and the cones (30 degrees, 90 apart) do not overlap: the free area is 4 * 0.5 * ap * (L - a)^2.
+  const double a = 0.2, L = 3.0, ap = 30.0 * kDeg;
+  SonarFreeAreaCalculator::Params p;
+  p.transducers = {cone(a, 0, 0, ap), cone(0, a, 0.5 * kPi, ap), cone(-a, 0, kPi, ap), cone(0, -a, -0.5 * kPi, ap)};
+  const SonarFreeAreaCalculator calc(p);
+  const SonarFreeArea s = calc.compute(std::vector<double>(4, L - a));
+  ASSERT_TRUE(s.usable);
+  EXPECT_NEAR(s.area, 4.0 * 0.5 * ap * (L - a) * (L - a), 1e-12);
+  EXPECT_EQ(s.counts.returns, 4u);
+  EXPECT_NEAR(s.range_mean, L - a, 1e-12);
+  EXPECT_NEAR(calc.maxArea(), 4.0 * 0.5 * ap * 25.0, 1e-12);
+  EXPECT_EQ(calc.maxRange(), 5.0);
+}
+
+// Fraction of uniformly drawn points of a box inside any sector: an unbiased estimate of the
+// union area with binomial standard error.
+void monteCarlo(const std::vector<SonarTransducer>& cones, const std::vector<double>& radii, std::uint64_t seed,
+                double* estimate, double* sigma) {
+  double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9;
+  for (std::size_t k = 0; k < cones.size(); ++k) {
+    x0 = std::min(x0, cones[k].x - radii[k]);
+    x1 = std::max(x1, cones[k].x + radii[k]);
+    y0 = std::min(y0, cones[k].y - radii[k]);
+    y1 = std::max(y1, cones[k].y + radii[k]);
+  }
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> ux(x0, x1), uy(y0, y1);
+  const int n = 400000;
+  int hits = 0;
+  for (int s = 0; s < n; ++s) {
+    const double x = ux(rng), y = uy(rng);
+    for (std::size_t k = 0; k < cones.size(); ++k) {
+      const double dx = x - cones[k].x, dy = y - cones[k].y;
+      if (dx * dx + dy * dy > radii[k] * radii[k]) continue;
+      if (std::abs(std::remainder(std::atan2(dy, dx) - cones[k].yaw, 2.0 * kPi)) <= 0.5 * cones[k].aperture) {
+        ++hits;
+        break;
+      }
+    }
+  }
+  const double box = (x1 - x0) * (y1 - y0), p = static_cast<double>(hits) / n;
+  *estimate = box * p;
+  *sigma = box * std::sqrt(p * (1.0 - p) / n);
+}
+
+TEST(SectorUnion, OverlappingRingMatchesMonteCarlo) {
+  // 16 transducers on a 0.25 m ring, cones wider than their spacing so neighbours overlap,
+  // random echoes; plus a cluttered set of arbitrary sectors. Tolerance: 4 standard errors.
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> range(0.3, 5.0), pos(-1.0, 1.0), ang(-kPi, kPi), aperture(0.2, 1.2);
+  for (int trial = 0; trial < 3; ++trial) {
+    std::vector<SonarTransducer> cones;
+    std::vector<double> radii;
+    for (int k = 0; k < 16; ++k) {
+      const double b = k * 2.0 * kPi / 16;
+      if (trial < 2) {
+        cones.push_back(cone(0.25 * std::cos(b), 0.25 * std::sin(b), b, (trial == 0 ? 30.0 : 60.0) * kDeg));
+      } else {
+        cones.push_back(cone(pos(rng), pos(rng), ang(rng), aperture(rng)));
+      }
+      radii.push_back(range(rng));
+    }
+    double mc, sigma;
+    monteCarlo(cones, radii, 1000 + trial, &mc, &sigma);
+    const SectorUnion u = sectorUnion(cones, radii);
+    EXPECT_NEAR(u.area, mc, 4.0 * sigma) << "trial " << trial;
+    double sum = 0.0;
+    for (std::size_t k = 0; k < cones.size(); ++k) sum += 0.5 * cones[k].aperture * radii[k] * radii[k];
+    EXPECT_LT(u.area, sum) << "cones overlap, so the union is below the sum";
+  }
+}
+
+TEST(SonarFreeArea, ReadingSemantics) {
+  SonarFreeAreaCalculator::Params p;
+  const double ap = 20.0 * kDeg;
+  for (int k = 0; k < 8; ++k) p.transducers.push_back(cone(0, 0, k * 45.0 * kDeg, ap, 4.0));
+  const SonarFreeAreaCalculator calc(p);
+  const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
+  // echo, NaN (no echo), +Inf (no echo), >= max (no echo), -Inf (dropped), below min (dropped), echo, echo
+  const std::vector<double> r = {1.0, nan, inf, 4.5, -inf, 0.01, 2.0, 3.0};
+  const SonarFreeArea s = calc.compute(r);
+  ASSERT_TRUE(s.usable);
+  EXPECT_NEAR(s.area, 0.5 * ap * (1.0 + 3 * 16.0 + 4.0 + 9.0), 1e-12);
+  EXPECT_EQ(s.counts.returns, 3u);
+  EXPECT_EQ(s.counts.no_return, 3u);
+  EXPECT_EQ(s.counts.nan, 1u);
+  EXPECT_EQ(s.counts.pos_inf, 1u);
+  EXPECT_EQ(s.counts.above_max, 1u);
+  EXPECT_EQ(s.counts.neg_inf, 1u);
+  EXPECT_EQ(s.counts.below_min, 1u);
+  EXPECT_EQ(s.counts.dropped, 2u);
+  EXPECT_NEAR(s.max_range_ratio, 0.5, 1e-12);
+  EXPECT_NEAR(s.range_mean, (1.0 + 4.0 * 3 + 2.0 + 3.0) / 6.0, 1e-12);
+
+  p.nan_is_no_echo = false;
+  EXPECT_NEAR(SonarFreeAreaCalculator(p).compute(r).area, 0.5 * ap * (1.0 + 2 * 16.0 + 4.0 + 9.0), 1e-12);
+
+  // Too few valid: 3 of 8 used < 50 %.
+  const SonarFreeArea few = calc.compute({1.0, 1.0, 1.0, -inf, -inf, -inf, -inf, -inf});
+  EXPECT_FALSE(few.usable);
+  EXPECT_EQ(few.area, 0.0);
+  // Wrong size: no reading.
+  const SonarFreeArea wrong = calc.compute({1.0, 2.0});
+  EXPECT_FALSE(wrong.usable);
+  EXPECT_EQ(wrong.counts.total, 2u);
+}
+
+TEST(SonarFreeArea, ParamsValidate) {
+  SonarFreeAreaCalculator::Params p;
+  EXPECT_NE(p.validate(), "");  // no transducers
+  p.transducers = {cone(0, 0, 0, 0.5)};
+  EXPECT_EQ(p.validate(), "");
+  p.transducers[0].aperture = 4.0;
+  EXPECT_NE(p.validate(), "");
+  p.transducers[0].aperture = 0.5;
+  p.transducers[0].max_range = 0.01;
+  EXPECT_NE(p.validate(), "");
+}
+
+TEST(SonarAssignment, ByIndexAndByBearing) {
+  SonarFreeAreaCalculator::Params p;
+  for (int k = 0; k < 4; ++k) {
+    const double b = k * 0.5 * kPi;
+    p.transducers.push_back(cone(0.2 * std::cos(b), 0.2 * std::sin(b), b, 30.0 * kDeg));
+  }
+  const SonarFreeAreaCalculator calc(p);
+  // One point per transducer, in order: distances from each transducer.
+  const std::vector<Point2> in_order = {{1.2, 0.0}, {0.0, 2.2}, {-0.7, 0.0}, {0.0, -3.2}};
+  const SonarAssignment a = calc.assignEchoes(in_order);
+  ASSERT_TRUE(a.by_index);
+  EXPECT_NEAR(a.ranges[0], 1.0, 1e-12);
+  EXPECT_NEAR(a.ranges[1], 2.0, 1e-12);
+  EXPECT_NEAR(a.ranges[2], 0.5, 1e-12);
+  EXPECT_NEAR(a.ranges[3], 3.0, 1e-12);
+  EXPECT_EQ(a.outside_cones, 0u);
+  // The same points in the wrong order are flagged (the geometry does not match).
+  const SonarAssignment swapped = calc.assignEchoes({in_order[1], in_order[0], in_order[2], in_order[3]});
+  EXPECT_EQ(swapped.outside_cones, 2u);
+
+  // Fewer points than transducers: nearest bearing; the closer of two points wins; a point in
+  // no cone is ignored; silent transducers get +Inf.
+  const SonarAssignment b = calc.assignEchoes({{1.2, 0.05}, {2.2, 0.0}, {1.0, 1.0}});
+  EXPECT_FALSE(b.by_index);
+  EXPECT_NEAR(b.ranges[0], std::hypot(1.0, 0.05), 1e-12);
+  EXPECT_EQ(b.shadowed, 1u);
+  EXPECT_EQ(b.outside_cones, 1u);  // (1, 1) is 45 degrees off every axis
+  EXPECT_TRUE(std::isinf(b.ranges[1]) && b.ranges[1] > 0);
+  EXPECT_EQ(b.assigned, 1u);
+
+  // Empty cloud: no reading.
+  const SonarAssignment e = calc.assignEchoes({});
+  EXPECT_TRUE(e.empty);
+  EXPECT_FALSE(calc.compute(e.ranges).usable);
+  // Non-finite points are counted and ignored.
+  const SonarAssignment nf = calc.assignEchoes({{std::nan(""), 0.0}, {1.0, 0.0}});
+  EXPECT_EQ(nf.non_finite, 1u);
+  EXPECT_EQ(nf.assigned, 1u);
+}
+
+}  // namespace
+}  // namespace core
+}  // namespace topo_em

@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""rostest: the three nodelets in one manager, fed synthetic scans and sonar clouds.
+
+Three places (laser free area / sonar echo range): A open laser, close sonar; B short laser,
+far sonar; C medium laser with noisy ranges. The robot visits A B C A B C ..., 6 s each at
+20 Hz of sensor time (published faster than real time: the pipeline only uses message stamps).
+In one visit of A the sonar falls silent: its features must be missing there.
+"""
+import math
+import random
+import sys
+import threading
+import time
+import unittest
+
+import rospy
+import rostest
+from geometry_msgs.msg import Point32
+from sensor_msgs.msg import LaserScan, PointCloud
+from topo_em.msg import Observation, State, TopoMap
+
+PLACES = {  # laser range [m], laser noise std [m], sonar echo range [m]
+    "A": (12.0, 0.05, 0.8),
+    "B": (3.0, 0.05, 4.0),
+    "C": (7.0, 1.5, 2.0),
+}
+SEQUENCE = "ABCABCABC"
+VISIT_S = 6.0
+RATE_HZ = 20.0
+START = 1000.0
+N_SONAR = 16
+
+
+class PipelineTest(unittest.TestCase):
+    def setUp(self):
+        self.lock = threading.Lock()
+        self.observations = []
+        self.maps = []
+        self.states = []
+        rospy.Subscriber("observation", Observation, self.keep(self.observations), queue_size=10000)
+        rospy.Subscriber("topo_map", TopoMap, self.keep(self.maps), queue_size=100)
+        rospy.Subscriber("state", State, self.keep(self.states), queue_size=10000)
+        self.scan_pub = rospy.Publisher("scan", LaserScan, queue_size=10000)
+        self.sonar_pub = rospy.Publisher("sonar", PointCloud, queue_size=10000)
+        deadline = time.time() + 20.0
+        while time.time() < deadline and (self.scan_pub.get_num_connections() == 0 or
+                                           self.sonar_pub.get_num_connections() == 0 or
+                                           self.observations_connections() == 0):
+            time.sleep(0.1)
+
+    def observations_connections(self):
+        return 1  # subscriptions connect on their own; publishers are what we wait for
+
+    def keep(self, store):
+        def cb(msg):
+            with self.lock:
+                store.append(msg)
+        return cb
+
+    def publish_sequence(self):
+        rng = random.Random(7)
+        t = START
+        silent_visit = 3  # the second visit of A
+        truth = []
+        for visit, place in enumerate(SEQUENCE):
+            laser_r, noise, sonar_r = PLACES[place]
+            for _ in range(int(VISIT_S * RATE_HZ)):
+                stamp = rospy.Time.from_sec(t)
+                scan = LaserScan()
+                scan.header.stamp = stamp
+                scan.header.frame_id = "laser"
+                scan.angle_min = -math.pi / 2
+                scan.angle_max = math.pi / 2
+                scan.angle_increment = math.pi / 180
+                scan.range_min = 0.05
+                scan.range_max = 30.0
+                scan.ranges = [max(0.1, laser_r + rng.gauss(0, noise)) for _ in range(181)]
+                self.scan_pub.publish(scan)
+                if visit != silent_visit:
+                    cloud = PointCloud()
+                    cloud.header.stamp = stamp
+                    cloud.header.frame_id = "base_link"
+                    for k in range(N_SONAR):
+                        yaw = 2 * math.pi * k / N_SONAR
+                        r = 0.25 + sonar_r + rng.gauss(0, 0.02)
+                        cloud.points.append(Point32(r * math.cos(yaw), r * math.sin(yaw), 0.0))
+                    self.sonar_pub.publish(cloud)
+                truth.append((stamp, place, visit == silent_visit))
+                t += 1.0 / RATE_HZ
+                time.sleep(0.004)  # ~250 Hz: far faster than real time, gentle on 2 cores
+        return truth
+
+    def test_pipeline(self):
+        truth = self.publish_sequence()
+        deadline = time.time() + 60.0
+        while time.time() < deadline:
+            with self.lock:
+                if len(self.observations) >= len(truth) and self.maps and len(self.states) > 0 and \
+                        self.states[-1].header.stamp == self.observations[-1].header.stamp:
+                    break
+            time.sleep(0.2)
+        with self.lock:
+            observations, maps, states = list(self.observations), list(self.maps), list(self.states)
+
+        # One observation per scan, with the paper's four features, named and never NaN.
+        self.assertEqual(len(observations), len(truth))
+        names = [f.name for f in observations[0].features]
+        self.assertEqual(names, ["laser_area_mean", "laser_area_variance", "sonar_area_mean", "sonar_area_variance"])
+        for o in observations:
+            for f in o.features:
+                self.assertTrue(math.isfinite(f.value))
+        # Sonar silent: its features are missing (once the 1 s timeout has passed), the laser's are not.
+        by_stamp = {o.header.stamp: o for o in observations}
+        silent = [s for s, _, quiet in truth if quiet]
+        late_silent = [by_stamp[s] for s in silent[int(1.5 * RATE_HZ):]]
+        self.assertTrue(late_silent)
+        for o in late_silent:
+            self.assertEqual([f.missing for f in o.features], [False, False, True, True])
+        # Elsewhere, after the 2 s windows have filled, everything is observed.
+        for s, place, quiet in truth[int(3 * RATE_HZ):int(VISIT_S * RATE_HZ)]:
+            self.assertFalse(any(f.missing for f in by_stamp[s].features))
+
+        # The latched map: three places, valid weights and transitions.
+        self.assertTrue(maps, "no TopoMap received")
+        final = maps[-1]
+        n = len(final.states)
+        self.assertEqual(n, 3, "expected 3 states, got %d" % n)
+        self.assertAlmostEqual(sum(s.weight for s in final.states), 1.0, places=6)
+        self.assertEqual(len(final.transitions), n * n)
+        for i in range(n):
+            self.assertAlmostEqual(sum(final.transitions[i * n:(i + 1) * n]), 1.0, places=6)
+
+        # A State for every observation after the first map; beliefs sum to 1, no NaN.
+        state_stamps = {s.header.stamp for s in states}
+        first_map_obs = min(range(len(observations)), key=lambda k: 0 if observations[k].header.stamp in state_stamps else 1)
+        after = [o.header.stamp for o in observations[first_map_obs:]]
+        self.assertTrue(after)
+        missing_states = [s for s in after if s not in state_stamps]
+        self.assertEqual(missing_states, [], "observations without a State")
+        for s in states:
+            self.assertEqual(len(s.belief), len(s.state_ids))
+            self.assertAlmostEqual(sum(s.belief), 1.0, places=6)
+            self.assertTrue(all(math.isfinite(b) for b in s.belief))
+            self.assertTrue(math.isfinite(s.log_likelihood))
+
+        # The localizer tells the places apart: over the last cycle (final map), each place's
+        # observations are mostly one state, and the three places get three different states.
+        last = {}
+        state_by_stamp = {s.header.stamp: s.state_id for s in states}
+        for stamp, place, _ in truth[-3 * int(VISIT_S * RATE_HZ):]:
+            if stamp in state_by_stamp:
+                last.setdefault(place, []).append(state_by_stamp[stamp])
+        majority = {p: max(set(v), key=v.count) for p, v in last.items()}
+        self.assertEqual(len(set(majority.values())), 3, "places share states: %s" % majority)
+        for p, v in last.items():
+            self.assertGreater(v.count(majority[p]) / float(len(v)), 0.8, "place %s: %s" % (p, v))
+
+
+if __name__ == "__main__":
+    rospy.init_node("pipeline_test")
+    rostest.rosrun("topo_em", "pipeline", PipelineTest, sys.argv)

@@ -1,0 +1,160 @@
+// Message <-> core conversions, without a master.
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "topo_em/ros/conversions.h"
+
+namespace topo_em {
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+core::TopoMap twoStateMap() {
+  core::TopoMap map;
+  map.feature_names = {"a", "b"};
+  map.feature_units = {"m^2", "m^4"};
+  for (int k = 0; k < 2; ++k) {
+    core::MapState s;
+    s.id = 7 + 3 * k;
+    s.weight = k == 0 ? 0.25 : 0.75;
+    s.mean = Eigen::Vector2d(1.0 + k, -2.0 - k);
+    s.covariance = Eigen::Matrix2d::Identity() * (1.0 + k);
+    s.covariance(0, 1) = 0.1 * (k + 1);  // symmetric, asymmetric storage order must not matter
+    s.covariance(1, 0) = 0.1 * (k + 1);
+    s.observation_count = 10.0 * (k + 1);
+    s.entropy = 1.5 + k;
+    map.states.push_back(s);
+  }
+  map.transitions.resize(2, 2);
+  map.transitions << 0.9, 0.1, 0.3, 0.7;
+  map.report.observations_used = 40;
+  map.report.em_iterations = 12;
+  map.report.log_likelihood = -123.5;
+  map.report.delta = 0.002;
+  map.report.converged = true;
+  map.stamp = 1000.25;
+  return map;
+}
+
+TEST(Conversions, TopoMapRoundTripIsExact) {
+  const core::TopoMap map = twoStateMap();
+  const TopoMap msg = toMsg(map);
+  ASSERT_EQ(msg.states.size(), 2u);
+  EXPECT_EQ(msg.states[1].id, 10u);
+  // Row-major covariance and transitions.
+  EXPECT_EQ(msg.states[1].covariance, (std::vector<double>{2.0, 0.2, 0.2, 2.0}));
+  EXPECT_EQ(msg.transitions, (std::vector<double>{0.9, 0.1, 0.3, 0.7}));
+  EXPECT_EQ(msg.header.stamp, ros::Time(1000, 250000000));
+
+  core::TopoMap back;
+  std::string error;
+  ASSERT_TRUE(fromMsg(msg, &back, &error)) << error;
+  EXPECT_EQ(back.feature_names, map.feature_names);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(back.states[k].id, map.states[k].id);
+    EXPECT_EQ(back.states[k].mean, map.states[k].mean);
+    EXPECT_EQ(back.states[k].covariance, map.states[k].covariance);
+    EXPECT_EQ(back.states[k].weight, map.states[k].weight);
+  }
+  EXPECT_EQ(back.transitions, map.transitions);
+  EXPECT_EQ(back.report.em_iterations, 12);
+}
+
+TEST(Conversions, InconsistentTopoMapIsRejectedAndTargetKept) {
+  TopoMap msg = toMsg(twoStateMap());
+  msg.states[0].covariance.pop_back();
+  core::TopoMap target = twoStateMap();
+  target.stamp = 5.0;
+  std::string error;
+  EXPECT_FALSE(fromMsg(msg, &target, &error));
+  EXPECT_NE(error.find("covariance"), std::string::npos) << error;
+  EXPECT_EQ(target.stamp, 5.0);
+
+  msg = toMsg(twoStateMap());
+  msg.transitions.resize(3);
+  EXPECT_FALSE(fromMsg(msg, &target, &error));
+  msg = toMsg(twoStateMap());
+  msg.states[0].weight = 0.9;  // weights no longer sum to 1
+  EXPECT_FALSE(fromMsg(msg, &target, &error));
+}
+
+TEST(Conversions, ObservationNeverCarriesNaN) {
+  FeatureSet set{{"a", "b", "c"}, {"m^2", "m^4", "1"}, Eigen::Vector3d(0, 0, 0),
+                 Eigen::Vector3d(10, std::numeric_limits<double>::infinity(), 1)};
+  std_msgs::Header header;
+  header.stamp = ros::Time(3.5);
+  const Observation msg = toObservationMsg(header, set, Eigen::Vector3d(1.5, kNaN, std::numeric_limits<double>::infinity()));
+  ASSERT_EQ(msg.features.size(), 3u);
+  EXPECT_FALSE(msg.features[0].missing);
+  EXPECT_EQ(msg.features[0].value, 1.5);
+  EXPECT_EQ(msg.features[0].unit, "m^2");
+  EXPECT_TRUE(msg.features[1].missing);
+  EXPECT_TRUE(msg.features[2].missing);
+  for (const Feature& f : msg.features) {
+    EXPECT_TRUE(std::isfinite(f.value));
+    EXPECT_TRUE(std::isfinite(f.lower));
+    EXPECT_TRUE(std::isfinite(f.upper));
+  }
+  EXPECT_EQ(msg.features[1].upper, 0.0);  // non-finite bound published as 0
+  const FeatureSet back = featureSet(msg);
+  EXPECT_EQ(back.names, set.names);
+  EXPECT_EQ(back.upper[0], 10.0);
+}
+
+TEST(Conversions, ObservationToVectorMatchesByName) {
+  Observation msg;
+  auto add = [&msg](const std::string& name, double value, bool missing) {
+    Feature f;
+    f.name = name;
+    f.value = value;
+    f.missing = missing;
+    msg.features.push_back(f);
+  };
+  add("c", 3.0, false);
+  add("a", 1.0, false);
+  add("b", 2.0, true);
+  add("z", 9.0, false);  // not in the map
+  Eigen::VectorXd v;
+  const ObservationMatch m = observationToVector(msg, {"a", "b", "c", "d"}, &v);
+  ASSERT_EQ(v.size(), 4);
+  EXPECT_EQ(v[0], 1.0);
+  EXPECT_TRUE(std::isnan(v[1]));  // flagged missing
+  EXPECT_EQ(v[2], 3.0);
+  EXPECT_TRUE(std::isnan(v[3]));  // absent from the message
+  EXPECT_EQ(m.observed, 2);
+  EXPECT_EQ(m.absent, 1);
+  ASSERT_EQ(m.unknown.size(), 1u);
+  EXPECT_EQ(m.unknown[0], "z");
+}
+
+TEST(Conversions, StateMessageFromFilterUpdate) {
+  core::HmmFilter filter;
+  ASSERT_EQ(filter.setMap(twoStateMap()), "");
+  const core::HmmUpdate u = filter.update(Eigen::Vector2d(2.0, -3.0));  // the mean of state id 10
+  std_msgs::Header header;
+  header.stamp = ros::Time(12.0);
+  const State msg = toStateMsg(header, u, filter.model(), ros::Time(1000.25));
+  ASSERT_EQ(msg.belief.size(), 2u);
+  EXPECT_EQ(msg.state_ids, (std::vector<uint32_t>{7, 10}));
+  EXPECT_EQ(msg.state_id, 10u);
+  EXPECT_NEAR(msg.belief[0] + msg.belief[1], 1.0, 1e-12);
+  EXPECT_EQ(msg.probability, msg.belief[1]);
+  EXPECT_EQ(msg.observed_features, 2u);
+  EXPECT_TRUE(std::isfinite(msg.log_likelihood));
+
+  core::HmmFilter no_map;
+  const State empty = toStateMsg(header, no_map.update(Eigen::Vector2d(0, 0)), no_map.model(), ros::Time(0));
+  EXPECT_TRUE(empty.belief.empty());
+}
+
+TEST(Conversions, RosTimeOfBadSecondsIsZero) {
+  EXPECT_EQ(toRosTime(-1.0), ros::Time(0));
+  EXPECT_EQ(toRosTime(kNaN), ros::Time(0));
+  EXPECT_EQ(toRosTime(1e12), ros::Time(0));
+  EXPECT_EQ(toRosTime(2.5), ros::Time(2, 500000000));
+}
+
+}  // namespace
+}  // namespace topo_em

@@ -1,0 +1,302 @@
+// The offline tool reads the nodelets' parameters from YAML without a master
+// (tools/offline_pipeline.h); the nodelets read them from the parameter server
+// (ros/params.h). This rostest loads the same YAML text both ways -- through `rosparam load`
+// (PyYAML's typing, as roslaunch does) into the server and read back by params.cpp, and
+// through the offline parser -- and checks that both accept or refuse it alike and, when they
+// accept, produce the same core Params, field by field.
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <unistd.h>
+
+#include "topo_em/ros/params.h"
+#include "topo_em/tools/offline_pipeline.h"
+
+using topo_em::tools::ConfigSection;
+using topo_em::tools::PipelineConfig;
+
+namespace {
+
+std::string repoDir() {
+  const std::string here = __FILE__;  // <repo>/test/ros/test_offline_params.cpp
+  const std::string tail = "test/ros/test_offline_params.cpp";
+  const std::string repo = here.substr(0, here.size() - tail.size());
+  return repo.empty() ? "." : repo.substr(0, repo.size() - 1);
+}
+
+std::string readFile(const std::string& path) {
+  std::string text, error;
+  EXPECT_TRUE(topo_em::tools::readTextFile(path, &text, &error)) << error;
+  return text;
+}
+
+// `rosparam load` of the text into namespace ns, as <rosparam command="load"> does.
+void rosparamLoad(const std::string& yaml, const std::string& ns) {
+  char path[] = "/tmp/topo_em_offline_params_XXXXXX";
+  const int fd = mkstemp(path);
+  ASSERT_GE(fd, 0);
+  close(fd);
+  std::ofstream(path) << yaml;
+  const std::string cmd = "rosparam load '" + std::string(path) + "' '" + ns + "'";
+  const int rc = std::system(cmd.c_str());
+  std::remove(path);
+  ASSERT_EQ(rc, 0) << cmd;
+}
+
+// What the three nodelets read, through params.cpp (the mapper's and localizer's extra keys
+// through readParam, as their onInit() does).
+struct NodeletParams {
+  bool features_ok = false, mapper_ok = false, localizer_ok = false;
+  std::string error;
+  topo_em::FeaturesConfig features;
+  topo_em::core::DynamicEmParams dynamic_em;
+  topo_em::core::TransitionParams transitions;
+  double max_gap = topo_em::core::OnlineMapperParams().max_gap;
+  int refit_period_observations = 50;
+  double refit_period = 0.0;
+  std::vector<std::string> mapper_features;
+  std::vector<double> feature_lower, feature_upper;
+  topo_em::core::HmmParams hmm;
+};
+
+NodeletParams readNodelets(const std::string& ns, bool with_features) {
+  NodeletParams p;
+  std::string e;
+  if (with_features) p.features_ok = topo_em::readParams(ros::NodeHandle(ns + "/features"), &p.features, &e);
+  const ros::NodeHandle m(ns + "/mapper");
+  p.mapper_ok = topo_em::readParams(m, &p.dynamic_em, &e) && topo_em::readParams(m, &p.transitions, &e) &&
+                topo_em::readParam(m, "max_gap", &p.max_gap, &e) &&
+                topo_em::readParam(m, "refit_period_observations", &p.refit_period_observations, &e) &&
+                topo_em::readParam(m, "refit_period", &p.refit_period, &e) &&
+                topo_em::readParam(m, "features", &p.mapper_features, &e) &&
+                topo_em::readParam(m, "feature_lower", &p.feature_lower, &e) &&
+                topo_em::readParam(m, "feature_upper", &p.feature_upper, &e) &&
+                p.refit_period_observations >= 1 && p.refit_period >= 0.0;
+  p.localizer_ok = topo_em::readParams(ros::NodeHandle(ns + "/localizer"), &p.hmm, &e);
+  p.error = e;
+  return p;
+}
+
+void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::FeaturesSection& b) {
+  ASSERT_EQ(a.inputs.size(), b.sources.size());
+  ASSERT_EQ(a.extractor.sensors.size(), b.extractor.sensors.size());
+  for (std::size_t k = 0; k < a.inputs.size(); ++k) {
+    SCOPED_TRACE("sensor " + std::to_string(k));
+    const auto& x = a.inputs[k];
+    const auto& y = b.sources[k];
+    EXPECT_EQ(x.name, y.name);
+    EXPECT_EQ(x.topic, y.topic);
+    EXPECT_EQ(std::string(topo_em::toString(x.type)), std::string(topo_em::tools::toString(y.type)));
+    EXPECT_EQ(x.kind, y.kind);
+    EXPECT_DOUBLE_EQ(x.laser.max_range, y.laser.max_range);
+    EXPECT_EQ(x.laser.min_valid_beams, y.laser.min_valid_beams);
+    EXPECT_DOUBLE_EQ(x.laser.min_valid_fraction, y.laser.min_valid_fraction);
+    EXPECT_EQ(x.laser.min_returns, y.laser.min_returns);
+    EXPECT_EQ(x.laser.nan_is_no_return, y.laser.nan_is_no_return);
+    EXPECT_DOUBLE_EQ(x.laser.jump_threshold, y.laser.jump_threshold);
+    ASSERT_EQ(x.sonar.transducers.size(), y.sonar.transducers.size());
+    for (std::size_t t = 0; t < x.sonar.transducers.size(); ++t) {
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].x, y.sonar.transducers[t].x);
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].y, y.sonar.transducers[t].y);
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].yaw, y.sonar.transducers[t].yaw);
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].aperture, y.sonar.transducers[t].aperture);
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].min_range, y.sonar.transducers[t].min_range);
+      EXPECT_DOUBLE_EQ(x.sonar.transducers[t].max_range, y.sonar.transducers[t].max_range);
+    }
+    EXPECT_EQ(x.transducer_frames, y.transducer_frames);
+    const auto& s = a.extractor.sensors[k];
+    const auto& r = b.extractor.sensors[k];
+    EXPECT_EQ(s.name, r.name);
+    EXPECT_EQ(s.kind, r.kind);
+    EXPECT_DOUBLE_EQ(s.timeout, r.timeout);
+    EXPECT_DOUBLE_EQ(s.max_range, r.max_range);
+    EXPECT_DOUBLE_EQ(s.max_area, r.max_area);
+  }
+  EXPECT_EQ(a.extractor.features, b.extractor.features);
+  EXPECT_DOUBLE_EQ(a.extractor.window, b.extractor.window);
+  EXPECT_EQ(a.extractor.min_count, b.extractor.min_count);
+  EXPECT_DOUBLE_EQ(a.extractor.time_reset_threshold, b.extractor.time_reset_threshold);
+  EXPECT_EQ(a.base_frame, b.base_frame);
+  EXPECT_EQ(a.publish_on, b.publish_on);
+  EXPECT_DOUBLE_EQ(a.publish_rate, b.publish_rate);
+}
+
+void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& b) {
+  const auto& x = a.dynamic_em;
+  const auto& y = b.mapper.online.dynamic_em;
+  EXPECT_EQ(x.initial_states, y.initial_states);
+  EXPECT_EQ(x.max_states, y.max_states);
+  EXPECT_EQ(x.entropy_mode, y.entropy_mode);
+  EXPECT_DOUBLE_EQ(x.entropy_threshold, y.entropy_threshold);
+  EXPECT_EQ(x.new_state_init, y.new_state_init);
+  EXPECT_DOUBLE_EQ(x.penalty_factor, y.penalty_factor);
+  EXPECT_EQ(x.oscillation_interval, y.oscillation_interval);
+  EXPECT_EQ(x.oscillation_threshold, y.oscillation_threshold);
+  EXPECT_EQ(x.max_outer_steps, y.max_outer_steps);
+  EXPECT_EQ(x.store_capacity, y.store_capacity);
+  EXPECT_EQ(x.min_observations, y.min_observations);
+  EXPECT_EQ(x.seed, y.seed);
+  EXPECT_EQ(x.em.max_iterations, y.em.max_iterations);
+  EXPECT_EQ(x.em.stability_window, y.em.stability_window);
+  EXPECT_DOUBLE_EQ(x.em.delta_threshold, y.em.delta_threshold);
+  EXPECT_EQ(x.em.feature_resolution, y.em.feature_resolution);
+  EXPECT_DOUBLE_EQ(x.em.resolution_fraction, y.em.resolution_fraction);
+  EXPECT_DOUBLE_EQ(a.transitions.dirichlet_alpha, b.mapper.online.transitions.dirichlet_alpha);
+  EXPECT_DOUBLE_EQ(a.max_gap, b.mapper.online.max_gap);
+  EXPECT_EQ(a.refit_period_observations, b.mapper.refit_period_observations);
+  EXPECT_DOUBLE_EQ(a.refit_period, b.mapper.refit_period);
+  EXPECT_EQ(a.mapper_features, b.mapper.features);
+  EXPECT_EQ(a.feature_lower, b.mapper.feature_lower);
+  EXPECT_EQ(a.feature_upper, b.mapper.feature_upper);
+  EXPECT_DOUBLE_EQ(a.hmm.default_self_transition, b.localizer.default_self_transition);
+  EXPECT_DOUBLE_EQ(a.hmm.transition_floor, b.localizer.transition_floor);
+  EXPECT_DOUBLE_EQ(a.hmm.new_state_prior, b.localizer.new_state_prior);
+  EXPECT_DOUBLE_EQ(a.hmm.max_log_emission_ratio, b.localizer.max_log_emission_ratio);
+  EXPECT_EQ(a.hmm.initial_belief_from_weights, b.localizer.initial_belief_from_weights);
+}
+
+TEST(OfflineParamsAgree, ShippedNodeletFiles) {
+  PipelineConfig mine;
+  std::string error;
+  const std::pair<ConfigSection, const char*> files[] = {
+      {ConfigSection::kFeatures, "features"}, {ConfigSection::kMapper, "mapper"}, {ConfigSection::kLocalizer, "localizer"}};
+  for (const auto& [section, name] : files) {
+    const std::string text = readFile(repoDir() + "/launch/config/" + name + ".yaml");
+    rosparamLoad(text, std::string("/shipped/") + name);
+    ASSERT_TRUE(topo_em::tools::parseConfigSection(section, text, &mine, &error)) << name << ": " << error;
+  }
+  const NodeletParams theirs = readNodelets("/shipped", true);
+  ASSERT_TRUE(theirs.features_ok && theirs.mapper_ok && theirs.localizer_ok) << theirs.error;
+  expectSameFeatures(theirs.features, mine.features);
+  expectSameMapperAndLocalizer(theirs, mine);
+}
+
+// Every key set, none to its default, written the ways YAML allows.
+const char* const kNonDefault = R"(
+features:
+  features: [front_area_mean, front_compactness, ring_area_variance]
+  window: 3
+  min_count: 5
+  time_reset_threshold: 1.5
+  base_frame: robot
+  publish_on: ring
+  publish_rate: 4.0
+  sensors:
+    - {name: front, type: laser, topic: /base_scan, timeout: 0.5, max_range: 25, field_of_view: 4.7,
+       min_valid_beams: 20, min_valid_fraction: 0.25, nan_is_no_return: false}
+    - name: ring
+      type: sonar_range
+      timeout: 2
+      transducers:
+        - {frame: s0, x: 0.1, y: 0, yaw: 0, cone_angle: 0.35, min_range: 0.2, max_range: 3}
+        - {x: -0.1, y: 0.05, yaw: 3.14159, max_range: 4.5}
+mapper:
+  initial_states: 3
+  max_states: 9
+  entropy_mode: paper
+  entropy_threshold: -2.0
+  new_state_init: combination
+  penalty_factor: 4
+  oscillation_interval: 5
+  oscillation_threshold: 2
+  max_outer_steps: 0x20
+  store_capacity: 5_000
+  min_observations: 30
+  seed: 17
+  em_max_iterations: 250
+  em_stability_window: 2
+  em_delta_threshold: 2.5e-4
+  em_feature_resolution: [0.5, 1, 2.0]
+  em_resolution_fraction: 0.002
+  dirichlet_alpha: 0.1
+  max_gap: 7
+  refit_period_observations: 25
+  refit_period: 1.5
+  features: [front_area_mean, ring_area_variance]
+  feature_lower: [0, 0]
+  feature_upper: [900.5, 100]
+  map_file: ''
+  load_map_on_start: off
+  save_map_on_shutdown: yes
+  queue_size: 50
+localizer:
+  default_self_transition: 0.75
+  transition_floor: 0.002
+  new_state_prior: 0.02
+  max_log_emission_ratio: .inf
+  initial_belief_from_weights: False
+  map_file: "x"
+  queue_size: 7
+)";
+
+TEST(OfflineParamsAgree, EveryKeyChanged) {
+  rosparamLoad(kNonDefault, "/nondefault");
+  PipelineConfig mine;
+  std::string error;
+  ASSERT_TRUE(topo_em::tools::parsePipelineConfig(kNonDefault, &mine, &error)) << error;
+  const NodeletParams theirs = readNodelets("/nondefault", true);
+  ASSERT_TRUE(theirs.features_ok && theirs.mapper_ok && theirs.localizer_ok) << theirs.error;
+  expectSameFeatures(theirs.features, mine.features);
+  expectSameMapperAndLocalizer(theirs, mine);
+  EXPECT_EQ(mine.mapper.online.dynamic_em.max_outer_steps, 32);  // the values themselves, once
+  EXPECT_EQ(mine.mapper.online.dynamic_em.store_capacity, 5000u);
+}
+
+// Scalars whose YAML 1.1 type is easy to get wrong: both readers must accept or refuse alike.
+TEST(OfflineParamsAgree, ScalarTyping) {
+  const std::vector<std::pair<std::string, bool>> cases = {  // (text, accepted)
+      {"mapper: {em_delta_threshold: 1e-3}", false},  // a string in YAML 1.1
+      {"mapper: {em_delta_threshold: 1.0e-3}", true},
+      {"mapper: {em_delta_threshold: 1.5E+2}", true},
+      {"mapper: {penalty_factor: 2}", true},           // an int, fine for a double
+      {"mapper: {initial_states: 2.0}", false},        // a double, not an int
+      {"mapper: {initial_states: 010}", true},         // octal 8
+      {"mapper: {initial_states: +3}", true},
+      {"mapper: {seed: '3'}", false},                  // quoted: a string
+      {"mapper: {entropy_mode: 'paper', entropy_threshold: -0.5}", true},
+      {"mapper: {features: [a, 'b']}", true},
+      {"mapper: {features: [a, 1]}", false},
+      {"mapper: {feature_lower: [1, 2.5, -3]}", true},
+      {"mapper: {refit_period: -1.0}", false},         // the nodelet's own check
+      {"localizer: {initial_belief_from_weights: on}", true},
+      {"localizer: {initial_belief_from_weights: NO}", true},
+      {"localizer: {initial_belief_from_weights: 1}", false},
+      {"localizer: {max_log_emission_ratio: 1_000.0}", true},
+      {"localizer: {transition_floor: .5}", true},
+      {"localizer: {default_self_transition: 1.5}", false},  // HmmParams::validate()
+  };
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    const auto& [text, accepted] = cases[k];
+    SCOPED_TRACE(text);
+    const std::string ns = "/typing" + std::to_string(k);
+    rosparamLoad(text, ns);
+    PipelineConfig mine;
+    std::string error;
+    const bool mine_ok = topo_em::tools::parsePipelineConfig(text, &mine, &error);
+    const NodeletParams theirs = readNodelets(ns, false);
+    const bool theirs_ok = theirs.mapper_ok && theirs.localizer_ok;
+    EXPECT_EQ(theirs_ok, accepted) << theirs.error;
+    EXPECT_EQ(mine_ok, theirs_ok) << "offline: " << (mine_ok ? "accepted" : error)
+                                  << "; nodelets: " << (theirs_ok ? "accepted" : theirs.error);
+    if (mine_ok && theirs_ok) expectSameMapperAndLocalizer(theirs, mine);
+  }
+  // Two of the values, to be sure they went through as numbers of the right size.
+  PipelineConfig octal;
+  std::string error;
+  ASSERT_TRUE(topo_em::tools::parsePipelineConfig(cases[5].first, &octal, &error)) << error;
+  EXPECT_EQ(octal.mapper.online.dynamic_em.initial_states, 8);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_offline_params");
+  ros::NodeHandle keep_alive;  // the node stays up for the whole test
+  return RUN_ALL_TESTS();
+}

@@ -65,8 +65,20 @@ target_include_directories(topo_em_nodelets PUBLIC include ${catkin_INCLUDE_DIRS
 target_link_libraries(topo_em_nodelets topo_em_core topo_em_io ${catkin_LIBRARIES})
 add_dependencies(topo_em_nodelets ${PROJECT_NAME}_generate_messages_cpp ${PROJECT_NAME}_gencfg)
 
-# --- Tools.
-catkin_install_python(PROGRAMS src/tools/simulate DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# --- Tools: the offline pipeline (bags and CARMEN logs, no master), the simulator, the plot.
+add_library(topo_em_offline
+  src/tools/offline_pipeline.cpp
+  src/tools/metrics.cpp)
+target_include_directories(topo_em_offline PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+target_include_directories(topo_em_offline PRIVATE ${YAML_CPP_INCLUDE_DIRS})
+target_link_libraries(topo_em_offline topo_em_core topo_em_io ${YAML_CPP_LIBRARIES})
+add_executable(topo_em_offline_tool src/tools/offline.cpp)
+set_target_properties(topo_em_offline_tool PROPERTIES OUTPUT_NAME offline)
+target_include_directories(topo_em_offline_tool PRIVATE include ${catkin_INCLUDE_DIRS})
+target_link_libraries(topo_em_offline_tool topo_em_offline ${catkin_LIBRARIES})
+add_dependencies(topo_em_offline_tool ${PROJECT_NAME}_generate_messages_cpp)
+catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 # --- Benchmarks (not tests): cmake -DTOPO_EM_BENCHMARKS=ON, or bench/run_all.sh.
 option(TOPO_EM_BENCHMARKS "Build the benchmarks under bench/" OFF)
@@ -120,7 +132,7 @@ endif()
 #############
 ## Install ##
 #############
-install(TARGETS topo_em_core topo_em_io topo_em_nodelets
+install(TARGETS topo_em_core topo_em_io topo_em_nodelets topo_em_offline topo_em_offline_tool
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -175,6 +187,17 @@ if(CATKIN_ENABLE_TESTING)
   roslaunch_add_file_check(launch/pipeline.launch)
   roslaunch_add_file_check(launch/demo.launch bag:=demo.bag)
   add_rostest(test/ros/pipeline.test)
+
+  # Offline tool.
+  topo_em_add_gtest(test_metrics test/core/test_metrics.cpp)
+  target_link_libraries(test_metrics topo_em_offline)
+  topo_em_add_gtest(test_offline_pipeline test/core/test_offline_pipeline.cpp)
+  target_link_libraries(test_offline_pipeline topo_em_offline)
+  target_compile_definitions(test_offline_pipeline PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
+  # Its YAML readers against the nodelets' rosparam readers (needs a master).
+  add_rostest_gtest(test_offline_params test/ros/offline_params.test test/ros/test_offline_params.cpp)
+  target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})
+  add_dependencies(tests test_offline_params)
 
   # Simulator (Python unittest, JUnit XML through rosunit).
   catkin_run_tests_target(pyunit test_simulator pyunit-test_simulator.xml

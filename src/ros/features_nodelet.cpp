@@ -64,6 +64,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     }
     base_frame_ = config.base_frame;
     publish_on_ = config.publish_on;
+    publish_on_timer_ = config.publish_rate > 0.0;  // the timer replaces per-message publication
     const auto bounds = extractor_->featureBounds();
     features_ = FeatureSet{extractor_->featureNames(), extractor_->featureUnits(), bounds.first, bounds.second};
 
@@ -252,7 +253,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       default:
         break;
     }
-    if (s.input.name == publish_on_) publish(stamp);
+    if (!publish_on_timer_ && s.input.name == publish_on_) publish(stamp);
     newest_ = std::max(newest_, stamp);
   }
 
@@ -317,6 +318,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   std::vector<Sensor> sensors_;
   FeatureSet features_;
   std::string base_frame_, publish_on_;
+  bool publish_on_timer_ = false;
   ros::Time newest_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;

@@ -268,7 +268,13 @@ bool readParams(const ros::NodeHandle& nh, FeaturesConfig* config, std::string* 
             member(v, "min_valid_fraction", &in.laser.min_valid_fraction, where, error)))
         return false;
       in.laser.max_range = sc.max_range;
-      if (v.hasMember("nan_is_no_return")) in.laser.nan_is_no_return = static_cast<bool>(v["nan_is_no_return"]);
+      if (v.hasMember("nan_is_no_return")) {
+        if (v["nan_is_no_return"].getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
+          if (error) *error = where + ".nan_is_no_return must be a bool";
+          return false;
+        }
+        in.laser.nan_is_no_return = static_cast<bool>(v["nan_is_no_return"]);
+      }
       sc.max_area = core::laserMaxFreeArea(field_of_view, sc.max_range);
       const std::string problem = in.laser.validate();
       if (!problem.empty()) {

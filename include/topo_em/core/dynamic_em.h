@@ -22,6 +22,24 @@
 // of splitting one Gaussian place does not grow with t, so the number of states does not grow
 // with the amount of data. penalty_factor > 1 is the paper's "low accuracy" knob.
 //
+// Why this reading of section 3.2 (README text):
+//   (13) as printed, H_j = sum_i w_ij log w_ij, is <= 0 and is ~0 both for a state that
+//   explains no observation and for one that explains thousands with certainty, so a threshold
+//   on it cannot say "this state represents too few observations". The default criterion is
+//   the entropy of the state's normalised responsibilities q_ij = w_ij / sum_i w_ij: exp(H_j)
+//   is the effective number of observations the state represents (exactly n for n hard
+//   members), so H_min = log 20 reads "remove a state that represents fewer than ~20
+//   observations", independent of t. Entropy alone cannot refuse a spurious split of one big
+//   place: both halves represent many observations. "Check whether the new state improved the
+//   representation" is therefore a likelihood test penalised for model size, BIC (MDL's
+//   two-part code length, up to a factor 2): accept N+1 states only if
+//   -2 L(S_N+1) + p_N+1 log t < -2 L(S_N) + p_N log t. Splitting one Gaussian place gains a
+//   likelihood that stays O(1) as t grows while the penalty grows with log t, so a 3-place data
+//   set gives 3 states at 1,000 and at 100,000 observations; a real new place gains O(t) and is
+//   always accepted. The same test guards a removal trial (the state whose removal costs the
+//   least likelihood), which undoes spurious states left by a too large N_0 or by EM's local
+//   optima. The paper-literal (13) is kept as EntropyMode::Paper.
+//
 // Entropy modes (see normalizedEntropy / paperEntropy in em.h):
 //   Normalized (default): H_j = -sum_i q_ij log q_ij, q_ij = w_ij / sum_i w_ij; exp(H_j) is the
 //     effective number of observations the state represents, so H_min = log(n_min) removes a

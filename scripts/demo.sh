@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Quick start command 1: installs and builds if needed, simulates the paper's experiment
+# (corridor -> entrance -> room, SICK-like laser + 16-sonar ring), runs the topo_em pipeline
+# on the bag (the offline tool: the nodelets' code and parameter files, no master), and leaves
+# in out/demo/: paper.bag, map.yaml, states.csv, plot.png, summary.txt. Prints a short summary.
+# To watch it live in rviz instead: roslaunch topo_em demo.launch bag:=out/demo/paper.bag rviz:=true
+set -eo pipefail
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+seed=${TOPO_EM_DEMO_SEED:-1}
+duration=${TOPO_EM_DEMO_DURATION:-300}
+out="$repo/out/demo"
+
+bash "$repo/scripts/setup.sh"
+bash "$repo/scripts/build.sh"
+export PATH=/usr/bin:$PATH
+# shellcheck disable=SC1091
+source "$repo/ws/devel/setup.bash"
+mkdir -p "$out"
+
+rosrun topo_em simulate --world paper --seed "$seed" --duration "$duration" --out "$out/paper.bag" \
+  --sonar-yaml "$out/sonar.yaml" >"$out/simulate.txt"
+if ! rosrun topo_em offline --bag "$out/paper.bag" \
+    --features-params "$repo/launch/config/features.yaml" \
+    --mapper-params "$repo/launch/config/mapper.yaml" \
+    --localizer-params "$repo/launch/config/localizer.yaml" \
+    --pose-topic /ground_truth_pose \
+    --map-out "$out/map.yaml" --states-out "$out/states.csv" --plot "$out/plot.png" \
+    --no-progress >"$out/summary.txt" 2>"$out/offline.log"; then
+  cat "$out/offline.log" >&2
+  echo "demo.sh: the offline pipeline failed" >&2
+  exit 1
+fi
+echo "topo_em demo (paper world, seed $seed, ${duration} s): $out"
+grep -E "^(observations|states|scores):" "$out/summary.txt" | sed 's/^/  /'
+echo "  files: paper.bag map.yaml states.csv plot.png summary.txt"

@@ -11,7 +11,7 @@
 //
 // Times are CPU time of the process (CLOCK_PROCESS_CPUTIME_ID; Python: time.process_time), with
 // every peer on one thread: on a machine shared with other jobs, wall time measures the other
-// jobs too. Wall times are printed beside them. Each figure is the best of several runs.
+// jobs too. Wall times are printed beside them. Each figure is the best of 3-5 runs.
 #include <chrono>
 #include <ctime>
 #include <cmath>
@@ -31,6 +31,7 @@
 
 #include "topo_em/core/dynamic_em.h"
 #include "topo_em/core/em.h"
+#include "topo_em/core/gaussian.h"
 
 using topo_em::core::DynamicEm;
 using topo_em::core::DynamicEmParams;
@@ -129,13 +130,15 @@ double gemmRate() {
   return 2.0 * n * n * static_cast<double>(n) / (ms * 1e-3);
 }
 
-// Vectorised exp rate of this build [exp/s]: best of 5 over 1e6 arguments in [-30, 0].
+// exp rate of this build [exp/s]: best of 5 over 1e6 arguments in [-30, 0], the faster of
+// Eigen's vectorised exp and expNonPositive (gaussian.h, what the E-step uses).
 double expRate() {
   const Eigen::ArrayXd a = -15.0 * (Eigen::ArrayXd::Random(1000000) + 1.0);
-  Eigen::ArrayXd b(a.size());
-  const double ms = best(5, [&] { b = a.exp(); }).first;
-  if (!std::isfinite(b.sum())) std::cerr << "exp produced non-finite values\n";
-  return static_cast<double>(a.size()) / (ms * 1e-3);
+  Eigen::ArrayXd b(a.size()), c(a.size());
+  const double eigen_ms = best(5, [&] { b = a.exp(); }).first;
+  const double ours_ms = best(5, [&] { topo_em::core::expNonPositive(a.data(), c.data(), a.size()); }).first;
+  if (!std::isfinite(b.sum()) || (b - c).abs().maxCoeff() > 1e-15) std::cerr << "exp implementations disagree\n";
+  return static_cast<double>(a.size()) / (std::min(eigen_ms, ours_ms) * 1e-3);
 }
 
 std::map<std::string, std::string> runPeers(const std::string& script, const std::string& dir, int iterations) {
@@ -200,7 +203,7 @@ int main(int argc, char** argv) {
   const ExpectationMaximization em(p);
   const EmData data(x);
   EmResult ours;
-  const auto ours_t = best(3, [&] { ours = em.fit(data, init); });
+  const auto ours_t = best(5, [&] { ours = em.fit(data, init); });
   const double ours_ms = ours_t.first / iterations;
   const Bound b = bound();
   if (ours_only) {
@@ -225,7 +228,7 @@ int main(int argc, char** argv) {
     covs0.push_back(c);
   }
   double cv_loglik = 0.0;
-  const auto cv_t = best(2, [&] {
+  const auto cv_t = best(3, [&] {
     cv::Ptr<cv::ml::EM> model = cv::ml::EM::create();
     model->setClustersNumber(kN);
     model->setCovarianceMatrixType(cv::ml::EM::COV_MAT_GENERIC);

@@ -43,7 +43,7 @@ def main():
                              precisions_init=precisions, init_params="random_from_data",
                              random_state=0)
         cpu = wall = float("inf")
-        for _ in range(2):
+        for _ in range(3):
             c0, w0 = time.process_time(), time.perf_counter()
             gm.fit(x)
             cpu = min(cpu, time.process_time() - c0)

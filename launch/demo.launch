@@ -6,9 +6,11 @@
   <arg name="rviz" default="false"/>
   <arg name="rate" default="1.0"/>       <!-- playback speed factor -->
   <arg name="map_file" default=""/>      <!-- where the mapper saves the map on shutdown ("" = not saved) -->
+  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>
 
   <include file="$(find topo_em)/launch/pipeline.launch">
     <arg name="use_sim_time" value="true"/>
+    <arg name="mapper_config" value="$(arg mapper_config)"/>
   </include>
   <param name="topo_mapper/map_file" value="$(arg map_file)"/>
   <param name="topo_mapper/save_map_on_shutdown" value="true" if="$(eval map_file != '')"/>

@@ -1,6 +1,6 @@
 # topo_em/features nodelet: private parameters. The sensors below describe the demo robot
 # (the simulator's SICK-like laser and 16-sonar ring); describe your robot's the same way.
-# Unset scalars keep their built-in defaults (shown here; test_config_defaults checks them).
+# Unset keys keep their built-in defaults.
 
 features: [laser_area_mean, laser_area_variance, sonar_area_mean, sonar_area_variance]
                # the paper's 4-vector; other keys per sensor: range_mean, range_std, max_range_ratio,

@@ -1,5 +1,5 @@
-# topo_em/mapper nodelet: private parameters, each set to its built-in default.
-# (test_config_defaults fails when a value here and the code's default disagree.)
+# topo_em/mapper nodelet: private parameters, each set to its built-in default but one
+# (penalty_factor, explained below). test_offline_pipeline fails when they disagree.
 
 # --- dynamic EM (paper sections 3.1-3.3) ---
 initial_states: 1            # N0, states of the first fit [states]
@@ -7,7 +7,11 @@ max_states: 32               # hard cap on N [states]
 entropy_mode: normalized     # reading of eq. (13): normalized (entropy of q_ij = w_ij / sum_i w_ij) or paper (sum_i w_ij log w_ij)
 entropy_threshold: 2.995732273553991  # H_min [nats]; normalized: log(20), remove a state representing < 20 observations (dynamic_reconfigure)
 new_state_init: poorly_represented    # section 3.3: combination | uniform | poorly_represented
-penalty_factor: 1.0          # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
+# The one value here that is not the code's default (1, right for independent observations):
+# consecutive observations are 2 s windows at 10 Hz and share ~20 samples; their measured
+# autocorrelation time is 15-80 observations, so BIC over-counts the evidence for a split by
+# about that much. 20 = window x rate. Use window [s] x observation rate [Hz] for your robot.
+penalty_factor: 20.0         # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
 oscillation_interval: 4      # trials over which N must stay put before a refit stops [trials]
 oscillation_threshold: 1     # allowed |N_trial - N| in that interval [states]
 max_outer_steps: 40          # stabilisations per refit at most

@@ -490,6 +490,18 @@ FitResult DynamicEm::refit() {
   return res;
 }
 
+std::string DynamicEm::setParams(const DynamicEmParams& params) {
+  const std::string problem = params.validate();
+  if (!problem.empty()) return problem;
+  if (params.feature_lower != params_.feature_lower || params.feature_upper != params_.feature_upper)
+    return "the feature bounds cannot change at run time";
+  if (params.store_capacity != params_.store_capacity) return "store_capacity cannot change at run time";
+  if (params.seed != params_.seed) return "seed cannot change at run time";
+  params_ = params;
+  params_error_.clear();
+  return "";
+}
+
 std::string DynamicEm::setMap(const TopoMap& map) {
   if (map.numFeatures() != dimension())
     return "the map has " + std::to_string(map.numFeatures()) + " features, the mapper " + std::to_string(dimension());

@@ -21,6 +21,10 @@ constexpr double kLog2Pi = 1.8378770664093454836;  // log(2 pi)
 // columns and the M-step temporaries stay in L1/L2 while every state visits it.
 constexpr Eigen::Index kBlock = 256;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+// A term exp(l_ij - max_j l_ij) below e^-70 = 4e-31 is set to exactly 0: it cannot change the
+// row's sum (>= 1) nor any statistic visibly, and it keeps w_ij (and its float copy in the
+// ring, >= 4e-31 / N) out of the subnormal range, where arithmetic is ~100x slower.
+constexpr double kNegligibleLog = -70.0;
 
 // Uniform in [0, 1) from the top 53 bits: the same numbers on every standard library, which
 // std::uniform_real_distribution does not promise.
@@ -336,11 +340,20 @@ class Engine {
     Eigen::Index ring_offset;  // used-row index of data row `begin`
   };
 
+  // The ring of the last L responsibility matrices, in float, laid out per block of kBlock
+  // used rows: [block][slot][state][row in block], so that one block's L x N columns are one
+  // contiguous stream (the ring is the largest array EM touches: L t N floats).
   void ensureRing() {
-    const std::size_t size = static_cast<std::size_t>(nu_) * static_cast<std::size_t>(n_);
-    if (ring_.size() != static_cast<std::size_t>(params_.stability_window)) {
-      ring_.assign(static_cast<std::size_t>(params_.stability_window), std::vector<float>(size, 0.0f));
-    }
+    const std::size_t blocks = static_cast<std::size_t>((nu_ + kBlock - 1) / kBlock);
+    const std::size_t size = blocks * static_cast<std::size_t>(params_.stability_window) *
+                             static_cast<std::size_t>(n_) * static_cast<std::size_t>(kBlock);
+    if (ring_.size() != size) ring_.assign(size, 0.0f);
+  }
+
+  // Start of column (slot, state j) of the ring block holding used row r.
+  float* ringColumn(Eigen::Index r, int slot, int j) {
+    const Eigen::Index block = r / kBlock;
+    return ring_.data() + ((block * params_.stability_window + slot) * n_ + j) * kBlock;
   }
 
   // delta contribution (11) of row r (used-row index) with responsibilities w[0 .. N), and
@@ -350,12 +363,10 @@ class Engine {
     const int window = params_.stability_window;
     const int lags = std::min(iteration, window);
     double d = 0.0;
-    for (int l = 1; l <= lags; ++l) {
-      const float* old = ring_[static_cast<std::size_t>((iteration - l) % window)].data();
-      for (int j = 0; j < n_; ++j) d += std::abs(static_cast<float>(w[j]) - old[j * nu_ + r]);
-    }
-    float* cur = ring_[static_cast<std::size_t>(iteration % window)].data();
-    for (int j = 0; j < n_; ++j) cur[j * nu_ + r] = static_cast<float>(w[j]);
+    const Eigen::Index i = r % kBlock;
+    for (int l = 1; l <= lags; ++l)
+      for (int j = 0; j < n_; ++j) d += std::abs(static_cast<float>(w[j]) - ringColumn(r, (iteration - l) % window, j)[i]);
+    for (int j = 0; j < n_; ++j) ringColumn(r, iteration % window, j)[i] = static_cast<float>(w[j]);
     return d;
   }
 
@@ -388,11 +399,12 @@ class Engine {
           for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
           mx[i] = 0.0;
         }
+      exp_.resize(kBlock);
       for (int j = 0; j < n_; ++j) {
-        // Below -708 a term is < 3e-308 of the largest one (which is exp(0) = 1): clamping
-        // there changes no sum and keeps expNonPositive in range.
-        buf_.col(j).head(nb) = (buf_.col(j).head(nb) - mx).max(-708.0);
-        expNonPositive(&buf_(0, j), &buf_(0, j), nb);
+        auto a = buf_.col(j).head(nb);
+        a = (a - mx).max(-708.0);  // keeps expNonPositive in range; flushed to 0 below anyway
+        expNonPositive(a.data(), exp_.data(), nb);
+        a = (a < kNegligibleLog).select(0.0, exp_.head(nb));
       }
       sum = buf_.col(0).head(nb);
       for (int j = 1; j < n_; ++j) sum += buf_.col(j).head(nb);
@@ -446,10 +458,10 @@ class Engine {
       auto wf = wf_.head(nb);
       wf = buf_.col(j).head(nb).cast<float>();
       for (int l = 1; l <= lags; ++l) {
-        const float* old = ring_[static_cast<std::size_t>((iteration - l) % window)].data() + j * nu_ + r0;
+        const float* old = ringColumn(r0, (iteration - l) % window, j);
         d += static_cast<double>((wf - Eigen::Map<const Eigen::ArrayXf>(old, nb)).abs().sum());
       }
-      float* cur = ring_[static_cast<std::size_t>(iteration % window)].data() + j * nu_ + r0;
+      float* cur = ringColumn(r0, iteration % window, j);
       Eigen::Map<Eigen::ArrayXf>(cur, nb) = wf;
     }
     return d;
@@ -485,7 +497,8 @@ class Engine {
       } else {
         double sum = 0.0;
         for (int j = 0; j < n_; ++j) {
-          w[j] = std::exp(logp[j] - mx);
+          const double a = logp[j] - mx;
+          w[j] = a < kNegligibleLog ? 0.0 : std::exp(a);
           sum += w[j];
         }
         if (resp) loglik += mx + std::log(sum);
@@ -532,9 +545,9 @@ class Engine {
   std::vector<Group> groups_;
   std::vector<StdState> states_;
   std::vector<std::vector<PatternState>> pattern_states_;
-  std::vector<std::vector<float>> ring_;
+  std::vector<float> ring_;
   Eigen::ArrayXXd buf_;
-  Eigen::ArrayXd mx_, sum_;
+  Eigen::ArrayXd mx_, sum_, exp_;
   Eigen::ArrayXf wf_;
   Eigen::MatrixXd design_, moments_;
   std::vector<double> scratch_;

@@ -62,6 +62,15 @@ FitResult OnlineMapper::refit() {
   return result;
 }
 
+std::string OnlineMapper::setParams(const OnlineMapperParams& params) {
+  std::string problem = params.validate();
+  if (problem.empty()) problem = em_.setParams(params.dynamic_em);
+  if (!problem.empty()) return problem;
+  params_ = params;
+  transitions_ = TransitionEstimator(params.transitions);
+  return "";
+}
+
 std::string OnlineMapper::setMap(const TopoMap& map) {
   if (map.feature_names != names_) return "the map's features differ from the mapper's";
   const std::string problem = map.validate();

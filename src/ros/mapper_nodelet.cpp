@@ -98,17 +98,28 @@ class MapperNodelet : public nodelet::Nodelet {
 
   void onReconfigure(MapperConfig& config, uint32_t /*level*/) {
     std::lock_guard<std::mutex> lock(mutex_);
-    pending_params_ = params_;
-    pending_params_.dynamic_em.entropy_threshold = config.entropy_threshold;
-    pending_params_.dynamic_em.em.delta_threshold = config.em_delta_threshold;
-    const std::string problem = pending_params_.dynamic_em.em.validate();
-    if (!problem.empty()) {
-      NODELET_WARN("reconfigure refused: %s", problem.c_str());
-      return;
-    }
-    params_changed_ = true;
     refit_period_observations_ = std::max(1, config.refit_period_observations);
     refit_period_ = std::max(0.0, config.refit_period);
+    if (config.entropy_threshold == params_.dynamic_em.entropy_threshold &&
+        config.em_delta_threshold == params_.dynamic_em.em.delta_threshold)
+      return;  // also the call setCallback() makes with the values just read
+    core::OnlineMapperParams changed = params_;
+    changed.dynamic_em.entropy_threshold = config.entropy_threshold;
+    changed.dynamic_em.em.delta_threshold = config.em_delta_threshold;
+    const std::string problem = mapper_ ? changed.validate() : changed.dynamic_em.em.validate();
+    if (!problem.empty()) {
+      NODELET_WARN("reconfigure refused: %s", problem.c_str());
+      config.entropy_threshold = params_.dynamic_em.entropy_threshold;
+      config.em_delta_threshold = params_.dynamic_em.em.delta_threshold;
+      return;
+    }
+    if (!mapper_) {
+      params_ = changed;  // no mapper yet: it will be built with these
+      return;
+    }
+    pending_entropy_threshold_ = config.entropy_threshold;
+    pending_delta_threshold_ = config.em_delta_threshold;
+    params_changed_ = true;
   }
 
   void onObservation(const Observation::ConstPtr& msg) {
@@ -203,7 +214,7 @@ class MapperNodelet : public nodelet::Nodelet {
   void work() {
     while (true) {
       std::deque<Queued> batch;
-      bool rebuild = false;
+      bool rebuild = false;  // new thresholds from dynamic_reconfigure
       core::OnlineMapperParams rebuild_params;
       int period = 1;
       double period_s = 0.0;
@@ -213,19 +224,19 @@ class MapperNodelet : public nodelet::Nodelet {
         if (stop_) return;
         batch.swap(queue_);
         rebuild = params_changed_;
-        rebuild_params = pending_params_;
+        rebuild_params = params_;  // with the feature bounds the first observation brought
+        rebuild_params.dynamic_em.entropy_threshold = pending_entropy_threshold_;
+        rebuild_params.dynamic_em.em.delta_threshold = pending_delta_threshold_;
         params_changed_ = false;
         period = refit_period_observations_;
         period_s = refit_period_;
       }
       std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
       if (rebuild) {
-        // New thresholds: a new mapper warm-started from the current map; its store refills as data arrive.
-        auto next = std::make_unique<core::OnlineMapper>(rebuild_params, features_.names, features_.units);
-        if (mapper_->hasMap()) next->setMap(mapper_->map());
+        const std::string problem = mapper_->setParams(rebuild_params);
         std::lock_guard<std::mutex> lock(mutex_);
-        params_ = rebuild_params;
-        mapper_ = std::move(next);
+        if (problem.empty()) params_ = rebuild_params;
+        else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
       }
       bool due = false;
       for (const Queued& q : batch) {
@@ -349,7 +360,8 @@ class MapperNodelet : public nodelet::Nodelet {
   std::thread worker_;
   bool stop_ = false;
   std::deque<Queued> queue_;
-  core::OnlineMapperParams params_, pending_params_;
+  core::OnlineMapperParams params_;
+  double pending_entropy_threshold_ = 0.0, pending_delta_threshold_ = 0.0;
   bool params_changed_ = false;
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;

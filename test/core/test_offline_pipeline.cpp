@@ -117,7 +117,7 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(f.publish_on, "laser");
   EXPECT_EQ(f.extractor.validate(), "");
 
-  // mapper.yaml and localizer.yaml say "each set to its built-in default".
+  // mapper.yaml and localizer.yaml say "each set to its built-in default" (but one).
   const topo_em::core::DynamicEmParams d;
   const auto& m = config.mapper.online.dynamic_em;
   EXPECT_EQ(m.initial_states, d.initial_states);
@@ -125,7 +125,9 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(m.entropy_mode, d.entropy_mode);
   EXPECT_DOUBLE_EQ(m.entropy_threshold, d.entropy_threshold);
   EXPECT_EQ(m.new_state_init, d.new_state_init);
-  EXPECT_DOUBLE_EQ(m.penalty_factor, d.penalty_factor);
+  // The one deliberate departure: overlapping 2 s windows at 10 Hz (see mapper.yaml).
+  EXPECT_DOUBLE_EQ(m.penalty_factor, 20.0);
+  EXPECT_DOUBLE_EQ(d.penalty_factor, 1.0);
   EXPECT_EQ(m.oscillation_interval, d.oscillation_interval);
   EXPECT_EQ(m.store_capacity, d.store_capacity);
   EXPECT_EQ(m.seed, d.seed);

@@ -66,7 +66,7 @@ namespace core {
 enum class EntropyMode { Normalized, Paper };
 /// Section 3.3's initialisations of a new state's mean.
 enum class NewStateInit {
-  Combination,        ///< random convex combination of 2..N-1 current means (2 when N = 2)
+  Combination,        ///< random convex combination of 2..N-1 current means (2 when N = 2; N = 1 falls back)
   Uniform,            ///< uniform inside the sensor bounds
   PoorlyRepresented,  ///< an observation drawn with probability ~ 1 - P(o|S) (see dynamic_em.cpp)
 };
@@ -105,7 +105,7 @@ struct DynamicEmParams {
 /// What one refit() did.
 struct FitResult {
   bool fitted = false;          ///< false: not enough observations or invalid params (see message)
-  std::string message;          ///< why not fitted, or "" 
+  std::string message;          ///< why not fitted, or ""
   FitReport report;             ///< of the final stabilisation (topo_map.h)
   EmReport last_em;             ///< full report of the final stabilisation
   int num_states = 0;
@@ -116,7 +116,9 @@ struct FitResult {
   int accepted_additions = 0, rejected_additions = 0;
   int accepted_removals = 0, rejected_removals = 0;  ///< BIC-checked removal trials
   int entropy_removals = 0;     ///< states removed because H_j <= H_min
-  int init_fallbacks = 0;       ///< Combination with N < 2 (or bounds-less Uniform) fell back
+  /// New-state inits that fell back: Combination with N < 2 -> PoorlyRepresented;
+  /// PoorlyRepresented with every observation fully represented -> Uniform.
+  int init_fallbacks = 0;
   std::vector<std::uint32_t> added_ids, removed_ids;  ///< ids new in / gone from the map
   std::vector<int> state_count_history;  ///< N of each stabilised model, in order
   std::size_t covariance_floors = 0;     ///< summed over all EM runs of this refit
@@ -149,6 +151,11 @@ class DynamicEm {
   /// refit(). "" or why it was refused (dimension differs from M, map.validate() fails); on
   /// refusal nothing changes. The store is kept.
   std::string setMap(const TopoMap& map);
+
+  /// Changes the parameters at run time (thresholds tuned while watching the map), keeping the
+  /// store and the states. Refused, with the reason, when params.validate() fails or when M,
+  /// the feature bounds, the store capacity or the seed would change.
+  std::string setParams(const DynamicEmParams& params);
 
   /// The current map: states with stable ids, weights, means, covariances, observation_count
   /// (sum_i w_ij over the store), entropy (per entropy_mode), report; transitions left empty.

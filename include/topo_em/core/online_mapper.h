@@ -48,6 +48,10 @@ class OnlineMapper {
   /// differ, invalid map); on refusal nothing changes.
   std::string setMap(const TopoMap& map);
 
+  /// Run-time parameter change keeping the store and the states (see DynamicEm::setParams);
+  /// "" or why it was refused.
+  std::string setParams(const OnlineMapperParams& params);
+
   bool hasMap() const { return !map_.states.empty(); }
   /// The last estimated (or loaded) map, with transitions.
   const TopoMap& map() const { return map_; }

@@ -1,0 +1,123 @@
+// The mapper as one object: dynamic EM + transitions (core/online_mapper.h).
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "topo_em/core/online_mapper.h"
+
+namespace topo_em {
+namespace core {
+namespace {
+
+OnlineMapperParams params2d() {
+  OnlineMapperParams p;
+  p.dynamic_em.feature_lower = Eigen::Vector2d(0.0, 0.0);
+  p.dynamic_em.feature_upper = Eigen::Vector2d(100.0, 100.0);
+  return p;
+}
+
+// Places visited in order, 150 observations each, 0.1 s apart: corridor (10, 10),
+// entrance (50, 50), room (90, 10); corridor -> entrance -> room -> entrance -> corridor.
+void feedTour(OnlineMapper* mapper, std::mt19937_64* rng, double t0 = 0.0) {
+  const Eigen::Vector2d centre[3] = {{10, 10}, {50, 50}, {90, 10}};
+  std::normal_distribution<double> noise(0.0, 2.0);
+  double t = t0;
+  for (int place : {0, 1, 2, 1, 0})
+    for (int k = 0; k < 150; ++k, t += 0.1)
+      mapper->addObservation(centre[place] + Eigen::Vector2d(noise(*rng), noise(*rng)), t);
+}
+
+int stateNear(const TopoMap& map, double x, double y) {
+  for (int j = 0; j < map.numStates(); ++j)
+    if ((map.states[j].mean - Eigen::Vector2d(x, y)).norm() < 3.0) return j;
+  return -1;
+}
+
+TEST(OnlineMapper, SegmentBreaksAtGapsAndTimeJumpsBack) {
+  Eigen::VectorXd stamps(7);
+  stamps << 0, 1, 2, 10, 11, 5, 6;
+  EXPECT_EQ(OnlineMapper::segmentBreaks(stamps, 5.0), (std::vector<std::size_t>{3, 5}));
+  EXPECT_TRUE(OnlineMapper::segmentBreaks(Eigen::VectorXd::LinSpaced(5, 0, 4), 1.0).empty());
+}
+
+TEST(OnlineMapper, ChainOfPlacesGivesChainOfTransitions) {
+  OnlineMapper mapper(params2d(), {"a", "b"}, {"m^2", "m^2"});
+  std::mt19937_64 rng(3);
+  feedTour(&mapper, &rng);
+  const FitResult fit = mapper.refit();
+  ASSERT_TRUE(fit.fitted) << fit.message;
+  const TopoMap& map = mapper.map();
+  ASSERT_EQ(map.numStates(), 3);
+  EXPECT_EQ(map.validate(), "");
+  const int c = stateNear(map, 10, 10), e = stateNear(map, 50, 50), r = stateNear(map, 90, 10);
+  ASSERT_GE(c, 0);
+  ASSERT_GE(e, 0);
+  ASSERT_GE(r, 0);
+  // 4 place changes among 749 consecutive pairs: corridor->entrance once in 299 corridor pairs, etc.
+  EXPECT_NEAR(map.transitions(c, e), 1.0 / 299.0, 2e-3);
+  EXPECT_NEAR(map.transitions(e, r), 1.0 / 299.0, 2e-3);
+  // The room is reached from the corridor only through the entrance.
+  EXPECT_LT(map.transitions(c, r), 1e-4);
+  EXPECT_LT(map.transitions(r, c), 1e-4);
+  EXPECT_GT(map.transitions(r, r), 0.99);
+}
+
+TEST(OnlineMapper, GapsAreNotTransitions) {
+  OnlineMapper mapper(params2d(), {"a", "b"}, {"", ""});
+  std::mt19937_64 rng(4);
+  // Corridor, then (bag loop: time back to 0) room: the jump must not count as corridor -> room.
+  std::normal_distribution<double> noise(0.0, 2.0);
+  for (int k = 0; k < 200; ++k) mapper.addObservation(Eigen::Vector2d(10 + noise(rng), 10 + noise(rng)), 100 + 0.1 * k);
+  for (int k = 0; k < 200; ++k) mapper.addObservation(Eigen::Vector2d(90 + noise(rng), 10 + noise(rng)), 0.1 * k);
+  ASSERT_TRUE(mapper.refit().fitted);
+  const TopoMap& map = mapper.map();
+  ASSERT_EQ(map.numStates(), 2);
+  EXPECT_EQ(mapper.lastBreaks(), 1u);
+  EXPECT_LT(map.transitions(stateNear(map, 10, 10), stateNear(map, 90, 10)), 1e-3);
+}
+
+TEST(OnlineMapper, LoadedMapKeepsItsIdsAndWarmStartsTheNextFit) {
+  OnlineMapper first(params2d(), {"a", "b"}, {"", ""});
+  std::mt19937_64 rng(5);
+  feedTour(&first, &rng);
+  ASSERT_TRUE(first.refit().fitted);
+  const TopoMap saved = first.map();
+
+  OnlineMapper second(params2d(), {"a", "b"}, {"", ""});
+  ASSERT_EQ(second.setMap(saved), "");
+  EXPECT_EQ(second.map().states.size(), saved.states.size());
+  feedTour(&second, &rng, 1000.0);
+  ASSERT_TRUE(second.refit().fitted);
+  ASSERT_EQ(second.map().numStates(), 3);
+  for (const MapState& s : saved.states) EXPECT_GE(second.map().indexOf(s.id), 0) << "id " << s.id << " lost";
+
+  OnlineMapper other(params2d(), {"a", "c"}, {"", ""});
+  EXPECT_NE(other.setMap(saved), "");  // another feature set
+  TopoMap broken = saved;
+  broken.states[0].weight = 2.0;
+  EXPECT_NE(second.setMap(broken), "");
+  EXPECT_EQ(second.map().numStates(), 3);  // the running map is kept
+}
+
+TEST(OnlineMapper, ThresholdsChangeAtRunTimeButNotTheBounds) {
+  OnlineMapper mapper(params2d(), {"a", "b"}, {"", ""});
+  std::mt19937_64 rng(6);
+  feedTour(&mapper, &rng);
+  OnlineMapperParams p = params2d();
+  p.dynamic_em.entropy_threshold = 4.0;
+  p.dynamic_em.em.delta_threshold = 1e-4;
+  EXPECT_EQ(mapper.setParams(p), "");
+  EXPECT_EQ(mapper.params().dynamic_em.entropy_threshold, 4.0);
+  EXPECT_EQ(mapper.dynamicEm().params().em.delta_threshold, 1e-4);
+  EXPECT_EQ(mapper.dynamicEm().storeSize(), 750u);  // the store survives
+  p.dynamic_em.feature_upper = Eigen::Vector2d(200.0, 200.0);
+  EXPECT_NE(mapper.setParams(p), "");
+  p = params2d();
+  p.max_gap = -1.0;
+  EXPECT_NE(mapper.setParams(p), "");
+  EXPECT_TRUE(mapper.refit().fitted);
+}
+
+}  // namespace
+}  // namespace core
+}  // namespace topo_em

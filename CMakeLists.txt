@@ -83,7 +83,7 @@ catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py
 # --- Benchmarks (not tests): cmake -DTOPO_EM_BENCHMARKS=ON, or bench/run_all.sh.
 option(TOPO_EM_BENCHMARKS "Build the benchmarks under bench/" OFF)
 if(TOPO_EM_BENCHMARKS)
-  foreach(b features localizer)
+  foreach(b features localizer mapper)
     add_executable(bench_${b} bench/bench_${b}.cpp)
     target_link_libraries(bench_${b} topo_em_core)
   endforeach()

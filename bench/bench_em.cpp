@@ -5,7 +5,7 @@
 // scikit-learn BIC sweep over N = 1..12. Not a test: it prints one table.
 //
 // Usage: bench_em --peers bench/bench_em_peers.py --dir /tmp/topo_em_bench [--iterations 20]
-//        [--native "MS BOUND_MS GFLOPS EXP_RATE"]   (figures of an -march=native build, shown too)
+//        [--native "MS GFLOPS MEXP_PER_S"]   (figures of an -march=native build, shown too)
 //        bench_em --ours-only [--iterations 20]     (prints those figures and exits)
 // bench/run_em_bench.sh builds both (-O3, and -O3 -march=native) and runs them.
 //
@@ -165,7 +165,8 @@ std::map<std::string, std::string> runPeers(const std::string& script, const std
 // E: d = o - mu (M), z = L^-1 d (M(M+1)/2 mul + M(M-1)/2 add), |z|^2 (2M), log-density (2),
 //    log-sum-exp (max, subtract, sum, scale: 4) and one exp;
 // M: sum w (1), d (M), w d (M), sum w d (M), sum w d d^T lower triangle (M(M+1)).
-// Flops run at the GEMM rate, exps at the vectorised exp rate of this build.
+// Flops run at the GEMM rate, exps at the exp rate; the machine bound takes the best rates of
+// the -O3 and -march=native builds.
 struct Bound {
   double flops, exps, gemm, exp_rate;
   double ms() const { return 1e3 * (flops / gemm + exps / exp_rate); }
@@ -207,7 +208,7 @@ int main(int argc, char** argv) {
   const double ours_ms = ours_t.first / iterations;
   const Bound b = bound();
   if (ours_only) {
-    std::printf("%.3f %.3f %.3f %.1f\n", ours_ms, b.ms(), b.gemm * 1e-9, b.exp_rate * 1e-6);
+    std::printf("%.3f %.3f %.1f\n", ours_ms, b.gemm * 1e-9, b.exp_rate * 1e-6);
     return 0;
   }
   writeFiles(dir, x, init);
@@ -260,28 +261,31 @@ int main(int argc, char** argv) {
   std::printf("%-46s %10s %10s %9s  %s\n", "implementation", "cpu ms/it", "wall ms/it", "ratio", "mean log-lik [nats/obs]");
   std::printf("%-46s %10.3f %10.3f %9s  %.9f\n", "topo_em ExpectationMaximization (-O3)", ours_ms,
               ours_t.second / iterations, "1.00x", ours.report.log_likelihood / kT);
-  double native_ms = NAN, native_bound = NAN, native_gemm = NAN, native_exp = NAN;
-  if (!native.empty() && std::sscanf(native.c_str(), "%lf %lf %lf %lf", &native_ms, &native_bound, &native_gemm,
-                                     &native_exp) == 4)
+  double native_ms = NAN, native_gemm = NAN, native_exp = NAN;
+  if (!native.empty() && std::sscanf(native.c_str(), "%lf %lf %lf", &native_ms, &native_gemm, &native_exp) == 3)
     std::printf("%-46s %10.3f %10s %8.2fx\n", "topo_em ExpectationMaximization (-march=native)", native_ms, "",
                 native_ms / ours_ms);
   std::printf("%-46s %10.3f %10.3f %8.2fx  %.9f\n", "OpenCV 4.6 cv::ml::EM (COV_MAT_GENERIC)", cv_ms,
               cv_t.second / iterations, cv_ms / ours_ms, cv_loglik / kT);
   std::printf("%-46s %10.3f %10.3f %8.2fx  %s\n", ("scikit-learn " + get("sklearn_version") + " GaussianMixture").c_str(),
               sk_ms, num("sklearn_wall_ms_per_iteration"), sk_ms / ours_ms, get("sklearn_mean_loglik").c_str());
-  std::printf("%-46s %10.3f %10s %8.2fx  (%.1f MFLOP + %.2f M exp per iteration)\n", "arithmetic lower bound (-O3)",
-              b.ms(), "", b.ms() / ours_ms, b.flops * 1e-6, b.exps * 1e-6);
-  if (std::isfinite(native_bound))
-    std::printf("%-46s %10.3f %10s %8.2fx\n", "arithmetic lower bound (-march=native)", native_bound, "",
-                native_bound / ours_ms);
-  std::printf("  machine, one core: -O3 build GEMM %.2f GFLOP/s, exp %.0f M/s", b.gemm * 1e-9, b.exp_rate * 1e-6);
-  if (std::isfinite(native_gemm)) std::printf("; -march=native GEMM %.2f GFLOP/s, exp %.0f M/s", native_gemm, native_exp);
-  std::printf("; sklearn BLAS threads: %s\n", get("sklearn_threads").c_str());
+  // The bound at this machine's speed: the best GEMM and exp rates either build reached.
+  Bound machine = b;
+  if (std::isfinite(native_gemm)) {
+    machine.gemm = std::max(b.gemm, native_gemm * 1e9);
+    machine.exp_rate = std::max(b.exp_rate, native_exp * 1e6);
+  }
+  std::printf("%-46s %10.3f %10s %8.2fx  (%.1f MFLOP + %.2f M exp per iteration)\n",
+              "arithmetic lower bound (this machine)", machine.ms(), "", machine.ms() / ours_ms, machine.flops * 1e-6,
+              machine.exps * 1e-6);
+  std::printf("  one core: GEMM %.2f GFLOP/s, exp %.0f M/s (-O3 build: %.2f GFLOP/s, %.0f M/s); sklearn BLAS threads: %s\n",
+              machine.gemm * 1e-9, machine.exp_rate * 1e-6, b.gemm * 1e-9, b.exp_rate * 1e-6,
+              get("sklearn_threads").c_str());
   std::printf("  -O3: topo_em/bound %.2f (target <= 3), sklearn/topo_em %.1f (>= 10), opencv/topo_em %.1f (>= 2)\n",
-              ours_ms / b.ms(), sk_ms / ours_ms, cv_ms / ours_ms);
+              ours_ms / machine.ms(), sk_ms / ours_ms, cv_ms / ours_ms);
   if (std::isfinite(native_ms))
     std::printf("  -march=native: topo_em/bound %.2f, sklearn/topo_em %.1f, opencv/topo_em %.1f\n",
-                native_ms / native_bound, sk_ms / native_ms, cv_ms / native_ms);
+                native_ms / machine.ms(), sk_ms / native_ms, cv_ms / native_ms);
   std::printf("%-46s %10s %10s %9s\n", "choosing N (same data)", "cpu s", "wall s", "N");
   std::printf("%-46s %10.2f %10.2f %9d  (%d stabilisations)\n", "topo_em DynamicEm::refit (N0 = 1, -O3)",
               dyn_t.first * 1e-3, dyn_t.second * 1e-3, fr.num_states, fr.outer_steps);

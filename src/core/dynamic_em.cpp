@@ -411,9 +411,18 @@ FitResult DynamicEm::refit() {
       grown.weights.head(n) *= static_cast<double>(n) / (n + 1);
       grown.weights[n] = 1.0 / (n + 1);
       grown.means.push_back(mu);
-      // R = I in standardised units: diag(scale^2) in feature units, as wide as the data
-      // along each feature, so the new state competes for observations from the start.
-      grown.covariances.push_back(data.scale().array().square().matrix().asDiagonal());
+      // Section 3.3's "R = identity", read in the whitened units of the state the new mean
+      // falls in (its parent, the state most responsible for mu): R = R_parent. The identity in
+      // the store's standardised units, diag(scale^2), is as wide as the whole store, and where
+      // states have been fitted it is far wider than any of them: in the pipeline's 3-place
+      // data a new state at place A's centre had log N = -22 at A's observations against -4 for
+      // the state merging A and C, so EM never gave it A and it drifted to the few outliers no
+      // state explains, the trial was refused and A and C stayed merged. With the parent's
+      // shape the new state is denser than its parent wherever the data are nearer mu than the
+      // parent's mean, so EM can split the parent along the data.
+      Eigen::Index parent = 0;
+      ExpectationMaximization::responsibilities(cur.mixture, mu).maxCoeff(&parent);
+      grown.covariances.push_back(cur.mixture.covariances[static_cast<std::size_t>(parent)]);
       Model trial = stabilise(grown);
       window.push_back(trial.numStates());
       if (trial.bic < cur.bic && lowEntropy(trial) < 0) {

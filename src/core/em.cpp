@@ -100,11 +100,21 @@ struct Stats {
   Eigen::MatrixXd cond_mass;          // [pattern, state]: sum of w_ij over the pattern's rows
 };
 
+// The two hot loops (log-density, exp) are also compiled for AVX2 and AVX-512 and the CPU's
+// best version is picked at load time (GCC function multi-versioning), as numpy and OpenBLAS
+// do; the portable -O3 build otherwise only gets SSE2. Results are then per-CPU deterministic.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define TOPO_EM_VECTOR_CLONES __attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")))
+#else
+#define TOPO_EM_VECTOR_CLONES
+#endif
+
 // log N(x_i; mu, R) for nb complete rows of a column-major block (feature k of row i at
 // x[k * ld + i]). The row loop is innermost so the compiler vectorises it across rows; with
-// kM fixed the feature loops unroll and z stays in registers.
+// kM fixed the feature loops unroll and z stays in registers. Always inlined, so that each
+// clone of logDensity() vectorises it for its own instruction set.
 template <int kM>
-void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean, const double* whiten,
+__attribute__((always_inline)) inline void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean, const double* whiten,
                      double log_const, double* out) {
   // Local copies: the compiler then knows they do not alias `out` and keeps them in registers.
   double w[kM * kM], mu[kM];
@@ -144,6 +154,7 @@ void logDensityBlockDynamic(const double* x, Eigen::Index ld, Eigen::Index nb, i
   }
 }
 
+TOPO_EM_VECTOR_CLONES
 void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const StdState& s, double* out,
                 std::vector<double>* scratch) {
   const double* mu = s.mean.data();
@@ -158,6 +169,29 @@ void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const 
     case 7: logDensityBlock<7>(x, ld, nb, mu, w, s.log_const, out); break;
     case 8: logDensityBlock<8>(x, ld, nb, mu, w, s.log_const, out); break;
     default: logDensityBlockDynamic(x, ld, nb, m, mu, w, s.log_const, out, scratch);
+  }
+}
+
+// moments(p, j) += sum_i z(i, p) w(i, j) over nb rows (column-major z: nb x kz, w: nb x n,
+// leading dimensions ldz, ldw; moments: kz x n). Eight independent partial sums per dot
+// product let the compiler vectorise without reassociating (the order is fixed, so the result
+// is deterministic); cloned like logDensity because Eigen's GEMM is fixed to SSE2 at -O3.
+TOPO_EM_VECTOR_CLONES
+void momentsBlock(const double* z, Eigen::Index ldz, int kz, const double* w, Eigen::Index ldw, int n,
+                  Eigen::Index nb, double* moments) {
+  for (int j = 0; j < n; ++j) {
+    const double* wj = w + j * ldw;
+    for (int p = 0; p < kz; ++p) {
+      const double* zp = z + p * ldz;
+      double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      Eigen::Index i = 0;
+      for (; i + 8 <= nb; i += 8)
+#pragma GCC unroll 8
+        for (int l = 0; l < 8; ++l) acc[l] += zp[i + l] * wj[i + l];
+      double total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+      for (; i < nb; ++i) total += zp[i] * wj[i];
+      moments[p + j * kz] += total;
+    }
   }
 }
 
@@ -419,7 +453,7 @@ class Engine {
       }
       if (iteration >= 0) *delta += ringUpdateBlock(iteration, r0, nb);
       if (stats) {
-        // M-step moments of every state at once: [1, x_k, x_k x_l (l <= k)]^T W, one GEMM.
+        // M-step moments of every state at once: [1, x_k, x_k x_l (l <= k)]^T W.
         auto z = design_.topRows(nb);
         z.col(0).setOnes();
         int c = 1 + m_;
@@ -429,7 +463,7 @@ class Engine {
           for (int l = 0; l <= k; ++l)
             z.col(c++) = xk.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x0 + l * nc_ + r0, nb));
         }
-        moments_.noalias() += z.transpose() * buf_.topRows(nb).matrix();
+        momentsBlock(design_.data(), kBlock, kz, buf_.data(), kBlock, n_, nb, moments_.data());
       }
       if (resp)
         for (int j = 0; j < n_; ++j)

@@ -26,6 +26,10 @@ double logSumExp(const Eigen::Ref<const Eigen::VectorXd>& x) {
   return m + std::log((x.array() - m).exp().sum());
 }
 
+// Also compiled for AVX2 and AVX-512, the CPU's best version picked at load time (as em.cpp).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")))
+#endif
 void expNonPositive(const double* in, double* out, Eigen::Index n) {
   // exp(x) = 2^k exp(r), k = round(x / ln 2), r = x - k ln 2 in [-ln2/2, ln2/2] (Cody-Waite
   // split of ln 2), exp(r) by its degree-12 Taylor polynomial (truncation < 2e-16 there), 2^k

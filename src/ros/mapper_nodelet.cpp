@@ -238,14 +238,14 @@ class MapperNodelet : public nodelet::Nodelet {
         if (problem.empty()) params_ = rebuild_params;
         else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
       }
-      bool due = false;
+      // Re-fit at the same observations whatever the batch sizes (how far the worker lags): the
+      // map then depends on the observation sequence only, and equals the offline tool's.
       for (const Queued& q : batch) {
         mapper_->addObservation(q.values, q.stamp);
         ++since_refit_;
         if (last_refit_stamp_ < 0.0 || q.stamp < last_refit_stamp_) last_refit_stamp_ = q.stamp;
-        due = due || since_refit_ >= period || (period_s > 0.0 && q.stamp - last_refit_stamp_ >= period_s);
+        if (since_refit_ >= period || (period_s > 0.0 && q.stamp - last_refit_stamp_ >= period_s)) refit(q.stamp);
       }
-      if (due) refit(batch.back().stamp);
     }
   }
 

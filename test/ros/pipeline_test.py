@@ -7,8 +7,11 @@ far sonar; C medium laser with noisy ranges. The robot visits A B C A B C ..., 6
 In one visit of A the sonar falls silent: its features must be missing there.
 """
 import math
+import os
 import random
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 import unittest
@@ -18,6 +21,7 @@ import rostest
 from geometry_msgs.msg import Point32
 from sensor_msgs.msg import LaserScan, PointCloud
 from topo_em.msg import Observation, State, TopoMap
+from topo_em.srv import LoadMap, SaveMap
 
 PLACES = {  # laser range [m], laser noise std [m], sonar echo range [m]
     "A": (12.0, 0.05, 0.8),
@@ -116,7 +120,7 @@ class PipelineTest(unittest.TestCase):
         self.assertTrue(late_silent)
         for o in late_silent:
             self.assertEqual([f.missing for f in o.features], [False, False, True, True])
-        # Elsewhere, after the 2 s windows have filled, everything is observed.
+        # Elsewhere, once the windows have filled, everything is observed.
         for s, place, quiet in truth[int(3 * RATE_HZ):int(VISIT_S * RATE_HZ)]:
             self.assertFalse(any(f.missing for f in by_stamp[s].features))
 
@@ -124,7 +128,7 @@ class PipelineTest(unittest.TestCase):
         self.assertTrue(maps, "no TopoMap received")
         final = maps[-1]
         n = len(final.states)
-        self.assertEqual(n, 3, "expected 3 states, got %d" % n)
+        self.assertEqual(n, 3, "expected 3 states, got %d: %s" % (n, [(s.id, [round(v, 2) for v in s.mean], round(s.observation_count)) for s in final.states]))
         self.assertAlmostEqual(sum(s.weight for s in final.states), 1.0, places=6)
         self.assertEqual(len(final.transitions), n * n)
         for i in range(n):
@@ -151,9 +155,70 @@ class PipelineTest(unittest.TestCase):
             if stamp in state_by_stamp:
                 last.setdefault(place, []).append(state_by_stamp[stamp])
         majority = {p: max(set(v), key=v.count) for p, v in last.items()}
-        self.assertEqual(len(set(majority.values())), 3, "places share states: %s" % majority)
+        self.assertEqual(len(set(majority.values())), 3, "places share states: %s; map %s" % (majority, [(s.id, [round(v, 2) for v in s.mean], round(s.observation_count)) for s in final.states]))
         for p, v in last.items():
             self.assertGreater(v.count(majority[p]) / float(len(v)), 0.8, "place %s: %s" % (p, v))
+
+        self.check_saved_map(final, observations, states)
+
+    def check_saved_map(self, final, observations, live_states):
+        """~save_map writes the map; ~load_map refuses a corrupt file and keeps the map; a
+        localizer alone on the saved map (localisation-only mode) gives the live run's states."""
+        tmp = tempfile.mkdtemp(prefix="topo_em_test_")
+        path = os.path.join(tmp, "map.yaml")
+        rospy.wait_for_service("topo_mapper/save_map", 10.0)
+        saved = rospy.ServiceProxy("topo_mapper/save_map", SaveMap)(path)
+        self.assertTrue(saved.success, saved.message)
+        self.assertTrue(os.path.exists(path))
+        self.assertEqual([f for f in os.listdir(tmp) if f != "map.yaml"], [], "temporary file left behind")
+
+        corrupt = os.path.join(tmp, "corrupt.yaml")
+        with open(corrupt, "w") as f:
+            f.write("format: topo_em_map\nversion: 1\nstates: [[[\n")
+        loaded = rospy.ServiceProxy("topo_mapper/load_map", LoadMap)(corrupt)
+        self.assertFalse(loaded.success)
+        self.assertIn("keeping the running map", loaded.message)
+        reloaded = rospy.ServiceProxy("topo_mapper/load_map", LoadMap)(path)
+        self.assertTrue(reloaded.success, reloaded.message)
+
+        replay_states = []
+        lock = threading.Lock()
+
+        def keep(msg):
+            with lock:
+                replay_states.append(msg)
+        rospy.Subscriber("saved_state", State, keep, queue_size=10000)
+        pub = rospy.Publisher("replay_observation", Observation, queue_size=10000)
+        proc = subprocess.Popen(["rosrun", "nodelet", "nodelet", "standalone", "topo_em/localizer",
+                                 "__name:=saved_localizer", "_map_file:=" + path,
+                                 "observation:=replay_observation", "state:=saved_state"])
+        try:
+            deadline = time.time() + 30.0
+            while time.time() < deadline and pub.get_num_connections() == 0:
+                time.sleep(0.1)
+            self.assertGreater(pub.get_num_connections(), 0, "localisation-only localizer did not start")
+            time.sleep(0.5)
+            for o in observations:
+                pub.publish(o)
+                time.sleep(0.002)
+            deadline = time.time() + 30.0
+            while time.time() < deadline:
+                with lock:
+                    if len(replay_states) >= len(observations):
+                        break
+                time.sleep(0.2)
+        finally:
+            proc.terminate()
+            proc.wait()
+        with lock:
+            replayed = {s.header.stamp: s for s in replay_states}
+        self.assertEqual(len(replayed), len(observations))
+        self.assertEqual(sorted(replay_states[-1].state_ids), sorted(s.id for s in final.states))
+        # Over the last cycle the live localizer used (versions of) the final map: same places.
+        live = {s.header.stamp: s.state_id for s in live_states}
+        tail = [o.header.stamp for o in observations[-3 * int(VISIT_S * RATE_HZ):]]
+        agree = sum(1 for t in tail if t in live and live[t] == replayed[t].state_id)
+        self.assertGreater(agree / float(len(tail)), 0.95, "saved-map states agree on %d of %d" % (agree, len(tail)))
 
 
 if __name__ == "__main__":

@@ -326,6 +326,7 @@ FitResult DynamicEm::refit() {
       const int n = cur.numStates();
       Eigen::VectorXd mu(m);
       NewStateInit mode = params_.new_state_init;
+      double total_weight = 0.0;  // PoorlyRepresented: sum of the draw weights (0 = fell back)
       if (mode == NewStateInit::Combination && n < 2) {
         ++res.init_fallbacks;
         mode = NewStateInit::PoorlyRepresented;
@@ -378,6 +379,7 @@ FitResult DynamicEm::refit() {
           weight[i] = std::clamp(1.0 - p, 0.0, 1.0);
         }
         const double total = weight.sum();
+        total_weight = total;
         if (!(total > 0.0)) {
           ++res.init_fallbacks;
           for (int k = 0; k < m; ++k)
@@ -411,18 +413,23 @@ FitResult DynamicEm::refit() {
       grown.weights.head(n) *= static_cast<double>(n) / (n + 1);
       grown.weights[n] = 1.0 / (n + 1);
       grown.means.push_back(mu);
-      // Section 3.3's "R = identity", read in the whitened units of the state the new mean
-      // falls in (its parent, the state most responsible for mu): R = R_parent. The identity in
-      // the store's standardised units, diag(scale^2), is as wide as the whole store, and where
-      // states have been fitted it is far wider than any of them: in the pipeline's 3-place
-      // data a new state at place A's centre had log N = -22 at A's observations against -4 for
-      // the state merging A and C, so EM never gave it A and it drifted to the few outliers no
-      // state explains, the trial was refused and A and C stayed merged. With the parent's
-      // shape the new state is denser than its parent wherever the data are nearer mu than the
-      // parent's mean, so EM can split the parent along the data.
-      Eigen::Index parent = 0;
-      ExpectationMaximization::responsibilities(cur.mixture, mu).maxCoeff(&parent);
-      grown.covariances.push_back(cur.mixture.covariances[static_cast<std::size_t>(parent)]);
+      // R: section 3.3's identity. A mean drawn at an observation (PoorlyRepresented) gets the
+      // identity in the whitened units of its parent, the state most responsible for it:
+      // R = R_parent. The identity in the store's standardised units, diag(scale^2), is as wide
+      // as the whole store, far wider than fitted states once a few outliers (windows straddling
+      // two places) stretch the scale: in the pipeline's 3-place data a new state at place A's
+      // centre had log N = -22 at A's observations against -4 for the state merging A and C, so
+      // EM gave it only outliers, every trial was refused and A and C stayed merged. With its
+      // parent's shape the new state is denser than the parent wherever the data are nearer mu,
+      // so EM splits the parent. A mean between the states (Combination) or anywhere (Uniform)
+      // has no parent it lies inside, and keeps the store-wide identity to reach observations.
+      if (mode == NewStateInit::PoorlyRepresented && total_weight > 0.0) {
+        Eigen::Index parent = 0;
+        ExpectationMaximization::responsibilities(cur.mixture, mu).maxCoeff(&parent);
+        grown.covariances.push_back(cur.mixture.covariances[static_cast<std::size_t>(parent)]);
+      } else {
+        grown.covariances.push_back(data.scale().array().square().matrix().asDiagonal());
+      }
       Model trial = stabilise(grown);
       window.push_back(trial.numStates());
       if (trial.bic < cur.bic && lowEntropy(trial) < 0) {

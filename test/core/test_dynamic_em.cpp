@@ -365,3 +365,66 @@ TEST(DynamicEm, ThirtyPercentMissingStillThreePlaces) {
   EXPECT_GT(w.maxCoeff(), 0.99);
   EXPECT_NEAR(w.sum(), 1.0, 1e-12);
 }
+
+TEST(DynamicEm, AddedStateSplitsTwoMergedPlacesBesideAnOutlierState) {
+  // Places P and Q differ along feature 0 only; the few windows straddling them (the robot
+  // crossing a door) lie far off along feature 1 and have a state of their own. The warm
+  // start is the map the first fits made (as the pipeline's A/C merge): one state merging P
+  // and Q, one for the outliers. The outliers make the store's scale along feature 1 ~500x a
+  // place's spread, so a new state shaped like the whole store (diag(scale^2)) is e^-6 less
+  // dense than the merged state even at P's centre: EM gave it only outliers, every addition
+  // was refused and P, Q stayed merged. Started with the shape of the state it is carved
+  // from, the new state takes one place and the refit separates them.
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g;
+  const Eigen::Vector3d p_mu(20, 1.0, 5.0), q_mu(60, 1.0, 5.0), sd(2.0, 0.1, 0.5);
+  DynamicEmParams par;
+  par.feature_lower = Eigen::Vector3d(0, 0, 0);
+  par.feature_upper = Eigen::Vector3d(100, 1000, 10);
+  par.penalty_factor = 5.0;
+  DynamicEm d(par);
+  std::vector<Eigen::Vector3d> merged, outliers;
+  double stamp = 0.0;
+  for (int visit = 0; visit < 4; ++visit) {
+    for (int i = 0; i < 100; ++i) {
+      const Eigen::Vector3d& mu = visit % 2 == 0 ? p_mu : q_mu;
+      merged.push_back(mu + sd.cwiseProduct(Eigen::Vector3d(g(rng), g(rng), g(rng))));
+      d.addObservation(merged.back(), stamp += 0.05);
+    }
+    for (int k = 0; k < 8; ++k) {
+      outliers.push_back(Eigen::Vector3d(40 + 8 * g(rng), 300 + 100 * g(rng), 5 + 2 * g(rng)));
+      d.addObservation(outliers.back(), stamp += 0.05);
+    }
+  }
+  auto stateOf = [](const std::vector<Eigen::Vector3d>& obs, std::uint32_t id, double weight) {
+    MapState s;
+    s.id = id;
+    s.weight = weight;
+    s.mean = Eigen::Vector3d::Zero();
+    for (const auto& o : obs) s.mean += o;
+    s.mean /= static_cast<double>(obs.size());
+    s.covariance = Eigen::Matrix3d::Zero();
+    for (const auto& o : obs) s.covariance += (o - s.mean) * (o - s.mean).transpose();
+    s.covariance /= static_cast<double>(obs.size());
+    s.observation_count = static_cast<double>(obs.size());
+    return s;
+  };
+  TopoMap warm;
+  warm.feature_names = {"f0", "f1", "f2"};
+  warm.feature_units = {"1", "1", "1"};
+  const double total = static_cast<double>(merged.size() + outliers.size());
+  warm.states = {stateOf(merged, 0, merged.size() / total), stateOf(outliers, 1, outliers.size() / total)};
+  ASSERT_EQ(d.setMap(warm), "");
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_GE(r.accepted_additions, 1);
+  const TopoMap m = d.map();
+  // P and Q each own a state (mean within 1 sd, 200 observations each); the outliers keep theirs.
+  ASSERT_EQ(m.numStates(), 3);
+  for (const Eigen::Vector3d& mu : {p_mu, q_mu}) {
+    int hits = 0;
+    for (const MapState& s : m.states)
+      if ((s.mean - mu).cwiseQuotient(sd).norm() < 1.0 && std::abs(s.observation_count - 200.0) < 5.0) ++hits;
+    EXPECT_EQ(hits, 1) << "place at " << mu.transpose();
+  }
+}

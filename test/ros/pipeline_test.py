@@ -79,7 +79,6 @@ class PipelineTest(unittest.TestCase):
                 scan.range_min = 0.05
                 scan.range_max = 30.0
                 scan.ranges = [max(0.1, laser_r + rng.gauss(0, noise)) for _ in range(181)]
-                self.scan_pub.publish(scan)
                 if visit != silent_visit:
                     cloud = PointCloud()
                     cloud.header.stamp = stamp
@@ -89,6 +88,8 @@ class PipelineTest(unittest.TestCase):
                         r = 0.25 + sonar_r + rng.gauss(0, 0.02)
                         cloud.points.append(Point32(r * math.cos(yaw), r * math.sin(yaw), 0.0))
                     self.sonar_pub.publish(cloud)
+                    time.sleep(0.002)  # the sonar of this stamp in before the scan that publishes it
+                self.scan_pub.publish(scan)
                 truth.append((stamp, place, visit == silent_visit))
                 t += 1.0 / RATE_HZ
                 time.sleep(0.004)  # ~250 Hz: far faster than real time, gentle on 2 cores
@@ -99,8 +100,10 @@ class PipelineTest(unittest.TestCase):
         deadline = time.time() + 60.0
         while time.time() < deadline:
             with self.lock:
+                # Every observation localised, and the map of the last re-fit (at the last observation) in.
                 if len(self.observations) >= len(truth) and self.maps and len(self.states) > 0 and \
-                        self.states[-1].header.stamp == self.observations[-1].header.stamp:
+                        self.states[-1].header.stamp == self.observations[-1].header.stamp and \
+                        self.maps[-1].header.stamp == self.observations[-1].header.stamp:
                     break
             time.sleep(0.2)
         with self.lock:

@@ -9,9 +9,9 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra -Wpedantic)
 
 set(TOPO_EM_CATKIN_COMPONENTS
-  roscpp nodelet pluginlib std_msgs sensor_msgs geometry_msgs nav_msgs visualization_msgs
+  roscpp nodelet pluginlib std_msgs sensor_msgs geometry_msgs nav_msgs
   diagnostic_msgs diagnostic_updater dynamic_reconfigure tf2 tf2_ros tf2_msgs tf2_geometry_msgs
-  laser_geometry message_filters rosbag rviz message_generation)
+  message_filters rosbag rviz message_generation)
 find_package(catkin REQUIRED COMPONENTS ${TOPO_EM_CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)

@@ -32,7 +32,6 @@
   <depend>sensor_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
-  <depend>visualization_msgs</depend>
   <depend>diagnostic_msgs</depend>
   <depend>diagnostic_updater</depend>
   <depend>dynamic_reconfigure</depend>
@@ -40,7 +39,6 @@
   <depend>tf2_ros</depend>
   <depend>tf2_msgs</depend>
   <depend>tf2_geometry_msgs</depend>
-  <depend>laser_geometry</depend>
   <depend>message_filters</depend>
   <depend>rosbag</depend>
   <depend>rviz</depend>
@@ -54,6 +52,10 @@
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>gtest</test_depend>
+  <test_depend>roslaunch</test_depend>
+  <!-- the headless rviz check -->
+  <test_depend>xvfb</test_depend>
+  <test_depend>imagemagick</test_depend>
 
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

@@ -431,6 +431,13 @@ FitResult DynamicEm::refit() {
         grown.covariances.push_back(data.scale().array().square().matrix().asDiagonal());
       }
       Model trial = stabilise(grown);
+      if (mode == NewStateInit::PoorlyRepresented && total_weight > 0.0) {
+        // The parent's shape can also fail (a parent merging two places far apart along a
+        // feature it is narrow in): try the store-wide identity too and keep the better model.
+        grown.covariances.back() = data.scale().array().square().matrix().asDiagonal();
+        Model wide = stabilise(grown);
+        if (wide.bic < trial.bic) trial = std::move(wide);
+      }
       window.push_back(trial.numStates());
       if (trial.bic < cur.bic && lowEntropy(trial) < 0) {
         ++res.accepted_additions;

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""rostest: the three nodelets in one manager, fed synthetic scans and sonar clouds.
+"""rostest: the three nodelets in one manager, fed a bag of synthetic scans and sonar clouds.
 
 Three places (laser free area / sonar echo range): A open laser, close sonar; B short laser,
 far sonar; C medium laser with noisy ranges. The robot visits A B C A B C ..., 6 s each at
-20 Hz of sensor time (published faster than real time: the pipeline only uses message stamps).
+20 Hz of sensor time, written by the test into a bag and played with rosbag play at 10x.
 In one visit of A the sonar falls silent: its features must be missing there.
 """
 import math
@@ -16,6 +16,7 @@ import threading
 import time
 import unittest
 
+import rosbag
 import rospy
 import rostest
 from geometry_msgs.msg import Point32
@@ -44,16 +45,7 @@ class PipelineTest(unittest.TestCase):
         rospy.Subscriber("observation", Observation, self.keep(self.observations), queue_size=10000)
         rospy.Subscriber("topo_map", TopoMap, self.keep(self.maps), queue_size=100)
         rospy.Subscriber("state", State, self.keep(self.states), queue_size=10000)
-        self.scan_pub = rospy.Publisher("scan", LaserScan, queue_size=10000)
-        self.sonar_pub = rospy.Publisher("sonar", PointCloud, queue_size=10000)
-        deadline = time.time() + 20.0
-        while time.time() < deadline and (self.scan_pub.get_num_connections() == 0 or
-                                           self.sonar_pub.get_num_connections() == 0 or
-                                           self.observations_connections() == 0):
-            time.sleep(0.1)
-
-    def observations_connections(self):
-        return 1  # subscriptions connect on their own; publishers are what we wait for
+        self.tmp = tempfile.mkdtemp(prefix="topo_em_test_")
 
     def keep(self, store):
         def cb(msg):
@@ -62,6 +54,9 @@ class PipelineTest(unittest.TestCase):
         return cb
 
     def publish_sequence(self):
+        """Writes the sequence into a bag, plays it, and returns the ground truth per scan."""
+        path = os.path.join(self.tmp, "places.bag")
+        bag = rosbag.Bag(path, "w")
         rng = random.Random(7)
         t = START
         silent_visit = 3  # the second visit of A
@@ -87,12 +82,14 @@ class PipelineTest(unittest.TestCase):
                         yaw = 2 * math.pi * k / N_SONAR
                         r = 0.25 + sonar_r + rng.gauss(0, 0.02)
                         cloud.points.append(Point32(r * math.cos(yaw), r * math.sin(yaw), 0.0))
-                    self.sonar_pub.publish(cloud)
-                    time.sleep(0.002)  # the sonar of this stamp in before the scan that publishes it
-                self.scan_pub.publish(scan)
+                    bag.write("/sonar", cloud, stamp)
+                # 2 ms later in bag time: the sonar of a stamp comes before the scan that publishes it.
+                bag.write("/scan", scan, stamp + rospy.Duration(0.002))
                 truth.append((stamp, place, visit == silent_visit))
                 t += 1.0 / RATE_HZ
-                time.sleep(0.004)  # ~250 Hz: far faster than real time, gentle on 2 cores
+        bag.close()
+        # --delay: the nodelets subscribe to the player's topics before the first message.
+        subprocess.check_call(["rosbag", "play", "--quiet", "--delay", "2", "-r", "10", path])
         return truth
 
     def test_pipeline(self):
@@ -167,7 +164,8 @@ class PipelineTest(unittest.TestCase):
     def check_saved_map(self, final, observations, live_states):
         """~save_map writes the map; ~load_map refuses a corrupt file and keeps the map; a
         localizer alone on the saved map (localisation-only mode) gives the live run's states."""
-        tmp = tempfile.mkdtemp(prefix="topo_em_test_")
+        tmp = os.path.join(self.tmp, "maps")
+        os.makedirs(tmp)
         path = os.path.join(tmp, "map.yaml")
         rospy.wait_for_service("topo_mapper/save_map", 10.0)
         saved = rospy.ServiceProxy("topo_mapper/save_map", SaveMap)(path)
@@ -217,10 +215,19 @@ class PipelineTest(unittest.TestCase):
             replayed = {s.header.stamp: s for s in replay_states}
         self.assertEqual(len(replayed), len(observations))
         self.assertEqual(sorted(replay_states[-1].state_ids), sorted(s.id for s in final.states))
-        # Over the last cycle the live localizer used (versions of) the final map: same places.
+        # Over the last cycle the live localizer used versions of the final map, whose last re-fit
+        # may have given a state a new id: the two must make the same partition of the
+        # observations, i.e. agree once each live id is mapped (one to one) to a saved-map id.
         live = {s.header.stamp: s.state_id for s in live_states}
-        tail = [o.header.stamp for o in observations[-3 * int(VISIT_S * RATE_HZ):]]
-        agree = sum(1 for t in tail if t in live and live[t] == replayed[t].state_id)
+        tail = [o.header.stamp for o in observations[-3 * int(VISIT_S * RATE_HZ):] if o.header.stamp in live]
+        self.assertGreater(len(tail), 300)
+        pairs = {}
+        for t in tail:
+            pairs.setdefault(live[t], []).append(replayed[t].state_id)
+        mapping = {a: max(set(b), key=b.count) for a, b in pairs.items()}
+        main = {a: m for a, m in mapping.items() if len(pairs[a]) >= 10}  # not a stray transition
+        self.assertEqual(len(set(main.values())), len(main), "live states merged on the saved map: %s" % main)
+        agree = sum(1 for t in tail if mapping[live[t]] == replayed[t].state_id)
         self.assertGreater(agree / float(len(tail)), 0.95, "saved-map states agree on %d of %d" % (agree, len(tail)))
 
 

@@ -19,7 +19,12 @@
 // state may have along each feature, in feature units: when R - D^2 is not positive definite,
 // the eigenvalues of D^-1 R D^-1 below 1 are raised to 1. A state whose responsibilities sum to
 // (almost) nothing keeps its previous mean and covariance. Every such intervention is counted
-// in EmReport.
+// in EmReport. A term exp(log w_ij - max_j log w_ij) below e^-70 is set to 0: it cannot change
+// any sum, and it keeps the arithmetic out of the (slow) subnormal range.
+//
+// Speed: the hot loops are built for SSE2, AVX2 and AVX-512 and the CPU's best is chosen at
+// load time, so results are bit-for-bit deterministic for one CPU and build, and agree to
+// rounding (~1e-15) across CPUs.
 #pragma once
 
 #include <cstdint>

@@ -56,6 +56,7 @@
   <!-- the headless rviz check -->
   <test_depend>xvfb</test_depend>
   <test_depend>imagemagick</test_depend>
+  <test_depend>python3-pil</test_depend>
 
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

@@ -27,7 +27,7 @@ generate_dynamic_reconfigure_options(cfg/Mapper.cfg)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES topo_em_core topo_em_io topo_em_nodelets
+  LIBRARIES topo_em_core topo_em_io topo_em_ros topo_em_nodelets
   CATKIN_DEPENDS roscpp nodelet std_msgs sensor_msgs geometry_msgs message_runtime
   DEPENDS EIGEN3)
 
@@ -55,14 +55,18 @@ target_include_directories(topo_em_io PRIVATE ${YAML_CPP_INCLUDE_DIRS})
 target_link_libraries(topo_em_io topo_em_core ${YAML_CPP_LIBRARIES} ZLIB::ZLIB)
 
 # --- ROS glue: conversions, parameters, nodelets.
-add_library(topo_em_nodelets
+add_library(topo_em_ros
   src/ros/conversions.cpp
-  src/ros/params.cpp
+  src/ros/params.cpp)
+target_include_directories(topo_em_ros PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(topo_em_ros topo_em_core ${catkin_LIBRARIES})
+add_dependencies(topo_em_ros ${PROJECT_NAME}_generate_messages_cpp)
+
+add_library(topo_em_nodelets
   src/ros/features_nodelet.cpp
   src/ros/mapper_nodelet.cpp
   src/ros/localizer_nodelet.cpp)
-target_include_directories(topo_em_nodelets PUBLIC include ${catkin_INCLUDE_DIRS})
-target_link_libraries(topo_em_nodelets topo_em_core topo_em_io ${catkin_LIBRARIES})
+target_link_libraries(topo_em_nodelets topo_em_ros topo_em_io ${catkin_LIBRARIES})
 add_dependencies(topo_em_nodelets ${PROJECT_NAME}_generate_messages_cpp ${PROJECT_NAME}_gencfg)
 
 # --- Tools: the offline pipeline (bags and CARMEN logs, no master), the simulator, the plot.
@@ -75,7 +79,7 @@ target_link_libraries(topo_em_offline topo_em_core topo_em_io ${YAML_CPP_LIBRARI
 add_executable(topo_em_offline_tool src/tools/offline.cpp)
 set_target_properties(topo_em_offline_tool PROPERTIES OUTPUT_NAME offline)
 target_include_directories(topo_em_offline_tool PRIVATE include ${catkin_INCLUDE_DIRS})
-target_link_libraries(topo_em_offline_tool topo_em_offline ${catkin_LIBRARIES})
+target_link_libraries(topo_em_offline_tool topo_em_offline topo_em_ros ${catkin_LIBRARIES})
 add_dependencies(topo_em_offline_tool ${PROJECT_NAME}_generate_messages_cpp)
 catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -132,7 +136,7 @@ endif()
 #############
 ## Install ##
 #############
-install(TARGETS topo_em_core topo_em_io topo_em_nodelets topo_em_offline topo_em_offline_tool
+install(TARGETS topo_em_core topo_em_io topo_em_ros topo_em_nodelets topo_em_offline topo_em_offline_tool
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -179,7 +183,7 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_node_placement topo_em_rviz_support)
 
   topo_em_add_gtest(test_conversions test/ros/test_conversions.cpp)
-  target_link_libraries(test_conversions topo_em_nodelets)
+  target_link_libraries(test_conversions topo_em_ros)
 
   # Wiring: launch files parse, the nodelets run together in one manager.
   find_package(rostest REQUIRED)

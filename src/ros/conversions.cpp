@@ -4,12 +4,64 @@
 #include <limits>
 #include <unordered_map>
 
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <tf2/LinearMath/Transform.h>
+
 namespace topo_em {
 
 ros::Time toRosTime(double seconds) {
   // ros::Time holds uint32 seconds; anything outside throws std::runtime_error.
   if (!std::isfinite(seconds) || seconds < 0.0 || seconds > 4294967295.0) return ros::Time(0);
   return ros::Time(seconds);
+}
+
+core::LaserScanView toScanView(const sensor_msgs::LaserScan& msg, core::ScanGeometryStatus* geometry) {
+  *geometry = core::checkScanGeometry(msg.angle_min, msg.angle_max, msg.angle_increment, msg.ranges.size());
+  core::LaserScanView view;
+  view.angle_min = msg.angle_min;
+  view.angle_increment = msg.angle_increment;
+  view.range_min = msg.range_min;
+  view.range_max = msg.range_max;
+  view.ranges = msg.ranges.data();
+  const bool contradictory = *geometry == core::ScanGeometryStatus::kInconsistentSize ||
+                             *geometry == core::ScanGeometryStatus::kFieldOfViewTooLarge;
+  view.size = contradictory ? 0 : msg.ranges.size();
+  return view;
+}
+
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud& msg) {
+  std::vector<core::Point2> points;
+  points.reserve(msg.points.size());
+  for (const auto& p : msg.points) points.push_back({p.x, p.y});
+  return points;
+}
+
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg) {
+  std::vector<core::Point2> points;
+  bool has_x = false, has_y = false;
+  for (const auto& f : msg.fields) {
+    has_x = has_x || f.name == "x";
+    has_y = has_y || f.name == "y";
+  }
+  const std::size_t n = static_cast<std::size_t>(msg.width) * msg.height;
+  if (!has_x || !has_y || n == 0 || msg.data.size() < static_cast<std::size_t>(msg.row_step) * msg.height ||
+      static_cast<std::size_t>(msg.point_step) * msg.width > msg.row_step)
+    return points;
+  points.reserve(n);
+  for (sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"); x != x.end(); ++x, ++y)
+    points.push_back({*x, *y});
+  return points;
+}
+
+void transformPoints(const geometry_msgs::Transform& transform, std::vector<core::Point2>* points) {
+  tf2::Transform t;
+  t.setOrigin(tf2::Vector3(transform.translation.x, transform.translation.y, transform.translation.z));
+  t.setRotation(tf2::Quaternion(transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w));
+  for (core::Point2& p : *points) {
+    const tf2::Vector3 q = t * tf2::Vector3(p.x, p.y, 0.0);
+    p.x = q.x();
+    p.y = q.y();
+  }
 }
 
 TopoMap toMsg(const core::TopoMap& map) {

@@ -17,9 +17,6 @@
 #include <sensor_msgs/PointCloud.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/Range.h>
-#include <sensor_msgs/point_cloud2_iterator.h>
-#include <tf2/LinearMath/Transform.h>
-#include <tf2_geometry_msgs/tf2_geometry_msgs.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 
@@ -113,22 +110,14 @@ class FeaturesNodelet : public nodelet::Nodelet {
     try {
       std::lock_guard<std::mutex> lock(mutex_);
       Sensor& s = sensors_[k];
-      const core::ScanGeometryStatus geometry =
-          core::checkScanGeometry(msg.angle_min, msg.angle_max, msg.angle_increment, msg.ranges.size());
+      core::ScanGeometryStatus geometry;
+      const core::LaserScanView view = toScanView(msg, &geometry);
       if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement) {
         ++s.geometry_errors;
         NODELET_WARN_THROTTLE(5.0, "%s: scan rejected (%s: %zu beams, angles %.4f..%.4f step %.6f) [%zu so far]",
                               s.input.name.c_str(), core::toString(geometry), msg.ranges.size(), msg.angle_min,
                               msg.angle_max, msg.angle_increment, s.geometry_errors);
       }
-      core::LaserScanView view;
-      view.angle_min = msg.angle_min;
-      view.angle_increment = msg.angle_increment;
-      view.range_min = msg.range_min;
-      view.range_max = msg.range_max;
-      view.ranges = msg.ranges.data();
-      view.size = geometry == core::ScanGeometryStatus::kInconsistentSize || geometry == core::ScanGeometryStatus::kFieldOfViewTooLarge
-                      ? 0 : msg.ranges.size();
       add(k, msg.header.stamp, s.laser.compute(view));
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "LaserScan callback: %s", e.what());
@@ -185,21 +174,13 @@ class FeaturesNodelet : public nodelet::Nodelet {
                             base_frame_.c_str(), header.frame_id.c_str(), header.stamp.toSec(), e.what(), s.tf_failures);
       return false;
     }
-    tf2::Transform tf;
-    tf2::fromMsg(t.transform, tf);
-    for (core::Point2& p : *points) {
-      const tf2::Vector3 q = tf * tf2::Vector3(p.x, p.y, 0.0);
-      p.x = q.x();
-      p.y = q.y();
-    }
+    transformPoints(t.transform, points);
     return true;
   }
 
   void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {
     try {
-      std::vector<core::Point2> points;
-      points.reserve(msg.points.size());
-      for (const auto& p : msg.points) points.push_back({p.x, p.y});
+      std::vector<core::Point2> points = toPoints(msg);
       onPoints(k, msg.header, &points);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "PointCloud callback: %s", e.what());
@@ -208,14 +189,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud2(std::size_t k, const sensor_msgs::PointCloud2& msg) {
     try {
-      std::vector<core::Point2> points;
-      bool has_xy = false;
-      for (const auto& f : msg.fields) has_xy = has_xy || f.name == "x";
-      if (has_xy && msg.width * msg.height > 0 && msg.data.size() >= static_cast<std::size_t>(msg.row_step) * msg.height) {
-        points.reserve(msg.width * msg.height);
-        for (sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"); x != x.end(); ++x, ++y)
-          points.push_back({*x, *y});
-      }
+      std::vector<core::Point2> points = toPoints(msg);
       onPoints(k, msg.header, &points);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "PointCloud2 callback: %s", e.what());

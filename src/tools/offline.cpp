@@ -27,10 +27,8 @@
 #include <sensor_msgs/PointCloud.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/Range.h>
-#include <sensor_msgs/point_cloud2_iterator.h>
 #include <tf2/buffer_core.h>
 #include <tf2/exceptions.h>
-#include <tf2/LinearMath/Transform.h>
 #include <tf2_msgs/TFMessage.h>
 
 #include <topo_em/PlaceLabel.h>
@@ -38,6 +36,7 @@
 #include "topo_em/core/free_area.h"
 #include "topo_em/io/carmen_file.h"
 #include "topo_em/io/map_file.h"
+#include "topo_em/ros/conversions.h"
 #include "topo_em/tools/metrics.h"
 #include "topo_em/tools/offline_pipeline.h"
 
@@ -359,20 +358,10 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
           ++s.wrong_type;
           break;
         }
-        const core::ScanGeometryStatus geometry =
-            core::checkScanGeometry(msg->angle_min, msg->angle_max, msg->angle_increment, msg->ranges.size());
+        core::ScanGeometryStatus geometry;
+        const core::LaserScanView v = toScanView(*msg, &geometry);
         if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement)
           ++s.geometry_errors;
-        core::LaserScanView v;
-        v.angle_min = msg->angle_min;
-        v.angle_increment = msg->angle_increment;
-        v.range_min = msg->range_min;
-        v.range_max = msg->range_max;
-        v.ranges = msg->ranges.data();
-        v.size = geometry == core::ScanGeometryStatus::kInconsistentSize ||
-                         geometry == core::ScanGeometryStatus::kFieldOfViewTooLarge
-                     ? 0
-                     : msg->ranges.size();
         pipeline->addReading(k, msg->header.stamp.toSec(), s.laser.compute(v));
         break;
       }
@@ -403,7 +392,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
             break;
           }
           header = msg->header;
-          for (const auto& p : msg->points) points.push_back({p.x, p.y});
+          points = toPoints(*msg);
         } else {
           const auto msg = m.instantiate<sensor_msgs::PointCloud2>();
           if (!msg) {
@@ -411,28 +400,14 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
             break;
           }
           header = msg->header;
-          bool has_xy = false;
-          for (const auto& f : msg->fields) has_xy = has_xy || f.name == "x";
-          if (has_xy && msg->width * msg->height > 0 &&
-              msg->data.size() >= static_cast<std::size_t>(msg->row_step) * msg->height) {
-            for (sensor_msgs::PointCloud2ConstIterator<float> x(*msg, "x"), y(*msg, "y"); x != x.end(); ++x, ++y)
-              points.push_back({*x, *y});
-          }
+          points = toPoints(*msg);
         }
         if (points.empty()) ++s.empty_clouds;
         if (!header.frame_id.empty() && header.frame_id != config.features.base_frame) {
           try {
             const geometry_msgs::TransformStamped t =
                 tf.lookupTransform(config.features.base_frame, header.frame_id, header.stamp);
-            tf2::Transform tr;
-            tr.setOrigin(tf2::Vector3(t.transform.translation.x, t.transform.translation.y, t.transform.translation.z));
-            tr.setRotation(tf2::Quaternion(t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
-                                           t.transform.rotation.w));
-            for (core::Point2& p : points) {
-              const tf2::Vector3 q = tr * tf2::Vector3(p.x, p.y, 0.0);
-              p.x = q.x();
-              p.y = q.y();
-            }
+            transformPoints(t.transform, &points);
           } catch (const tf2::TransformException&) {
             ++s.tf_failures;  // the nodelet drops the reading too
             break;

@@ -1,5 +1,6 @@
 // Message <-> core conversions, without a master.
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -147,6 +148,68 @@ TEST(Conversions, StateMessageFromFilterUpdate) {
   core::HmmFilter no_map;
   const State empty = toStateMsg(header, no_map.update(Eigen::Vector2d(0, 0)), no_map.model(), ros::Time(0));
   EXPECT_TRUE(empty.belief.empty());
+}
+
+TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
+  sensor_msgs::LaserScan scan;
+  scan.angle_min = -M_PI / 2;
+  scan.angle_max = M_PI / 2;
+  scan.angle_increment = M_PI / 180;
+  scan.range_min = 0.1f;
+  scan.range_max = 30.0f;
+  scan.ranges.assign(181, 2.0f);
+  core::ScanGeometryStatus geometry;
+  core::LaserScanView v = toScanView(scan, &geometry);
+  EXPECT_EQ(geometry, core::ScanGeometryStatus::kOk);
+  EXPECT_EQ(v.ranges, scan.ranges.data());
+  EXPECT_EQ(v.size, 181u);
+  EXPECT_DOUBLE_EQ(v.angle_increment, scan.angle_increment);
+  scan.ranges.resize(90);  // half the beams the angles promise
+  v = toScanView(scan, &geometry);
+  EXPECT_EQ(geometry, core::ScanGeometryStatus::kInconsistentSize);
+  EXPECT_EQ(v.size, 0u);
+}
+
+TEST(Conversions, CloudPointsAndPlanarTransform) {
+  sensor_msgs::PointCloud cloud;
+  geometry_msgs::Point32 p;
+  p.x = 1.0f;
+  p.y = 2.0f;
+  cloud.points.push_back(p);
+  std::vector<core::Point2> points = toPoints(cloud);
+  ASSERT_EQ(points.size(), 1u);
+  // 90 degrees about z, then 0.5 m along x: (1, 2) -> (-2, 1) + (0.5, 0).
+  geometry_msgs::Transform t;
+  t.translation.x = 0.5;
+  t.rotation.z = std::sin(M_PI / 4);
+  t.rotation.w = std::cos(M_PI / 4);
+  transformPoints(t, &points);
+  EXPECT_NEAR(points[0].x, -1.5, 1e-6);
+  EXPECT_NEAR(points[0].y, 1.0, 1e-6);
+
+  sensor_msgs::PointCloud2 cloud2;
+  cloud2.height = 1;
+  cloud2.width = 2;
+  sensor_msgs::PointField fx, fy;
+  fx.name = "x";
+  fx.offset = 0;
+  fx.datatype = sensor_msgs::PointField::FLOAT32;
+  fx.count = 1;
+  fy = fx;
+  fy.name = "y";
+  fy.offset = 4;
+  cloud2.fields = {fx, fy};
+  cloud2.point_step = 8;
+  cloud2.row_step = 16;
+  const float xy[4] = {1.5f, -2.0f, 3.0f, 0.25f};
+  cloud2.data.resize(16);
+  std::memcpy(cloud2.data.data(), xy, 16);
+  points = toPoints(cloud2);
+  ASSERT_EQ(points.size(), 2u);
+  EXPECT_EQ(points[1].x, 3.0);
+  EXPECT_EQ(points[1].y, 0.25);
+  cloud2.data.resize(8);  // less data than the header says
+  EXPECT_TRUE(toPoints(cloud2).empty());
 }
 
 TEST(Conversions, RosTimeOfBadSecondsIsZero) {

@@ -6,12 +6,17 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <geometry_msgs/Transform.h>
 #include <ros/time.h>
+#include <sensor_msgs/LaserScan.h>
+#include <sensor_msgs/PointCloud.h>
+#include <sensor_msgs/PointCloud2.h>
 
 #include <topo_em/Observation.h>
 #include <topo_em/State.h>
 #include <topo_em/TopoMap.h>
 
+#include "topo_em/core/free_area.h"
 #include "topo_em/core/hmm.h"
 #include "topo_em/core/topo_map.h"
 
@@ -20,6 +25,19 @@ namespace topo_em {
 /// Seconds as a ros::Time; non-finite or negative values (which ros::Time rejects by throwing)
 /// become time 0.
 ros::Time toRosTime(double seconds);
+
+/// The core's view of a LaserScan (no copy: it points into msg.ranges, which must outlive it) and
+/// the scan's geometry check in *geometry. A scan whose array size or field of view contradicts
+/// its angles gets size 0, so the core reports it unusable; a negative increment is processed.
+core::LaserScanView toScanView(const sensor_msgs::LaserScan& msg, core::ScanGeometryStatus* geometry);
+
+/// The (x, y) of a sonar cloud's echo points, in the cloud's frame. A PointCloud2 without an x
+/// field, or with less data than its size says, gives no points.
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud& msg);
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg);
+
+/// Applies `transform` (target <- cloud frame) to points in the plane z = 0.
+void transformPoints(const geometry_msgs::Transform& transform, std::vector<core::Point2>* points);
 
 /// Core map -> message. header.stamp = map.stamp.
 TopoMap toMsg(const core::TopoMap& map);

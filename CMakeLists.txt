@@ -81,6 +81,12 @@ set_target_properties(topo_em_offline_tool PROPERTIES OUTPUT_NAME offline)
 target_include_directories(topo_em_offline_tool PRIVATE include ${catkin_INCLUDE_DIRS})
 target_link_libraries(topo_em_offline_tool topo_em_offline topo_em_ros ${catkin_LIBRARIES})
 add_dependencies(topo_em_offline_tool ${PROJECT_NAME}_generate_messages_cpp)
+# CARMEN logs (.log/.gz) -> rosbag: LaserScan, odometry, tf, ground-truth pose, labels.
+add_executable(topo_em_carmen_to_bag src/tools/carmen_to_bag.cpp)
+set_target_properties(topo_em_carmen_to_bag PROPERTIES OUTPUT_NAME carmen_to_bag)
+target_include_directories(topo_em_carmen_to_bag PRIVATE include ${catkin_INCLUDE_DIRS})
+target_link_libraries(topo_em_carmen_to_bag topo_em_io ${catkin_LIBRARIES})
+add_dependencies(topo_em_carmen_to_bag ${PROJECT_NAME}_generate_messages_cpp)
 catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
@@ -137,6 +143,7 @@ endif()
 ## Install ##
 #############
 install(TARGETS topo_em_core topo_em_io topo_em_ros topo_em_nodelets topo_em_offline topo_em_offline_tool
+  topo_em_carmen_to_bag
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -191,6 +198,14 @@ if(CATKIN_ENABLE_TESTING)
   roslaunch_add_file_check(launch/pipeline.launch)
   roslaunch_add_file_check(launch/demo.launch bag:=demo.bag)
   add_rostest(test/ros/pipeline.test)
+
+  # CARMEN importer (the test compiles the tool's source itself, without its main()).
+  topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)
+  target_include_directories(test_carmen_to_bag PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_carmen_to_bag topo_em_io ${catkin_LIBRARIES})
+  add_dependencies(test_carmen_to_bag ${PROJECT_NAME}_generate_messages_cpp)
+  target_compile_definitions(test_carmen_to_bag PRIVATE TOPO_EM_NO_MAIN
+    TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
 
   # Offline tool.
   topo_em_add_gtest(test_metrics test/core/test_metrics.cpp)

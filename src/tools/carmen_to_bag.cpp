@@ -1,0 +1,428 @@
+// carmen_to_bag: a CARMEN log (.log or .log.gz) as a ROS bag, so the nodelets can replay the
+// Freiburg/Radish logs through rosbag play.
+//
+//   rosrun topo_em carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV]
+//
+// Topics: /scan (FLASER, ROBOTLASER*; frame laser), /rear_scan (RLASER; frame rear_laser),
+// /odom (ODOM), /sonar (SONAR echo points in base_link), /tf (odom -> base_link from ODOM and
+// from the lasers' odometry pose), /tf_static (base_link -> laser / rear_laser from PARAM
+// robot_frontlaser_offset / robot_rearlaser_offset), /ground_truth_pose (FLASER corrected pose,
+// frame map), /place_label (labels CSV: scan_index = 0-based FLASER order).
+//
+// Stamps: the records' ipc timestamps, repaired per stream (each topic's records, in file
+// order) to be strictly increasing: a stamp at or before the previous one of its stream (the
+// logs repeat stamps and carry zeros) becomes previous + 1 us. readCarmenLog returns one vector
+// per record kind, not the file's interleaving, so one clock over all streams cannot be rebuilt.
+// A stamp ros::Time cannot hold (negative, >= 2^32 s) drops its record, counted.
+//
+// Exit codes: 0 converted, 1 unreadable input (or unwritable bag), 2 bad arguments.
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <ros/time.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/LaserScan.h>
+#include <sensor_msgs/PointCloud.h>
+#include <tf2_msgs/TFMessage.h>
+#include <topo_em/PlaceLabel.h>
+
+#include "topo_em/core/carmen.h"
+#include "topo_em/io/carmen_file.h"
+
+namespace topo_em {
+namespace tools {
+
+struct CarmenToBagOptions {
+  std::string log_path;
+  std::string bag_path;
+  std::string labels_path;  ///< "" = no labels
+  /// FLASER/RLASER carry no maximum range; PARAM robot_front_laser_max overrides this. It
+  /// stays below SICK's 81.9 m "no return" code so those beams read as out of range [m].
+  double default_laser_range_max = 81.0;
+  double sonar_range_min = 0.0;  ///< [m]
+  double sonar_range_max = 5.0;  ///< at or beyond: no echo [m]
+};
+
+struct CarmenToBagReport {
+  std::map<std::string, std::size_t> messages;  ///< topic -> messages written
+  std::size_t lines = 0;                        ///< log lines read
+  std::vector<std::pair<std::size_t, std::string>> malformed;  ///< (1-based line, reason)
+  std::size_t stamp_fixes = 0;     ///< stamps moved to previous + 1 us of their stream
+  std::size_t bad_stamps = 0;      ///< records dropped: stamp not representable as ros::Time
+  std::size_t label_rows = 0;      ///< labels CSV data rows
+  std::vector<std::pair<std::size_t, std::string>> bad_label_rows;  ///< (1-based line, reason)
+};
+
+enum class CarmenToBagStatus { kOk = 0, kUnreadableInput = 1, kBadArguments = 2 };
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kStampStep = 1e-6;  // [s]
+// ros::Time holds uint32 seconds.
+constexpr double kMaxStamp = 4294967295.0;  // [s]
+
+// One stream's strictly increasing clock.
+class StampRepair {
+ public:
+  explicit StampRepair(CarmenToBagReport* report) : report_(report) {}
+  /// False when `raw` cannot be a ros::Time (the record is to be dropped).
+  bool next(double raw, ros::Time* stamp) {
+    if (!std::isfinite(raw) || raw < 0.0 || raw > kMaxStamp) {
+      ++report_->bad_stamps;
+      return false;
+    }
+    // ros::Time(0) means "no stamp" to tf and is refused by rosbag, so the first stamp must
+    // also be positive: previous_ starts at 0.
+    double t = raw;
+    if (t <= previous_) {
+      t = previous_ + kStampStep;
+      ++report_->stamp_fixes;
+    }
+    if (t > kMaxStamp) {  // the step ran past what ros::Time holds
+      ++report_->bad_stamps;
+      return false;
+    }
+    // Rounding to nanoseconds must not undo the step.
+    ros::Time rt(t);
+    if (has_previous_ && rt <= previous_time_) rt = previous_time_ + ros::Duration(kStampStep);
+    previous_ = t;
+    previous_time_ = rt;
+    has_previous_ = true;
+    *stamp = rt;
+    return true;
+  }
+
+ private:
+  CarmenToBagReport* report_;
+  double previous_ = 0.0;
+  ros::Time previous_time_;
+  bool has_previous_ = false;
+};
+
+geometry_msgs::Quaternion yawQuaternion(double yaw) {
+  geometry_msgs::Quaternion q;
+  q.z = std::sin(0.5 * yaw);
+  q.w = std::cos(0.5 * yaw);
+  return q;
+}
+
+geometry_msgs::TransformStamped transform(const ros::Time& stamp, const std::string& parent,
+                                          const std::string& child, double x, double y, double yaw) {
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = parent;
+  t.child_frame_id = child;
+  t.transform.translation.x = x;
+  t.transform.translation.y = y;
+  t.transform.rotation = yawQuaternion(yaw);
+  return t;
+}
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> fields;
+  std::stringstream ss(line);
+  std::string field;
+  while (std::getline(ss, field, ',')) {
+    while (!field.empty() && (field.back() == '\r' || field.back() == ' ')) field.pop_back();
+    while (!field.empty() && field.front() == ' ') field.erase(0, 1);
+    fields.push_back(field);
+  }
+  if (!line.empty() && line.back() == ',') fields.emplace_back();
+  return fields;
+}
+
+// Labels CSV: a header naming columns scan_index and label. Returns false only when the file
+// cannot be read or lacks those columns; bad rows are listed in the report.
+bool readLabels(const std::string& path, std::vector<std::pair<long, std::string>>* labels,
+                CarmenToBagReport* report, std::string* error) {
+  std::ifstream in(path);
+  if (!in) {
+    *error = path + ": cannot open";
+    return false;
+  }
+  std::string line;
+  if (!std::getline(in, line)) {
+    *error = path + ": empty labels file";
+    return false;
+  }
+  const std::vector<std::string> header = splitCsv(line);
+  int index_col = -1, label_col = -1;
+  for (std::size_t i = 0; i < header.size(); ++i) {
+    if (header[i] == "scan_index") index_col = static_cast<int>(i);
+    if (header[i] == "label") label_col = static_cast<int>(i);
+  }
+  if (index_col < 0 || label_col < 0) {
+    *error = path + ": header lacks the columns scan_index and label";
+    return false;
+  }
+  std::size_t line_number = 1;
+  while (std::getline(in, line)) {
+    ++line_number;
+    if (line.empty() || line == "\r") continue;
+    ++report->label_rows;
+    const std::vector<std::string> f = splitCsv(line);
+    const std::size_t need = static_cast<std::size_t>(std::max(index_col, label_col)) + 1;
+    if (f.size() < need) {
+      report->bad_label_rows.emplace_back(line_number, "too few columns");
+      continue;
+    }
+    const std::string& idx = f[static_cast<std::size_t>(index_col)];
+    char* end = nullptr;
+    const long index = std::strtol(idx.c_str(), &end, 10);
+    if (idx.empty() || *end != '\0' || index < 0) {
+      report->bad_label_rows.emplace_back(line_number, "scan_index '" + idx + "' is not a count");
+      continue;
+    }
+    const std::string& label = f[static_cast<std::size_t>(label_col)];
+    if (label.empty()) {
+      report->bad_label_rows.emplace_back(line_number, "empty label");
+      continue;
+    }
+    labels->emplace_back(index, label);
+  }
+  if (in.bad()) {
+    *error = path + ": read error";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+/// Converts options.log_path into the bag options.bag_path (overwritten). Never throws.
+/// kUnreadableInput with *error when the log or labels cannot be read or the bag not written.
+CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenToBagReport* report,
+                                     std::string* error) {
+  *report = CarmenToBagReport();
+  io::CarmenLog log;
+  if (!io::readCarmenLog(options.log_path, &log, error)) return CarmenToBagStatus::kUnreadableInput;
+  report->lines = log.lines;
+  report->malformed = log.errors;
+
+  std::vector<std::pair<long, std::string>> labels;
+  if (!options.labels_path.empty() && !readLabels(options.labels_path, &labels, report, error))
+    return CarmenToBagStatus::kUnreadableInput;
+
+  const double front_max = log.paramAsDouble("robot_front_laser_max", options.default_laser_range_max);
+  const double rear_max = log.paramAsDouble("robot_rear_laser_max", options.default_laser_range_max);
+  // CARMEN's laser offsets are along the robot's x axis; the rear laser looks backwards.
+  const double front_offset = log.paramAsDouble("robot_frontlaser_offset", 0.0);
+  const double rear_offset = log.paramAsDouble("robot_rearlaser_offset", 0.0);
+
+  try {
+    rosbag::Bag bag;
+    bag.open(options.bag_path, rosbag::bagmode::Write);
+    auto write = [&](const std::string& topic, const ros::Time& stamp, const auto& msg) {
+      bag.write(topic, stamp, msg);
+      ++report->messages[topic];
+    };
+
+    StampRepair front_clock(report), rear_clock(report), odom_clock(report), sonar_clock(report);
+    bool has_front = false, has_rear = false;
+    std::vector<ros::Time> flaser_stamps;  // by FLASER index; ros::Time() = dropped
+    ros::Time first_stamp;
+    bool has_first = false;
+    auto seen = [&](const ros::Time& t) {
+      if (!has_first || t < first_stamp) first_stamp = t;
+      has_first = true;
+    };
+
+    for (const core::CarmenLaser& laser : log.lasers) {
+      const bool rear = laser.tag == "RLASER";
+      const bool flaser = laser.tag == "FLASER";
+      ros::Time stamp;
+      const bool ok = (rear ? rear_clock : front_clock).next(laser.timestamp, &stamp);
+      if (flaser) flaser_stamps.push_back(ok ? stamp : ros::Time());
+      if (!ok) continue;
+      seen(stamp);
+      (rear ? has_rear : has_front) = true;
+
+      core::CarmenScan scan;
+      core::toScanView(laser, 0.0, rear ? rear_max : front_max, &scan);
+      sensor_msgs::LaserScan msg;
+      msg.header.stamp = stamp;
+      msg.header.frame_id = rear ? "rear_laser" : "laser";
+      msg.angle_min = static_cast<float>(scan.view.angle_min);
+      msg.angle_increment = static_cast<float>(scan.view.angle_increment);
+      msg.angle_max = static_cast<float>(
+          scan.view.angle_min +
+          scan.view.angle_increment * static_cast<double>(scan.ranges.empty() ? 0 : scan.ranges.size() - 1));
+      msg.range_min = static_cast<float>(scan.view.range_min);
+      msg.range_max = static_cast<float>(scan.view.range_max);
+      msg.ranges = scan.ranges;
+      msg.intensities.assign(laser.remissions.begin(), laser.remissions.end());
+      if (msg.intensities.size() != msg.ranges.size()) msg.intensities.clear();
+      write(rear ? "/rear_scan" : "/scan", stamp, msg);
+
+      // ROBOTLASER's poses are the laser's, not the robot's odometry; only FLASER/RLASER give
+      // odom -> base_link, and only FLASER's corrected pose is the ground truth of the scans.
+      if (laser.has_config) continue;
+      tf2_msgs::TFMessage tf;
+      tf.transforms.push_back(transform(stamp, "odom", "base_link", laser.odom_pose.x, laser.odom_pose.y,
+                                        laser.odom_pose.theta));
+      write("/tf", stamp, tf);
+      if (flaser) {
+        geometry_msgs::PoseStamped pose;
+        pose.header.stamp = stamp;
+        pose.header.frame_id = "map";
+        pose.pose.position.x = laser.pose.x;
+        pose.pose.position.y = laser.pose.y;
+        pose.pose.orientation = yawQuaternion(laser.pose.theta);
+        write("/ground_truth_pose", stamp, pose);
+      }
+    }
+
+    for (const core::CarmenOdom& odom : log.odometry) {
+      ros::Time stamp;
+      if (!odom_clock.next(odom.timestamp, &stamp)) continue;
+      seen(stamp);
+      nav_msgs::Odometry msg;
+      msg.header.stamp = stamp;
+      msg.header.frame_id = "odom";
+      msg.child_frame_id = "base_link";
+      msg.pose.pose.position.x = odom.pose.x;
+      msg.pose.pose.position.y = odom.pose.y;
+      msg.pose.pose.orientation = yawQuaternion(odom.pose.theta);
+      msg.twist.twist.linear.x = odom.tv;
+      msg.twist.twist.angular.z = odom.rv;
+      write("/odom", stamp, msg);
+      tf2_msgs::TFMessage tf;
+      tf.transforms.push_back(transform(stamp, "odom", "base_link", odom.pose.x, odom.pose.y, odom.pose.theta));
+      write("/tf", stamp, tf);
+    }
+
+    for (const core::CarmenSonar& sonar : log.sonars) {
+      ros::Time stamp;
+      if (!sonar_clock.next(sonar.timestamp, &stamp)) continue;
+      seen(stamp);
+      sensor_msgs::PointCloud msg;
+      msg.header.stamp = stamp;
+      msg.header.frame_id = "base_link";
+      const std::vector<core::SonarTransducer> ring =
+          core::carmenSonarRing(sonar, options.sonar_range_min, options.sonar_range_max);
+      for (std::size_t i = 0; i < ring.size() && i < sonar.ranges.size(); ++i) {
+        const double r = sonar.ranges[i];
+        if (!(r > ring[i].min_range && r < ring[i].max_range)) continue;  // no echo
+        geometry_msgs::Point32 p;
+        p.x = static_cast<float>(ring[i].x + r * std::cos(ring[i].yaw));
+        p.y = static_cast<float>(ring[i].y + r * std::sin(ring[i].yaw));
+        msg.points.push_back(p);
+      }
+      write("/sonar", stamp, msg);
+    }
+
+    for (const auto& [index, label] : labels) {
+      if (static_cast<std::size_t>(index) >= flaser_stamps.size()) {
+        report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + " beyond the " +
+                                                   std::to_string(flaser_stamps.size()) + " FLASER scans");
+        continue;
+      }
+      const ros::Time stamp = flaser_stamps[static_cast<std::size_t>(index)];
+      if (stamp.isZero()) {
+        report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + ": scan dropped");
+        continue;
+      }
+      PlaceLabel msg;
+      msg.header.stamp = stamp;
+      msg.header.frame_id = "base_link";
+      msg.label = label;
+      write("/place_label", stamp, msg);
+    }
+
+    if (has_first && (has_front || has_rear)) {
+      tf2_msgs::TFMessage tf;
+      if (has_front) tf.transforms.push_back(transform(first_stamp, "base_link", "laser", front_offset, 0.0, 0.0));
+      if (has_rear)
+        tf.transforms.push_back(transform(first_stamp, "base_link", "rear_laser", rear_offset, 0.0, kPi));
+      write("/tf_static", first_stamp, tf);
+    }
+    bag.close();
+  } catch (const std::exception& e) {
+    *error = options.bag_path + ": " + e.what();
+    return CarmenToBagStatus::kUnreadableInput;
+  }
+  return CarmenToBagStatus::kOk;
+}
+
+/// The stderr lines: malformed lines (count, first few with reasons), bad label rows, and the
+/// one summary line.
+void printReport(const CarmenToBagReport& report, std::ostream& out) {
+  constexpr std::size_t kShown = 5;
+  if (!report.malformed.empty()) {
+    out << report.malformed.size() << " malformed line(s) skipped:\n";
+    for (std::size_t i = 0; i < report.malformed.size() && i < kShown; ++i)
+      out << "  line " << report.malformed[i].first << ": " << report.malformed[i].second << "\n";
+    if (report.malformed.size() > kShown) out << "  ...\n";
+  }
+  if (!report.bad_label_rows.empty()) {
+    out << report.bad_label_rows.size() << " label row(s) skipped:\n";
+    for (std::size_t i = 0; i < report.bad_label_rows.size() && i < kShown; ++i) {
+      const auto& [line, why] = report.bad_label_rows[i];
+      out << "  " << (line > 0 ? "line " + std::to_string(line) + ": " : std::string()) << why << "\n";
+    }
+    if (report.bad_label_rows.size() > kShown) out << "  ...\n";
+  }
+  out << "carmen_to_bag:";
+  for (const auto& [topic, n] : report.messages) out << " " << topic << "=" << n;
+  out << " malformed_lines=" << report.malformed.size() << " stamp_fixes=" << report.stamp_fixes
+      << " bad_stamps=" << report.bad_stamps << " bad_label_rows=" << report.bad_label_rows.size() << "\n";
+}
+
+}  // namespace tools
+}  // namespace topo_em
+
+#ifndef TOPO_EM_NO_MAIN
+int main(int argc, char** argv) {
+  using topo_em::tools::CarmenToBagStatus;
+  const char* usage = "usage: carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV]\n";
+  topo_em::tools::CarmenToBagOptions options;
+  std::vector<std::string> positional;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--labels") {
+      if (i + 1 >= argc || !options.labels_path.empty()) {
+        std::cerr << usage;
+        return static_cast<int>(CarmenToBagStatus::kBadArguments);
+      }
+      options.labels_path = argv[++i];
+    } else if (arg == "-h" || arg == "--help") {
+      std::cout << usage;
+      return 0;
+    } else if (!arg.empty() && arg[0] == '-') {
+      std::cerr << "unknown option " << arg << "\n" << usage;
+      return static_cast<int>(CarmenToBagStatus::kBadArguments);
+    } else {
+      positional.push_back(arg);
+    }
+  }
+  if (positional.size() != 2 || positional[0] == positional[1]) {
+    std::cerr << usage;
+    return static_cast<int>(CarmenToBagStatus::kBadArguments);
+  }
+  options.log_path = positional[0];
+  options.bag_path = positional[1];
+  ros::Time::init();
+  topo_em::tools::CarmenToBagReport report;
+  std::string error;
+  const CarmenToBagStatus status = topo_em::tools::convertCarmenToBag(options, &report, &error);
+  if (status != CarmenToBagStatus::kOk) {
+    std::cerr << "carmen_to_bag: " << error << "\n";
+    return static_cast<int>(status);
+  }
+  topo_em::tools::printReport(report, std::cerr);
+  return 0;
+}
+#endif

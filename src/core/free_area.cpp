@@ -9,6 +9,40 @@ namespace core {
 
 namespace {
 
+// One range reading, laser beam or sonar echo, classified as the class comments of free_area.h
+// say (REP 117 where it speaks) and counted in *k. Returns false when the reading is dropped;
+// otherwise *used is the range it counts at: the reading itself, or `cap` for a no-return.
+bool classifyReading(double r, double range_min, double range_max, double cap, bool nan_is_no_return,
+                     RangeCounts* k, double* used) {
+  if (std::isnan(r)) {
+    ++k->nan;
+    if (!nan_is_no_return) {
+      ++k->dropped;
+      return false;
+    }
+  } else if (std::isinf(r)) {
+    if (r < 0.0) {
+      ++k->neg_inf;
+      ++k->dropped;
+      return false;
+    }
+    ++k->pos_inf;
+  } else if (r < range_min || r < 0.0) {
+    ++k->below_min;
+    ++k->dropped;
+    return false;
+  } else if (r > range_max) {
+    ++k->above_max;
+  } else if (r < cap) {
+    ++k->returns;
+    *used = r;
+    return true;
+  }
+  ++k->no_return;
+  *used = cap;
+  return true;
+}
+
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 // Below this |increment| bearings are meaningless (a 1e-9 rad step is 6e9 beams per turn).
@@ -330,38 +364,7 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
   for (std::size_t i = 0; i < n; ++i) {
     const double r = scan.ranges[i];
     double used;
-    if (std::isnan(r)) {
-      ++k.nan;
-      if (!params_.nan_is_no_return) {
-        ++k.dropped;
-        continue;
-      }
-      ++k.no_return;
-      used = cap;
-    } else if (std::isinf(r)) {
-      if (r < 0.0) {
-        ++k.neg_inf;
-        ++k.dropped;
-        continue;
-      }
-      ++k.pos_inf;
-      ++k.no_return;
-      used = cap;
-    } else if (r < scan.range_min || r < 0.0) {
-      ++k.below_min;
-      ++k.dropped;
-      continue;
-    } else if (r > scan.range_max) {
-      ++k.above_max;
-      ++k.no_return;
-      used = cap;
-    } else if (r >= cap) {
-      ++k.no_return;
-      used = cap;
-    } else {
-      ++k.returns;
-      used = r;
-    }
+    if (!classifyReading(r, scan.range_min, scan.range_max, cap, params_.nan_is_no_return, &k, &used)) continue;
     moments.add(used);
     if (have_prev) {
       join(prev_i, prev_r, i, used);
@@ -535,35 +538,7 @@ SonarFreeArea SonarFreeAreaCalculator::compute(const std::vector<double>& ranges
     const double r = ranges[i];
     const SonarTransducer& t = ring[i];
     double used;
-    if (std::isnan(r)) {
-      ++k.nan;
-      if (!params_.nan_is_no_echo) {
-        ++k.dropped;
-        continue;
-      }
-      ++k.no_return;
-      used = t.max_range;
-    } else if (std::isinf(r)) {
-      if (r < 0.0) {
-        ++k.neg_inf;
-        ++k.dropped;
-        continue;
-      }
-      ++k.pos_inf;
-      ++k.no_return;
-      used = t.max_range;
-    } else if (r < t.min_range || r < 0.0) {
-      ++k.below_min;
-      ++k.dropped;
-      continue;
-    } else if (r >= t.max_range) {
-      if (r > t.max_range) ++k.above_max;
-      ++k.no_return;
-      used = t.max_range;
-    } else {
-      ++k.returns;
-      used = r;
-    }
+    if (!classifyReading(r, t.min_range, t.max_range, t.max_range, params_.nan_is_no_echo, &k, &used)) continue;
     radii[i] = used;
     moments.add(used);
   }

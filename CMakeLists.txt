@@ -198,6 +198,8 @@ if(CATKIN_ENABLE_TESTING)
   roslaunch_add_file_check(launch/pipeline.launch)
   roslaunch_add_file_check(launch/demo.launch bag:=demo.bag)
   add_rostest(test/ros/pipeline.test)
+  # The demo end to end: a simulated bag of the paper's experiment through the nodelets.
+  add_rostest(test/ros/demo.test)
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)

@@ -1,5 +1,6 @@
-# topo_em/mapper nodelet: private parameters, each set to its built-in default but one
-# (penalty_factor, explained below). test_offline_pipeline fails when they disagree.
+# topo_em/mapper nodelet: private parameters, each set to its built-in default but two
+# (penalty_factor and em_resolution_fraction, explained below: the paper's "low accuracy").
+# test_offline_pipeline fails when they disagree.
 
 # --- dynamic EM (paper sections 3.1-3.3) ---
 initial_states: 1            # N0, states of the first fit [states]
@@ -21,7 +22,12 @@ seed: 1                      # all randomness (initialisations); same data + see
 em_max_iterations: 500       # EM iteration cap per stabilisation (reported when hit)
 em_stability_window: 3       # L of eq. (11) [iterations]
 em_delta_threshold: 0.001    # Delta_delta of eq. (12), per stored observation [1] (dynamic_reconfigure)
-em_resolution_fraction: 0.001  # smallest state std per feature, as a fraction of the feature's spread [1]
+# The second departure (code default 0.001): a state may be no narrower than 0.2 of a
+# feature's spread over the store. Places, not metres: with 0.001 the corridor of the demo
+# splits into states that differ by 1 m^4 in sonar-area variance (specular misses or not);
+# with 0.2 the paper's three places come out for 10 of 10 simulator seeds (README, Demo).
+# Lower it (0.001-0.05) for a finer map of many similar places.
+em_resolution_fraction: 0.2  # smallest state std per feature, as a fraction of the feature's spread [1]
 # em_feature_resolution: []  # or per feature, in feature units (default: empty, use the fraction)
 
 # --- transitions (the map's bindings) ---

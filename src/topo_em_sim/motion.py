@@ -81,29 +81,32 @@ class _Polyline:
         return self.points[i] + f * (self.points[i + 1] - self.points[i])
 
 
-def drive(route, start_yaw, loops, duration, params):
+def drive(route, start_yaw, loops, duration, params, approach=None):
     """Simulates a unicycle robot tracking `route` (one loop of waypoints, closed back to its
     start) with pure pursuit, `loops` times (0 = as often as `duration` allows), for at most
-    `duration` seconds (0 = until the loops are done). Deterministic: no noise here."""
+    `duration` seconds (0 = until the loops are done). `approach` (optional waypoints) is
+    driven once first, from its first point, and leads to route[0]. Deterministic: no noise."""
     route = np.asarray(route, dtype=np.float64)
     one_loop = _Polyline(route)
     if one_loop.total <= 0.0:
         raise ValueError("route has no length")
+    head = [] if approach is None else [np.asarray(p, dtype=np.float64) for p in approach]
+    lead = _Polyline(head + [route[0]]).total if head else 0.0
     closed = np.hypot(*(route[-1] - route[0])) < 1e-9
     if loops > 0:
         n_loops = loops
     else:
         # Enough loops to fill the duration even at a crawl through the turns.
-        n_loops = max(1, int(math.ceil(duration * params.speed / one_loop.total)) + 1)
-    pts = [route[0]]
+        n_loops = max(1, int(math.ceil(max(0.0, duration * params.speed - lead) / one_loop.total)) + 1)
+    pts = head + [route[0]]
     for _ in range(n_loops):
         pts.extend(route[1:] if closed else route)
     path = _Polyline(pts)
-    loop_marks = [one_loop.total * (k + 1) if closed else None for k in range(n_loops)]
+    loop_marks = [lead + one_loop.total * (k + 1) for k in range(n_loops)]
     if not closed:
         # Without a closing leg each loop adds the jump back to the start.
         step = one_loop.total + float(np.hypot(*(route[0] - route[-1])))
-        loop_marks = [one_loop.total + k * step for k in range(n_loops)]
+        loop_marks = [lead + one_loop.total + k * step for k in range(n_loops)]
 
     # Corners sharper than this, and the end, are driven through exactly: the carrot stops at
     # them and the robot slows to arrive, then turns on the spot. Gentler ones are cut smoothly.
@@ -116,7 +119,7 @@ def drive(route, start_yaw, loops, duration, params):
 
     t_end = duration if duration > 0 else math.inf
     dt = params.dt
-    x, y, yaw = float(route[0][0]), float(route[0][1]), float(start_yaw)
+    x, y, yaw = float(pts[0][0]), float(pts[0][1]), float(start_yaw)
     v = w = 0.0
     seg = 0
     last_seg = len(path.lengths) - 1
@@ -183,6 +186,11 @@ def drive(route, start_yaw, loops, duration, params):
     t = np.arange(len(xs)) * dt
     return Trajectory(t=t, x=np.array(xs), y=np.array(ys), yaw=np.array(yaws),
                       loop_end_times=loop_end_times, distance=distance)
+
+
+def drive_world(world, loops, duration, params):
+    """drive() along a world's route: its approach once, then `loops` of its route."""
+    return drive(world.route, world.start_yaw, loops, duration, params, approach=world.approach)
 
 
 @dataclass
@@ -263,7 +271,7 @@ class People:
         areas = world.people_areas
         if not areas:
             raise ValueError("world %s has no area where people may walk" % world.name)
-        route = np.asarray(world.route)
+        route = np.asarray(world.waypoints())
         route_segs = np.hstack([route[:-1], route[1:]])
         segments = world.segments
         obstacles = world.obstacles

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .motion import (DriveParams, OdometryParams, People, PeopleParams, drive, ideal_odometry,
+from .motion import (DriveParams, OdometryParams, People, PeopleParams, drive_world, ideal_odometry,
                      integrate_odometry)
 from .sensors import Laser, LaserParams, SonarParams, SonarRing, ideal_laser, ideal_sonar
 from .world import LASER, SONAR
@@ -101,7 +101,7 @@ def simulate(config):
     """Runs `config` (validate() it first) and returns a Recording."""
     world = make_world(config.world)
     drive_params = DriveParams(speed=config.speed)
-    traj = drive(world.route, world.start_yaw, config.loops, config.duration, drive_params)
+    traj = drive_world(world, config.loops, config.duration, drive_params)
     duration = float(traj.t[-1])
     if config.duration > 0.0 and config.loops == 0:
         duration = config.duration

@@ -211,12 +211,21 @@ class World:
     segments: np.ndarray            # (S, 4) x1 y1 x2 y2 [m], map frame
     layers: np.ndarray              # (S,) bit mask LASER | SONAR
     places: list                    # [Place], first match wins (doors before rooms)
-    route: np.ndarray               # (W, 2) one loop of waypoints [m]; the robot starts at route[0]
+    route: np.ndarray               # (W, 2) one loop of waypoints [m], repeated
     start_yaw: float                # [rad]
     people_areas: list              # [Rect] where people may walk
     obstacles: list                 # [Rect] furniture footprints people walk around
     default_people: int
     labels: tuple = ()              # every label this world can produce
+    # (A, 2) waypoints driven once before the first loop, ending where the loop starts; the
+    # robot starts at approach[0] (at route[0] without one) [m]
+    approach: np.ndarray = None
+
+    def waypoints(self):
+        """Every waypoint of the route and its approach (for clearance checks)."""
+        if self.approach is None:
+            return self.route
+        return np.vstack([self.approach, self.route])
 
     def segments_for(self, layer):
         return self.segments[(self.layers & layer) != 0]
@@ -299,7 +308,7 @@ class WorldBuilder:
                     parts.append((x1, a, x1, b, layers))
         return parts
 
-    def build(self, route, start_yaw, people_areas, default_people, labels):
+    def build(self, route, start_yaw, people_areas, default_people, labels, approach=None):
         walls = list(self._walls)
         for door in self._doors:
             cut = []
@@ -317,7 +326,8 @@ class WorldBuilder:
                      places=self._places_doors + self._places_areas,
                      route=np.asarray(route, dtype=np.float64), start_yaw=float(start_yaw),
                      people_areas=list(people_areas), obstacles=list(self.obstacles),
-                     default_people=int(default_people), labels=tuple(labels))
+                     default_people=int(default_people), labels=tuple(labels),
+                     approach=None if approach is None else np.asarray(approach, dtype=np.float64))
 
 
 def door_visit(door, room, outside, inside_depth=1.0, tour_halfwidth=1.0):

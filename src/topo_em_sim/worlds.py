@@ -12,21 +12,26 @@ WALL = 0.2          # thickness of an inner wall [m]
 
 
 def paper_world():
-    """Vale & Ribeiro's experiment: a corridor (2 m x 20 m) leading through a 1 m door into an
-    8 m x 8 m room with tables, chairs and people. Labels: corridor, entrance, room.
+    """Vale & Ribeiro's experiment: the robot is driven from a corridor through a 1 m door into
+    an 8 m x 8 m room with tables, chairs and people. Labels: corridor, entrance, room.
 
-    The robot starts at the closed west end of the corridor, drives east, turns north through
-    the door, tours the middle of the room clockwise, and drives back to the start.
+    As in the paper (section 4) the trip is one way: the robot starts 38 m down a 2 m x 96 m
+    corridor, drives east to the door, turns north into the room, and tours the middle of the
+    room clockwise, once per loop. The corridor reaches beyond the laser's 30 m both ways from
+    where the robot drives, so that it is what the paper describes, "a large free-area measured
+    only by the laser": a short corridor with a closed end in view makes the laser's free area
+    a ramp along it instead, and the ramp a row of states.
     """
     b = WorldBuilder("paper")
-    corridor = Rect(0.0, -1.0, 20.0, 1.0)
+    corridor = Rect(-40.0, -1.0, 56.0, 1.0)
     room = Rect(12.0, 1.0 + WALL, 20.0, 9.0 + WALL)
-    b.wall(0.0, -1.0, 20.0, -1.0)                 # corridor south
-    b.wall(0.0, -1.0, 0.0, 1.0)                   # corridor west end
-    b.wall(20.0, -1.0, 20.0, room.y1)             # east: corridor end and room, one outer face
-    b.wall(0.0, 1.0, 20.0, 1.0)                   # corridor north face of the shared wall
+    b.wall(corridor.x0, -1.0, corridor.x1, -1.0)  # corridor south
+    b.wall(corridor.x0, -1.0, corridor.x0, 1.0)   # corridor west end
+    b.wall(corridor.x1, -1.0, corridor.x1, 1.0)   # corridor east end
+    b.wall(corridor.x0, 1.0, corridor.x1, 1.0)    # corridor north (the room's south wall, outer face)
     b.wall(room.x0, room.y0, room.x1, room.y0)    # room south face of the shared wall
-    b.wall(room.x0, 1.0, room.x0, room.y1)        # room west (closes the shared wall's end)
+    b.wall(room.x0, 1.0, room.x0, room.y1)        # room west (closes the shared wall's ends)
+    b.wall(room.x1, 1.0, room.x1, room.y1)        # room east
     b.wall(room.x0, room.y1, room.x1, room.y1)    # room north
     door = b.door(18.0, 1.0 + 0.5 * WALL, "x", 1.0, WALL, "entrance", radius=1.0)
 
@@ -45,11 +50,11 @@ def paper_world():
 
     b.area("room", room)
     b.area("corridor", corridor)
-    route = [(1.0, 0.0), (door.x, 0.0), (door.x, 2.6), (17.6, 3.8), (14.8, 3.8), (14.8, 7.0),
-             (17.6, 7.0), (17.6, 3.8), (door.x, 2.6), (door.x, 0.0), (1.0, 0.0)]
+    approach = [(-20.0, 0.0), (door.x, 0.0), (door.x, 2.6)]
+    tour = [(17.6, 3.8), (14.8, 3.8), (14.8, 7.0), (17.6, 7.0), (17.6, 3.8)]
     people_areas = [Rect(room.x0 + 0.3, room.y0 + 0.3, room.x1 - 0.3, room.y1 - 0.3)]
-    return b.build(route, start_yaw=0.0, people_areas=people_areas, default_people=3,
-                   labels=("corridor", "entrance", "room"))
+    return b.build(tour, start_yaw=0.0, people_areas=people_areas, default_people=3,
+                   labels=("corridor", "entrance", "room"), approach=approach)
 
 
 def _furnish(b, room, door_side):

@@ -117,7 +117,7 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(f.publish_on, "laser");
   EXPECT_EQ(f.extractor.validate(), "");
 
-  // mapper.yaml and localizer.yaml say "each set to its built-in default" (but one).
+  // mapper.yaml and localizer.yaml say "each set to its built-in default" (but two).
   const topo_em::core::DynamicEmParams d;
   const auto& m = config.mapper.online.dynamic_em;
   EXPECT_EQ(m.initial_states, d.initial_states);
@@ -133,6 +133,9 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(m.seed, d.seed);
   EXPECT_DOUBLE_EQ(m.em.delta_threshold, d.em.delta_threshold);
   EXPECT_EQ(m.em.feature_resolution.size(), 0);
+  // The second: the paper's "low accuracy", places rather than metres (see mapper.yaml).
+  EXPECT_DOUBLE_EQ(m.em.resolution_fraction, 0.2);
+  EXPECT_DOUBLE_EQ(d.em.resolution_fraction, 1e-3);
   EXPECT_DOUBLE_EQ(config.mapper.online.transitions.dirichlet_alpha, topo_em::core::TransitionParams().dirichlet_alpha);
   EXPECT_DOUBLE_EQ(config.mapper.online.max_gap, topo_em::core::OnlineMapperParams().max_gap);
   EXPECT_EQ(config.mapper.refit_period_observations, 50);

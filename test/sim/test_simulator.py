@@ -16,7 +16,7 @@ import numpy as np
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 sys.path.insert(0, os.path.join(REPO, "src"))
 
-from topo_em_sim.motion import (DriveParams, OdometryParams, People, PeopleParams, drive,  # noqa: E402
+from topo_em_sim.motion import (DriveParams, OdometryParams, People, PeopleParams, drive, drive_world,  # noqa: E402
                                 ideal_odometry, integrate_odometry)
 from topo_em_sim.sensors import (Laser, LaserParams, SonarParams, SonarRing, ideal_laser,  # noqa: E402
                                  ideal_sonar, ring_geometry)
@@ -238,15 +238,15 @@ class WorldAndMotionTest(unittest.TestCase):
     def setUpClass(cls):
         cls.paper = paper_world()
         cls.office = office_world()
-        cls.paper_traj = drive(cls.paper.route, cls.paper.start_yaw, 1, 0.0, DriveParams())
-        cls.office_traj = drive(cls.office.route, cls.office.start_yaw, 1, 0.0, DriveParams())
+        cls.paper_traj = drive_world(cls.paper, 1, 0.0, DriveParams())
+        cls.office_traj = drive_world(cls.office, 1, 0.0, DriveParams())
 
     def labels(self, world, traj):
         return [world.label_at(x, y) for x, y in zip(traj.x[::20], traj.y[::20])]
 
     def test_paper_labels_follow_the_route(self):
         self.assertEqual(collapse(self.labels(self.paper, self.paper_traj)),
-                         ["corridor", "entrance", "room", "entrance", "corridor"])
+                         ["corridor", "entrance", "room"])
         self.assertEqual(set(self.paper.labels), {"corridor", "entrance", "room"})
         self.assertEqual(len(self.paper_traj.loop_end_times), 1)
 
@@ -265,10 +265,16 @@ class WorldAndMotionTest(unittest.TestCase):
             self.assertGreater(clearance, 0.4, world.name)
 
     def test_loops_and_duration(self):
-        two = drive(self.paper.route, 0.0, 2, 0.0, DriveParams())
+        one = drive_world(self.paper, 1, 0.0, DriveParams())
+        two = drive_world(self.paper, 2, 0.0, DriveParams())
         self.assertEqual(len(two.loop_end_times), 2)
-        self.assertAlmostEqual(two.loop_end_times[1], 2.0 * two.loop_end_times[0], delta=5.0)
-        short = drive(self.paper.route, 0.0, 0, 30.0, DriveParams())
+        # The approach (38 m of corridor and the door, ~100 s) is driven once, then the tours.
+        self.assertAlmostEqual(two.loop_end_times[0], one.loop_end_times[0], delta=1e-9)
+        self.assertGreater(one.loop_end_times[0], 38.0 / 0.4)
+        tour = two.loop_end_times[1] - two.loop_end_times[0]
+        self.assertAlmostEqual(two.t[-1] - two.loop_end_times[0], tour, delta=0.5)
+        self.assertAlmostEqual(tour, 12.0 / 0.4, delta=12.0)  # a 12 m tour with four stops and turns
+        short = drive_world(self.paper, 0, 30.0, DriveParams())
         self.assertAlmostEqual(short.t[-1], 30.0, places=9)
         self.assertAlmostEqual(short.distance, 30.0 * 0.4, delta=0.5)
 
@@ -287,16 +293,19 @@ class WorldAndMotionTest(unittest.TestCase):
         self.assertGreater(moved, 1.0)
 
     def test_ideal_odometry_is_the_true_motion_and_drift_is_bounded(self):
-        traj = drive(self.paper.route, 0.0, 0, 60.0, DriveParams())
+        traj = drive_world(self.paper, 0, 60.0, DriveParams())
         t = np.arange(0.0, 60.0, 0.02)
         x, y, yaw = traj.pose_at(t, wrap=False)
         ox, oy, oyaw, _, _ = integrate_odometry(x, y, yaw, 0.02, ideal_odometry(), np.random.default_rng(0))
-        # The robot starts at (1, 0) facing +x: odom = map shifted by (-1, 0).
-        self.assertLess(np.max(np.hypot(ox - (x - 1.0), oy - y)), 1e-3)
+        # The robot starts at (-20, 0) facing +x: odom = map shifted by (20, 0).
+        self.assertLess(np.max(np.hypot(ox - (x + 20.0), oy - y)), 1e-3)
         ox, oy, oyaw, _, _ = integrate_odometry(x, y, yaw, 0.02, OdometryParams(), np.random.default_rng(0))
-        err = math.hypot(ox[-1] - (x[-1] - 1.0), oy[-1] - y[-1])
-        self.assertGreater(err, 0.05)                      # 2 % scale error over ~22 m: ~0.4 m
-        self.assertLess(err, 2.0)
+        err = math.hypot(ox[-1] - (x[-1] + 20.0), oy[-1] - y[-1])
+        # 60 s straight down the corridor (~23 m): the 2 % scale error gives ~0.5 m along it, the
+        # 0.15 deg/s heading bias, integrated twice, v * b * T^2 / 2 = 0.4 * 0.0026 * 1800 ~ 1.9 m
+        # across it: ~2 m in all.
+        self.assertGreater(err, 1.0)
+        self.assertLess(err, 3.0)
         yaw_err = abs(math.atan2(math.sin(oyaw[-1] - yaw[-1]), math.cos(oyaw[-1] - yaw[-1])))
         self.assertGreater(yaw_err, math.radians(1.0))     # 0.15 deg/s over 60 s plus scale: ~9 deg
         self.assertLess(yaw_err, math.radians(30.0))
@@ -389,7 +398,7 @@ class BagTest(unittest.TestCase):
         self.assertEqual((label.header.frame_id, label.label), ("base_link", "corridor"))
         truth = msgs["/ground_truth_pose"][0][0]
         self.assertEqual(truth.header.frame_id, "map")
-        self.assertEqual((truth.pose.position.x, truth.pose.position.y), (1.0, 0.0))
+        self.assertEqual((truth.pose.position.x, truth.pose.position.y), (-20.0, 0.0))
         with rosbag.Bag(self.bags["pointcloud"]) as bag:
             latching = {c.topic: c.header.get("latching") for c in bag._connections.values()}
         self.assertEqual(latching["/tf_static"], b"1")
@@ -464,7 +473,7 @@ class BagTest(unittest.TestCase):
         stats = label_statistics(path)
         self.assertEqual(set(stats), {"corridor", "entrance", "room"})
         for label in stats:
-            self.assertGreater(stats[label]["scans"], 40, label)
+            self.assertGreater(stats[label]["scans"], 20, label)  # the door: one pass, ~5 s at 5 Hz
         corridor, entrance, room = stats["corridor"], stats["entrance"], stats["room"]
         # Paper, section 4: room large for both sensors, corridor large for the laser only,
         # entrance mostly noise.

@@ -1,7 +1,7 @@
 // carmen_to_bag: a CARMEN log (.log or .log.gz) as a ROS bag, so the nodelets can replay the
 // Freiburg/Radish logs through rosbag play.
 //
-//   rosrun topo_em carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV]
+//   rosrun topo_em carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV] [--odom-rate HZ] [--scan-rate HZ]
 //
 // Topics: /scan (FLASER, ROBOTLASER*; frame laser), /rear_scan (RLASER; frame rear_laser),
 // /odom (ODOM), /sonar (SONAR echo points in base_link), /tf (odom -> base_link from ODOM and
@@ -9,11 +9,11 @@
 // robot_frontlaser_offset / robot_rearlaser_offset), /ground_truth_pose (FLASER corrected pose,
 // frame map), /place_label (labels CSV: scan_index = 0-based FLASER order).
 //
-// Stamps: the records' ipc timestamps, repaired per stream (each topic's records, in file
-// order) to be strictly increasing: a stamp at or before the previous one of its stream (the
-// logs repeat stamps and carry zeros) becomes previous + 1 us. readCarmenLog returns one vector
-// per record kind, not the file's interleaving, so one clock over all streams cannot be rebuilt.
-// A stamp ros::Time cannot hold (negative, >= 2^32 s) drops its record, counted.
+// Stamps: io::repairCarmenStamps puts all records on one clock, strictly increasing in file
+// order across the kinds, so every topic is strictly increasing and the topics agree: usable
+// ipc timestamps are kept and the bad ones among them interpolated between their neighbours;
+// unusable ones (belgioioso, csail, infinite-corridor, orebro) are synthesised from file order at
+// a nominal rate. One line on stdout says which, with the counts.
 //
 // Exit codes: 0 converted, 1 unreadable input (or unwritable bag), 2 bad arguments.
 #include <algorithm>
@@ -53,14 +53,15 @@ struct CarmenToBagOptions {
   double default_laser_range_max = 81.0;
   double sonar_range_min = 0.0;  ///< [m]
   double sonar_range_max = 5.0;  ///< at or beyond: no echo [m]
+  io::CarmenStampParams stamps;  ///< the stamp repair (synthesis rates: --odom-rate, --scan-rate)
 };
 
 struct CarmenToBagReport {
   std::map<std::string, std::size_t> messages;  ///< topic -> messages written
   std::size_t lines = 0;                        ///< log lines read
   std::vector<std::pair<std::size_t, std::string>> malformed;  ///< (1-based line, reason)
-  std::size_t stamp_fixes = 0;     ///< stamps moved to previous + 1 us of their stream
-  std::size_t bad_stamps = 0;      ///< records dropped: stamp not representable as ros::Time
+  io::CarmenStampReport stamps;    ///< what repairCarmenStamps did
+  std::size_t bad_stamps = 0;      ///< records dropped: repaired stamp still not a ros::Time
   std::size_t label_rows = 0;      ///< labels CSV data rows
   std::vector<std::pair<std::size_t, std::string>> bad_label_rows;  ///< (1-based line, reason)
 };
@@ -70,47 +71,19 @@ enum class CarmenToBagStatus { kOk = 0, kUnreadableInput = 1, kBadArguments = 2 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kStampStep = 1e-6;  // [s]
 // ros::Time holds uint32 seconds.
 constexpr double kMaxStamp = 4294967295.0;  // [s]
 
-// One stream's strictly increasing clock.
-class StampRepair {
- public:
-  explicit StampRepair(CarmenToBagReport* report) : report_(report) {}
-  /// False when `raw` cannot be a ros::Time (the record is to be dropped).
-  bool next(double raw, ros::Time* stamp) {
-    if (!std::isfinite(raw) || raw < 0.0 || raw > kMaxStamp) {
-      ++report_->bad_stamps;
-      return false;
-    }
-    // ros::Time(0) means "no stamp" to tf and is refused by rosbag, so the first stamp must
-    // also be positive: previous_ starts at 0.
-    double t = raw;
-    if (t <= previous_) {
-      t = previous_ + kStampStep;
-      ++report_->stamp_fixes;
-    }
-    if (t > kMaxStamp) {  // the step ran past what ros::Time holds
-      ++report_->bad_stamps;
-      return false;
-    }
-    // Rounding to nanoseconds must not undo the step.
-    ros::Time rt(t);
-    if (has_previous_ && rt <= previous_time_) rt = previous_time_ + ros::Duration(kStampStep);
-    previous_ = t;
-    previous_time_ = rt;
-    has_previous_ = true;
-    *stamp = rt;
-    return true;
+// The repaired stamp as a ros::Time; false (record dropped, counted) only if the repair was
+// given limits beyond what ros::Time holds. ros::Time(0) would mean "no stamp" to tf.
+bool toStamp(double t, CarmenToBagReport* report, ros::Time* stamp) {
+  if (!(std::isfinite(t) && t > 0.0 && t <= kMaxStamp) || ros::Time(t).isZero()) {
+    ++report->bad_stamps;
+    return false;
   }
-
- private:
-  CarmenToBagReport* report_;
-  double previous_ = 0.0;
-  ros::Time previous_time_;
-  bool has_previous_ = false;
-};
+  *stamp = ros::Time(t);
+  return true;
+}
 
 geometry_msgs::Quaternion yawQuaternion(double yaw) {
   geometry_msgs::Quaternion q;
@@ -211,6 +184,11 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
   if (!io::readCarmenLog(options.log_path, &log, error)) return CarmenToBagStatus::kUnreadableInput;
   report->lines = log.lines;
   report->malformed = log.errors;
+  report->stamps = io::repairCarmenStamps(&log, options.stamps);
+  if (!report->stamps.ok) {
+    *error = "stamp repair: " + report->stamps.error;
+    return CarmenToBagStatus::kBadArguments;
+  }
 
   std::vector<std::pair<long, std::string>> labels;
   if (!options.labels_path.empty() && !readLabels(options.labels_path, &labels, report, error))
@@ -222,6 +200,58 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
   const double front_offset = log.paramAsDouble("robot_frontlaser_offset", 0.0);
   const double rear_offset = log.paramAsDouble("robot_rearlaser_offset", 0.0);
 
+  // Every record's stamp, ros::Time() where dropped; FLASER index -> stamp for the labels.
+  auto stampsOf = [&](const auto& records) {
+    std::vector<ros::Time> out(records.size());
+    for (std::size_t k = 0; k < records.size(); ++k) toStamp(records[k].timestamp, report, &out[k]);
+    return out;
+  };
+  const std::vector<ros::Time> laser_stamps = stampsOf(log.lasers);
+  const std::vector<ros::Time> odom_stamps = stampsOf(log.odometry);
+  const std::vector<ros::Time> sonar_stamps = stampsOf(log.sonars);
+  std::vector<std::size_t> flaser_index(log.lasers.size(), 0);  // laser -> its index among FLASER
+  std::size_t flasers = 0;
+  bool has_front = false, has_rear = false;
+  ros::Time first_stamp;
+  auto seen = [&](const ros::Time& t) {
+    if (!t.isZero() && (first_stamp.isZero() || t < first_stamp)) first_stamp = t;
+  };
+  for (std::size_t k = 0; k < log.lasers.size(); ++k) {
+    if (log.lasers[k].tag == "FLASER") flaser_index[k] = flasers++;
+    if (laser_stamps[k].isZero()) continue;
+    (log.lasers[k].tag == "RLASER" ? has_rear : has_front) = true;
+    seen(laser_stamps[k]);
+  }
+  for (const ros::Time& t : odom_stamps) seen(t);
+  for (const ros::Time& t : sonar_stamps) seen(t);
+
+  // Labels by FLASER index, written right after their scan.
+  std::vector<std::vector<std::string>> labels_of(flasers);
+  for (const auto& [index, label] : labels) {
+    if (static_cast<std::size_t>(index) >= flasers) {
+      report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + " beyond the " +
+                                                 std::to_string(flasers) + " FLASER scans");
+      continue;
+    }
+    labels_of[static_cast<std::size_t>(index)].push_back(label);
+  }
+
+  // The records in file order, which is time order after the repair, so the bag's chunks are too.
+  enum class Kind { kLaser, kOdometry, kSonar };
+  struct Record {
+    std::size_t line;
+    Kind kind;
+    std::size_t index;
+  };
+  std::vector<Record> order;
+  order.reserve(log.lasers.size() + log.odometry.size() + log.sonars.size());
+  auto line_at = [](const std::vector<std::size_t>& lines, std::size_t k) { return k < lines.size() ? lines[k] : 0; };
+  for (std::size_t k = 0; k < log.lasers.size(); ++k) order.push_back({line_at(log.laser_lines, k), Kind::kLaser, k});
+  for (std::size_t k = 0; k < log.odometry.size(); ++k)
+    order.push_back({line_at(log.odometry_lines, k), Kind::kOdometry, k});
+  for (std::size_t k = 0; k < log.sonars.size(); ++k) order.push_back({line_at(log.sonar_lines, k), Kind::kSonar, k});
+  std::stable_sort(order.begin(), order.end(), [](const Record& a, const Record& b) { return a.line < b.line; });
+
   try {
     rosbag::Bag bag;
     bag.open(options.bag_path, rosbag::bagmode::Write);
@@ -230,26 +260,19 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
       ++report->messages[topic];
     };
 
-    StampRepair front_clock(report), rear_clock(report), odom_clock(report), sonar_clock(report);
-    bool has_front = false, has_rear = false;
-    std::vector<ros::Time> flaser_stamps;  // by FLASER index; ros::Time() = dropped
-    ros::Time first_stamp;
-    bool has_first = false;
-    auto seen = [&](const ros::Time& t) {
-      if (!has_first || t < first_stamp) first_stamp = t;
-      has_first = true;
-    };
+    if (!first_stamp.isZero() && (has_front || has_rear)) {
+      tf2_msgs::TFMessage tf;
+      if (has_front) tf.transforms.push_back(transform(first_stamp, "base_link", "laser", front_offset, 0.0, 0.0));
+      if (has_rear)
+        tf.transforms.push_back(transform(first_stamp, "base_link", "rear_laser", rear_offset, 0.0, kPi));
+      write("/tf_static", first_stamp, tf);
+    }
 
-    for (const core::CarmenLaser& laser : log.lasers) {
+    auto writeLaser = [&](std::size_t k) {
+      const core::CarmenLaser& laser = log.lasers[k];
+      const ros::Time& stamp = laser_stamps[k];
       const bool rear = laser.tag == "RLASER";
       const bool flaser = laser.tag == "FLASER";
-      ros::Time stamp;
-      const bool ok = (rear ? rear_clock : front_clock).next(laser.timestamp, &stamp);
-      if (flaser) flaser_stamps.push_back(ok ? stamp : ros::Time());
-      if (!ok) continue;
-      seen(stamp);
-      (rear ? has_rear : has_front) = true;
-
       core::CarmenScan scan;
       core::toScanView(laser, 0.0, rear ? rear_max : front_max, &scan);
       sensor_msgs::LaserScan msg;
@@ -269,26 +292,24 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
 
       // ROBOTLASER's poses are the laser's, not the robot's odometry; only FLASER/RLASER give
       // odom -> base_link, and only FLASER's corrected pose is the ground truth of the scans.
-      if (laser.has_config) continue;
+      if (laser.has_config) return;
       tf2_msgs::TFMessage tf;
       tf.transforms.push_back(transform(stamp, "odom", "base_link", laser.odom_pose.x, laser.odom_pose.y,
                                         laser.odom_pose.theta));
       write("/tf", stamp, tf);
-      if (flaser) {
-        geometry_msgs::PoseStamped pose;
-        pose.header.stamp = stamp;
-        pose.header.frame_id = "map";
-        pose.pose.position.x = laser.pose.x;
-        pose.pose.position.y = laser.pose.y;
-        pose.pose.orientation = yawQuaternion(laser.pose.theta);
-        write("/ground_truth_pose", stamp, pose);
-      }
-    }
+      if (!flaser) return;
+      geometry_msgs::PoseStamped pose;
+      pose.header.stamp = stamp;
+      pose.header.frame_id = "map";
+      pose.pose.position.x = laser.pose.x;
+      pose.pose.position.y = laser.pose.y;
+      pose.pose.orientation = yawQuaternion(laser.pose.theta);
+      write("/ground_truth_pose", stamp, pose);
+    };
 
-    for (const core::CarmenOdom& odom : log.odometry) {
-      ros::Time stamp;
-      if (!odom_clock.next(odom.timestamp, &stamp)) continue;
-      seen(stamp);
+    auto writeOdom = [&](std::size_t k) {
+      const core::CarmenOdom& odom = log.odometry[k];
+      const ros::Time& stamp = odom_stamps[k];
       nav_msgs::Odometry msg;
       msg.header.stamp = stamp;
       msg.header.frame_id = "odom";
@@ -302,12 +323,11 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
       tf2_msgs::TFMessage tf;
       tf.transforms.push_back(transform(stamp, "odom", "base_link", odom.pose.x, odom.pose.y, odom.pose.theta));
       write("/tf", stamp, tf);
-    }
+    };
 
-    for (const core::CarmenSonar& sonar : log.sonars) {
-      ros::Time stamp;
-      if (!sonar_clock.next(sonar.timestamp, &stamp)) continue;
-      seen(stamp);
+    auto writeSonar = [&](std::size_t k) {
+      const core::CarmenSonar& sonar = log.sonars[k];
+      const ros::Time& stamp = sonar_stamps[k];
       sensor_msgs::PointCloud msg;
       msg.header.stamp = stamp;
       msg.header.frame_id = "base_link";
@@ -322,32 +342,33 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
         msg.points.push_back(p);
       }
       write("/sonar", stamp, msg);
-    }
+    };
 
-    for (const auto& [index, label] : labels) {
-      if (static_cast<std::size_t>(index) >= flaser_stamps.size()) {
-        report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + " beyond the " +
-                                                   std::to_string(flaser_stamps.size()) + " FLASER scans");
+    for (const Record& r : order) {
+      if (r.kind == Kind::kOdometry) {
+        if (!odom_stamps[r.index].isZero()) writeOdom(r.index);
         continue;
       }
-      const ros::Time stamp = flaser_stamps[static_cast<std::size_t>(index)];
-      if (stamp.isZero()) {
-        report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + ": scan dropped");
+      if (r.kind == Kind::kSonar) {
+        if (!sonar_stamps[r.index].isZero()) writeSonar(r.index);
         continue;
       }
-      PlaceLabel msg;
-      msg.header.stamp = stamp;
-      msg.header.frame_id = "base_link";
-      msg.label = label;
-      write("/place_label", stamp, msg);
-    }
-
-    if (has_first && (has_front || has_rear)) {
-      tf2_msgs::TFMessage tf;
-      if (has_front) tf.transforms.push_back(transform(first_stamp, "base_link", "laser", front_offset, 0.0, 0.0));
-      if (has_rear)
-        tf.transforms.push_back(transform(first_stamp, "base_link", "rear_laser", rear_offset, 0.0, kPi));
-      write("/tf_static", first_stamp, tf);
+      const bool flaser = log.lasers[r.index].tag == "FLASER";
+      const bool dropped = laser_stamps[r.index].isZero();
+      if (!dropped) writeLaser(r.index);
+      if (!flaser) continue;
+      for (const std::string& label : labels_of[flaser_index[r.index]]) {
+        if (dropped) {
+          report->bad_label_rows.emplace_back(
+              0, "scan_index " + std::to_string(flaser_index[r.index]) + ": scan dropped");
+          continue;
+        }
+        PlaceLabel msg;
+        msg.header.stamp = laser_stamps[r.index];
+        msg.header.frame_id = "base_link";
+        msg.label = label;
+        write("/place_label", msg.header.stamp, msg);
+      }
     }
     bag.close();
   } catch (const std::exception& e) {
@@ -357,8 +378,8 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
   return CarmenToBagStatus::kOk;
 }
 
-/// The stderr lines: malformed lines (count, first few with reasons), bad label rows, and the
-/// one summary line.
+/// The report on stdout: malformed lines (count, first few with reasons), bad label rows, the
+/// stamp line (kept or synthesised, with counts) and the one summary line.
 void printReport(const CarmenToBagReport& report, std::ostream& out) {
   constexpr std::size_t kShown = 5;
   if (!report.malformed.empty()) {
@@ -375,43 +396,88 @@ void printReport(const CarmenToBagReport& report, std::ostream& out) {
     }
     if (report.bad_label_rows.size() > kShown) out << "  ...\n";
   }
+  out << "carmen_to_bag: " << report.stamps.summary() << "\n";
+  const io::CarmenStampCounts stamps = report.stamps.total();
   out << "carmen_to_bag:";
   for (const auto& [topic, n] : report.messages) out << " " << topic << "=" << n;
-  out << " malformed_lines=" << report.malformed.size() << " stamp_fixes=" << report.stamp_fixes
-      << " bad_stamps=" << report.bad_stamps << " bad_label_rows=" << report.bad_label_rows.size() << "\n";
+  out << " malformed_lines=" << report.malformed.size()
+      << " stamps=" << (report.stamps.synthesised ? "synthesised" : "kept") << " stamps_kept=" << stamps.kept
+      << " stamps_interpolated=" << stamps.interpolated << " stamps_extrapolated=" << stamps.extrapolated
+      << " stamps_synthesised=" << stamps.synthesised << " bad_stamps=" << report.bad_stamps
+      << " bad_label_rows=" << report.bad_label_rows.size() << "\n";
 }
 
 }  // namespace tools
 }  // namespace topo_em
 
 #ifndef TOPO_EM_NO_MAIN
+namespace {
+
+const char* const kUsage = "usage: carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV] [--odom-rate HZ] [--scan-rate HZ]\n";
+
+const char* const kHelp = R"(
+Converts a CARMEN log (plain or gzip) into a rosbag: FLASER/ROBOTLASER* -> /scan, RLASER ->
+/rear_scan, ODOM -> /odom and /tf, SONAR -> /sonar, corrected pose -> /ground_truth_pose,
+/tf_static from the laser offsets, --labels CSV (scan_index,...,label) -> /place_label.
+
+Stamps: every record gets one stamp on a single clock, strictly increasing in file order over
+all record kinds (so each topic is strictly increasing and the topics agree).
+  usable log (at least half of its ipc timestamps finite, in (0, 2^32) s, in file order and not
+  a repeat): those are kept; the others (0, negative, out of order, repeated) are interpolated
+  linearly between the kept neighbours by position in the file. Equal stamps of two kinds are
+  set 1 us apart (the record before a scan moves back, the scan keeps its stamp).
+  unusable log: all stamps synthesised from file order: ODOM record j at (j + 1) / odom-rate
+  when the log has at least 2 ODOM per laser record, else laser record j at (j + 1) / scan-rate;
+  the other records evenly between. The real time scale of such a log is unknown.
+  A line on stdout says which was done, with the counts (kept, interpolated, synthesised).
+
+  --labels CSV      place labels by 0-based FLASER index
+  --odom-rate HZ    synthesis: ODOM rate (default 6.4, the median of the logs with usable stamps)
+  --scan-rate HZ    synthesis: laser rate when there is no odometry stream (default 0.32: a
+                    corrected log keeps one key scan every ~3 s)
+
+Exit codes: 0 converted, 1 unreadable input or unwritable bag, 2 bad arguments.
+)";
+
+bool parseRate(const char* text, double* rate) {
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || !std::isfinite(v) || v <= 0.0) return false;
+  *rate = v;
+  return true;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using topo_em::tools::CarmenToBagStatus;
-  const char* usage = "usage: carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV]\n";
   topo_em::tools::CarmenToBagOptions options;
   std::vector<std::string> positional;
+  auto bad = [](const std::string& why) {
+    std::cerr << why << kUsage;
+    return static_cast<int>(CarmenToBagStatus::kBadArguments);
+  };
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "--labels") {
-      if (i + 1 >= argc || !options.labels_path.empty()) {
-        std::cerr << usage;
-        return static_cast<int>(CarmenToBagStatus::kBadArguments);
-      }
+      if (i + 1 >= argc || !options.labels_path.empty()) return bad("");
       options.labels_path = argv[++i];
+    } else if (arg == "--odom-rate" || arg == "--scan-rate") {
+      double* rate = arg == "--odom-rate" ? &options.stamps.odometry_rate : &options.stamps.scan_rate;
+      if (i + 1 >= argc || !parseRate(argv[i + 1], rate)) return bad(arg + " needs a positive number [Hz]\n");
+      ++i;
     } else if (arg == "-h" || arg == "--help") {
-      std::cout << usage;
+      std::cout << kUsage << kHelp;
       return 0;
     } else if (!arg.empty() && arg[0] == '-') {
-      std::cerr << "unknown option " << arg << "\n" << usage;
-      return static_cast<int>(CarmenToBagStatus::kBadArguments);
+      return bad("unknown option " + arg + "\n");
     } else {
       positional.push_back(arg);
     }
   }
-  if (positional.size() != 2 || positional[0] == positional[1]) {
-    std::cerr << usage;
-    return static_cast<int>(CarmenToBagStatus::kBadArguments);
-  }
+  if (positional.size() != 2 || positional[0] == positional[1]) return bad("");
+  const std::string problem = options.stamps.validate();
+  if (!problem.empty()) return bad(problem + "\n");
   options.log_path = positional[0];
   options.bag_path = positional[1];
   ros::Time::init();
@@ -422,7 +488,7 @@ int main(int argc, char** argv) {
     std::cerr << "carmen_to_bag: " << error << "\n";
     return static_cast<int>(status);
   }
-  topo_em::tools::printReport(report, std::cerr);
+  topo_em::tools::printReport(report, std::cout);
   return 0;
 }
 #endif

@@ -486,6 +486,7 @@ bool runCarmen(const Options& opt, OfflinePipeline* pipeline, RunData* data, Pro
             << " sonar readings";
   if (report.sonar_ignored) std::cout << ", " << report.sonar_ignored << " without a sonar sensor";
   std::cout << ")\n";
+  std::cout << "carmen " << report.stamps.summary() << "\n";
   std::cout << "carmen clock: scan index; window " << pipeline->config().features.extractor.window << " scans, min_count "
             << pipeline->config().features.extractor.min_count << "; no-return beams at " << report.range_max << " m\n";
   return true;

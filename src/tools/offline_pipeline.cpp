@@ -881,9 +881,12 @@ std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* con
   return problem.empty() ? "" : "features for the CARMEN log: " + problem;
 }
 
-bool feedCarmenLog(const io::CarmenLog& log, OfflinePipeline* pipeline, CarmenFeedReport* report, std::string* error,
+bool feedCarmenLog(const io::CarmenLog& raw_log, OfflinePipeline* pipeline, CarmenFeedReport* report, std::string* error,
                    const std::function<void(std::size_t, std::size_t)>& progress) {
+  // The stamps carmen_to_bag writes: one clock, strictly increasing in file order.
+  io::CarmenLog log = raw_log;
   CarmenFeedReport rep;
+  rep.stamps = io::repairCarmenStamps(&log);
   const bool has_flaser = std::any_of(log.lasers.begin(), log.lasers.end(),
                                       [](const core::CarmenLaser& l) { return l.tag == "FLASER"; });
   rep.laser_tag = has_flaser ? "FLASER" : "ROBOTLASER1";

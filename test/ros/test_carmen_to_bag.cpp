@@ -1,5 +1,5 @@
-// carmen_to_bag on a hand-written log, read back with rosbag::View (no master needed), and on
-// the Intel log with its labels where the shared data is present.
+// carmen_to_bag on hand-written logs, read back with rosbag::View (no master needed), on the
+// Intel log with its labels and on every shared CARMEN log where the shared data is present.
 #ifndef TOPO_EM_NO_MAIN
 #define TOPO_EM_NO_MAIN
 #endif
@@ -8,6 +8,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -80,7 +81,8 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
         << flaser(180, 1.0, 81.9, 10.5) << "\n"                            // line 5
         << "FLASER 3 1.0 2.0\n"                                            // line 6: malformed
         << flaser(180, 2.0, 3.0, 10.5) << "\n"                             // line 7: duplicate stamp
-        << flaser(180, 3.0, 4.0, 0.0) << "\n";                             // line 8: zero stamp
+        << flaser(180, 3.0, 4.0, 0.0) << "\n"                              // line 8: zero stamp
+        << "ODOM 1.0 2.0 0.5 0.3 0.2 0 12.0 host 12.0\n";                  // line 9
   }
   {
     std::ofstream out(labels_);
@@ -101,19 +103,25 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
   ASSERT_EQ(report.malformed.size(), 1u);
   EXPECT_EQ(report.malformed[0].first, 6u);
   EXPECT_NE(report.malformed[0].second.find("FLASER"), std::string::npos) << report.malformed[0].second;
-  EXPECT_EQ(report.stamp_fixes, 2u);  // the duplicate and the zero
+  // 3 of 5 stamps usable: the repeated and the zero scan stamps go evenly between 10.5 and 12.
+  EXPECT_FALSE(report.stamps.synthesised);
+  EXPECT_EQ(report.stamps.lasers.kept, 1u);
+  EXPECT_EQ(report.stamps.lasers.duplicates, 1u);
+  EXPECT_EQ(report.stamps.lasers.invalid, 1u);
+  EXPECT_EQ(report.stamps.lasers.interpolated, 2u);
+  EXPECT_EQ(report.stamps.odometry.kept, 2u);
   EXPECT_EQ(report.bad_stamps, 0u);
   EXPECT_EQ(report.label_rows, 4u);
   EXPECT_EQ(report.bad_label_rows.size(), 2u);
   EXPECT_EQ(report.messages["/scan"], 3u);
-  EXPECT_EQ(report.messages["/odom"], 1u);
-  EXPECT_EQ(report.messages["/tf"], 4u);
+  EXPECT_EQ(report.messages["/odom"], 2u);
+  EXPECT_EQ(report.messages["/tf"], 5u);
   EXPECT_EQ(report.messages["/place_label"], 2u);
 
   std::vector<ros::Time> times;
   const auto scans = readTopic<sensor_msgs::LaserScan>(bag_, "/scan", &times);
   ASSERT_EQ(scans.size(), 3u);
-  const double expected_stamps[] = {10.5, 10.500001, 10.500002};
+  const double expected_stamps[] = {10.5, 11.0, 11.5};
   for (std::size_t k = 0; k < 3; ++k) {
     const sensor_msgs::LaserScan& s = scans[k];
     EXPECT_NEAR(s.header.stamp.toSec(), expected_stamps[k], 1e-9) << k;
@@ -137,8 +145,9 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
   EXPECT_FLOAT_EQ(scans[2].ranges[179], 4.0f);
 
   const auto odom = readTopic<nav_msgs::Odometry>(bag_, "/odom", nullptr);
-  ASSERT_EQ(odom.size(), 1u);
+  ASSERT_EQ(odom.size(), 2u);
   EXPECT_DOUBLE_EQ(odom[0].header.stamp.toSec(), 10.0);
+  EXPECT_DOUBLE_EQ(odom[1].header.stamp.toSec(), 12.0);
   EXPECT_EQ(odom[0].header.frame_id, "odom");
   EXPECT_EQ(odom[0].child_frame_id, "base_link");
   EXPECT_DOUBLE_EQ(odom[0].pose.pose.position.x, 1.0);
@@ -156,7 +165,7 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
   EXPECT_NEAR(truth[0].pose.orientation.z, std::sin(0.125), 1e-12);
 
   const auto tf = readTopic<tf2_msgs::TFMessage>(bag_, "/tf", nullptr);
-  ASSERT_EQ(tf.size(), 4u);
+  ASSERT_EQ(tf.size(), 5u);
   int from_laser = 0;
   for (const auto& m : tf) {
     ASSERT_EQ(m.transforms.size(), 1u);
@@ -187,11 +196,17 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
   topo_em::tools::printReport(report, printed);
   EXPECT_NE(printed.str().find("line 6: "), std::string::npos) << printed.str();
   EXPECT_NE(printed.str().find("/scan=3 "), std::string::npos) << printed.str();
-  EXPECT_NE(printed.str().find("malformed_lines=1 stamp_fixes=2"), std::string::npos) << printed.str();
+  EXPECT_NE(printed.str().find("carmen_to_bag: stamps kept: 5 records; kept 3, interpolated 2"), std::string::npos)
+      << printed.str();
+  EXPECT_NE(printed.str().find("malformed_lines=1 stamps=kept stamps_kept=3 stamps_interpolated=2 "
+                               "stamps_extrapolated=0 stamps_synthesised=0 bad_stamps=0"),
+            std::string::npos)
+      << printed.str();
 }
 
-// A zero first stamp becomes 1 us (rosbag refuses time 0); a negative one drops its record.
-TEST_F(CarmenToBagTest, ZeroAndNegativeStamps) {
+// Mostly unusable stamps (0, negative; 1 valid of 3): all synthesised, no record dropped. ODOM j
+// at (j + 1) / 6.4 Hz (2 ODOM per scan: an odometry stream), the scan halfway from 0 to the first.
+TEST_F(CarmenToBagTest, ZeroAndNegativeStampsAreSynthesised) {
   {
     std::ofstream out(log_);
     out << flaser(181, 1.0, 1.0, 0.0) << "\n"
@@ -204,17 +219,27 @@ TEST_F(CarmenToBagTest, ZeroAndNegativeStamps) {
   CarmenToBagReport report;
   std::string error;
   ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;
-  EXPECT_EQ(report.bad_stamps, 1u);
-  EXPECT_EQ(report.stamp_fixes, 1u);
+  EXPECT_EQ(report.bad_stamps, 0u);
+  EXPECT_TRUE(report.stamps.synthesised);
+  EXPECT_EQ(report.stamps.total().synthesised, 3u);
   const auto scans = readTopic<sensor_msgs::LaserScan>(bag_, "/scan", nullptr);
   ASSERT_EQ(scans.size(), 1u);
-  EXPECT_EQ(scans[0].header.stamp, ros::Time(0, 1000));
+  EXPECT_NEAR(scans[0].header.stamp.toSec(), (1.0 / 6.4 - 1e-6) / 2 + 1e-6, 1e-9);
   EXPECT_FLOAT_EQ(scans[0].range_max, 81.0f);  // no PARAM: the default
   // n = 181: 1 degree steps over both ends.
   EXPECT_NEAR(scans[0].angle_max, kPiTest / 2, 1e-5);
   const auto odom = readTopic<nav_msgs::Odometry>(bag_, "/odom", nullptr);
-  ASSERT_EQ(odom.size(), 1u);
-  EXPECT_DOUBLE_EQ(odom[0].header.stamp.toSec(), 3.0);
+  ASSERT_EQ(odom.size(), 2u);
+  EXPECT_EQ(odom[0].header.stamp, ros::Time(0.15625));
+  EXPECT_EQ(odom[1].header.stamp, ros::Time(0.3125));
+  std::ostringstream printed;
+  topo_em::tools::printReport(report, printed);
+  EXPECT_NE(printed.str().find("stamps synthesised: 3 records"), std::string::npos) << printed.str();
+  EXPECT_NE(printed.str().find("clock: odometry records at 6.4 Hz"), std::string::npos) << printed.str();
+
+  options.stamps.odometry_rate = 0.0;
+  EXPECT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kBadArguments);
+  EXPECT_NE(error.find("odometry_rate"), std::string::npos) << error;
 }
 
 TEST_F(CarmenToBagTest, UnreadableInputs) {
@@ -265,6 +290,7 @@ TEST_F(CarmenToBagTest, IntelLogWithLabels) {
   ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;
   EXPECT_TRUE(report.malformed.empty());
   EXPECT_EQ(report.bad_label_rows.size(), 0u);
+  EXPECT_FALSE(report.stamps.synthesised);
   EXPECT_EQ(report.messages["/scan"], 910u);
   EXPECT_EQ(report.messages["/place_label"], 910u);
 
@@ -280,9 +306,79 @@ TEST_F(CarmenToBagTest, IntelLogWithLabels) {
   EXPECT_EQ(counts["corridor"], 673);
   EXPECT_EQ(counts["room"], 205);
   EXPECT_EQ(counts["doorway"], 32);
-  // Scan 0 of the CSV is at 32.9068 s, the first FLASER's stamp.
-  EXPECT_NEAR(scans[0].header.stamp.toSec(), 32.9068, 1e-6);
-  EXPECT_EQ(labels[0].header.stamp, scans[0].header.stamp);
+  // Scan 0 of the CSV is at 32.9068 s, the first FLASER's stamp, kept as logged.
+  EXPECT_EQ(scans[0].header.stamp, ros::Time(32.9068));
+  for (std::size_t k = 0; k < labels.size(); ++k) ASSERT_EQ(labels[k].header.stamp, scans[k].header.stamp) << k;
+}
+
+template <typename M>
+void expectStrictlyIncreasing(const std::string& bag_path, const std::string& topic, std::vector<ros::Time>* stamps) {
+  std::vector<ros::Time> times;
+  const auto msgs = readTopic<M>(bag_path, topic, &times);
+  for (std::size_t k = 0; k < times.size(); ++k) {
+    if (k > 0) {
+      ASSERT_GT(times[k], times[k - 1]) << topic << " message " << k;
+    }
+    ASSERT_FALSE(times[k].isZero()) << topic << " message " << k;
+  }
+  if (stamps) *stamps = times;
+}
+
+// Issue 8: every shared log converts; each topic is strictly increasing; one message per record;
+// each scan lies, in time, between the ODOM records around it in the file.
+TEST_F(CarmenToBagTest, EveryLogConverts) {
+  const std::string dir = dataDir() + "/carmen";
+  const char* const names[] = {"acapulco", "aces",  "belgioioso", "csail",  "edmonton", "fhw",
+                               "freiburg-101", "infinite-corridor", "intel", "orebro", "seattle"};
+  if (!std::ifstream(dir + "/intel-corrected.log.gz")) GTEST_SKIP() << "no CARMEN logs under " << dir << " (set TOPO_EM_DATA_DIR)";
+  const std::set<std::string> synthesised{"belgioioso", "csail", "infinite-corridor", "orebro"};
+  for (const std::string name : names) {
+    SCOPED_TRACE(name);
+    CarmenToBagOptions options;
+    options.log_path = dir + "/" + name + "-corrected.log.gz";
+    options.bag_path = bag_;
+    CarmenToBagReport report;
+    std::string error;
+    ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;
+    topo_em::io::CarmenLog log;
+    ASSERT_TRUE(topo_em::io::readCarmenLog(options.log_path, &log, &error)) << error;
+    ASSERT_TRUE(log.sonars.empty());  // none of these logs has sonar
+    std::size_t flaser = 0;
+    for (const auto& l : log.lasers) flaser += l.tag == "FLASER";
+    ASSERT_EQ(flaser, log.lasers.size());  // and no other laser
+
+    EXPECT_EQ(report.stamps.synthesised, synthesised.count(name) == 1) << report.stamps.summary();
+    EXPECT_EQ(report.bad_stamps, 0u);
+    EXPECT_TRUE(report.malformed.empty());
+    EXPECT_EQ(report.messages["/scan"], flaser);
+    EXPECT_EQ(report.messages["/ground_truth_pose"], flaser);
+    EXPECT_EQ(report.messages["/odom"], log.odometry.size());
+    EXPECT_EQ(report.messages["/tf"], flaser + log.odometry.size());
+
+    std::vector<ros::Time> scan_times, odom_times;
+    expectStrictlyIncreasing<sensor_msgs::LaserScan>(bag_, "/scan", &scan_times);
+    expectStrictlyIncreasing<nav_msgs::Odometry>(bag_, "/odom", &odom_times);
+    expectStrictlyIncreasing<tf2_msgs::TFMessage>(bag_, "/tf", nullptr);
+    expectStrictlyIncreasing<geometry_msgs::PoseStamped>(bag_, "/ground_truth_pose", nullptr);
+    ASSERT_EQ(scan_times.size(), flaser);
+    ASSERT_EQ(odom_times.size(), log.odometry.size());
+    std::size_t next_odom = 0;  // first ODOM after scan k in the file
+    for (std::size_t k = 0; k < flaser; ++k) {
+      while (next_odom < log.odometry.size() && log.odometry_lines[next_odom] < log.laser_lines[k]) ++next_odom;
+      if (next_odom > 0) {
+        ASSERT_LT(odom_times[next_odom - 1], scan_times[k]) << "scan " << k;
+      }
+      if (next_odom < log.odometry.size()) {
+        ASSERT_GT(odom_times[next_odom], scan_times[k]) << "scan " << k;
+      }
+    }
+    std::ostringstream printed;
+    topo_em::tools::printReport(report, printed);
+    EXPECT_NE(printed.str().find(synthesised.count(name) ? "carmen_to_bag: stamps synthesised: "
+                                                         : "carmen_to_bag: stamps kept: "),
+              std::string::npos)
+        << printed.str();
+  }
 }
 
 }  // namespace

@@ -263,7 +263,7 @@ struct CarmenOptions {
 std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* config);
 
 struct CarmenScanInfo {
-  double timestamp = 0.0;   ///< the scan's ipc timestamp [s]
+  double timestamp = 0.0;   ///< the scan's stamp after io::repairCarmenStamps [s]
   core::CarmenPose pose;    ///< the scan's pose (corrected pose in a corrected log)
   bool usable = false;      ///< the free area could be computed (enough valid beams)
 };
@@ -275,6 +275,7 @@ struct CarmenFeedReport {
   std::size_t other_lasers_ignored = 0;  ///< rear lasers, and ROBOTLASER1 when FLASER is present
   std::size_t sonar_readings = 0;        ///< SONAR records fed
   std::size_t sonar_ignored = 0;         ///< SONAR records without a configured sonar sensor
+  io::CarmenStampReport stamps;          ///< what io::repairCarmenStamps did to the log's stamps
 };
 
 /// Feeds every front-laser scan of the log (FLASER if the log has any, else ROBOTLASER1; index

@@ -201,6 +201,8 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/pipeline.test)
   # The demo end to end: a simulated bag of the paper's experiment through the nodelets.
   add_rostest(test/ros/demo.test)
+  # Malformed scans and sonar, bursts, time going back, a sensor vanishing: the manager survives.
+  add_rostest(test/ros/bad_input.test)
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)

@@ -8,7 +8,7 @@ packages=(
   librviz-dev rviz librostest-dev python3-rostest libtf2-ros-dev libeigen3-dev
   librosbag-dev python3-rosbag python3-roslaunch rosbash libgtest-dev
   ros-sensor-msgs ros-nav-msgs python3-sensor-msgs python3-geometry-msgs
-  python3-nav-msgs python3-tf2-msgs
+  python3-nav-msgs python3-tf2-msgs python3-diagnostic-msgs
   libdiagnostic-updater-dev libmessage-filters-dev libangles-dev
   libtf2-eigen-dev libtf2-geometry-msgs-dev libtf2-sensor-msgs-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure

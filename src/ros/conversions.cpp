@@ -1,10 +1,12 @@
 #include "topo_em/ros/conversions.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <unordered_map>
 
-#include <sensor_msgs/point_cloud2_iterator.h>
 #include <tf2/LinearMath/Transform.h>
 
 namespace topo_em {
@@ -36,20 +38,62 @@ std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud& msg) {
   return points;
 }
 
-std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg) {
-  std::vector<core::Point2> points;
-  bool has_x = false, has_y = false;
-  for (const auto& f : msg.fields) {
-    has_x = has_x || f.name == "x";
-    has_y = has_y || f.name == "y";
+namespace {
+
+// Bytes of a coordinate field; 0 for a type other than FLOAT32 / FLOAT64.
+std::size_t coordinateSize(const sensor_msgs::PointField& f) {
+  if (f.datatype == sensor_msgs::PointField::FLOAT32) return 4;
+  if (f.datatype == sensor_msgs::PointField::FLOAT64) return 8;
+  return 0;
+}
+
+// The coordinate at data[at], in the cloud's byte order; the caller checked the bounds.
+double readCoordinate(const sensor_msgs::PointCloud2& msg, std::size_t at, const sensor_msgs::PointField& f) {
+  unsigned char bytes[8];
+  const std::size_t size = coordinateSize(f);
+  std::memcpy(bytes, msg.data.data() + at, size);
+  const std::uint16_t one = 1;
+  const bool host_big_endian = *reinterpret_cast<const unsigned char*>(&one) == 0;
+  if (msg.is_bigendian != host_big_endian) std::reverse(bytes, bytes + size);
+  if (size == 4) {
+    float v;
+    std::memcpy(&v, bytes, 4);
+    return v;
   }
-  const std::size_t n = static_cast<std::size_t>(msg.width) * msg.height;
-  if (!has_x || !has_y || n == 0 || msg.data.size() < static_cast<std::size_t>(msg.row_step) * msg.height ||
-      static_cast<std::size_t>(msg.point_step) * msg.width > msg.row_step)
+  double v;
+  std::memcpy(&v, bytes, 8);
+  return v;
+}
+
+}  // namespace
+
+// Reads by index, not with PointCloud2ConstIterator: the iterator trusts the layout, and a
+// cloud whose data size is not a multiple of point_step (or whose point_step is 0) makes it run
+// past the end of the data, killing every nodelet of the manager.
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg, bool* malformed) {
+  std::vector<core::Point2> points;
+  if (malformed) *malformed = false;
+  const std::size_t width = msg.width, height = msg.height, step = msg.point_step, row = msg.row_step;
+  if (width * height == 0) return points;
+  const sensor_msgs::PointField *fx = nullptr, *fy = nullptr;
+  for (const auto& f : msg.fields) {
+    if (f.name == "x") fx = &f;
+    if (f.name == "y") fy = &f;
+  }
+  auto fits = [step](const sensor_msgs::PointField* f) {
+    return f && coordinateSize(*f) > 0 && f->offset + coordinateSize(*f) <= step;
+  };
+  if (!fits(fx) || !fits(fy) || step * width > row || msg.data.size() != row * height) {
+    if (malformed) *malformed = true;
     return points;
-  points.reserve(n);
-  for (sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"); x != x.end(); ++x, ++y)
-    points.push_back({*x, *y});
+  }
+  points.reserve(width * height);
+  for (std::size_t r = 0; r < height; ++r) {
+    for (std::size_t c = 0; c < width; ++c) {
+      const std::size_t at = r * row + c * step;
+      points.push_back({readCoordinate(msg, at + fx->offset, *fx), readCoordinate(msg, at + fy->offset, *fy)});
+    }
+  }
   return points;
 }
 

@@ -30,6 +30,16 @@
 namespace topo_em {
 
 class FeaturesNodelet : public nodelet::Nodelet {
+ public:
+  // Unloaded while data flows (every shutdown): a subscriber or timer callback still running
+  // would use tf_buffer_, observation_pub_ or diagnostics_, which are destroyed before the
+  // subscribers and timers are. shutdown() and stop() wait for such a callback to return.
+  ~FeaturesNodelet() override {
+    for (Sensor& s : sensors_) s.sub.shutdown();
+    timer_.stop();
+    diagnostics_timer_.stop();
+  }
+
  private:
   // One configured sensor and its ROS-side state.
   struct Sensor {
@@ -41,7 +51,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
     std::vector<bool> sweep_seen;
     double sweep_stamp = 0.0;
     ros::Subscriber sub;
-    std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, tf_failures = 0;
+    std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, malformed_clouds = 0, tf_failures = 0;
+    std::size_t non_finite_points = 0, points_outside_cones = 0;
   };
 
   void onInit() override {
@@ -112,13 +123,18 @@ class FeaturesNodelet : public nodelet::Nodelet {
       Sensor& s = sensors_[k];
       core::ScanGeometryStatus geometry;
       const core::LaserScanView view = toScanView(msg, &geometry);
+      const core::LaserFreeArea reading = s.laser.compute(view);
+      // compute() also rejects range limits (NaN range_max, range_min > range_max), which the
+      // angle check does not look at.
+      if (geometry == core::ScanGeometryStatus::kOk || geometry == core::ScanGeometryStatus::kNegativeIncrement)
+        geometry = reading.geometry;
       if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement) {
         ++s.geometry_errors;
         NODELET_WARN_THROTTLE(5.0, "%s: scan rejected (%s: %zu beams, angles %.4f..%.4f step %.6f) [%zu so far]",
                               s.input.name.c_str(), core::toString(geometry), msg.ranges.size(), msg.angle_min,
                               msg.angle_max, msg.angle_increment, s.geometry_errors);
       }
-      add(k, msg.header.stamp, s.laser.compute(view));
+      add(k, msg.header.stamp, reading);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "LaserScan callback: %s", e.what());
     }
@@ -181,7 +197,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {
     try {
       std::vector<core::Point2> points = toPoints(msg);
-      onPoints(k, msg.header, &points);
+      onPoints(k, msg.header, &points, false);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "PointCloud callback: %s", e.what());
     }
@@ -189,22 +205,35 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud2(std::size_t k, const sensor_msgs::PointCloud2& msg) {
     try {
-      std::vector<core::Point2> points = toPoints(msg);
-      onPoints(k, msg.header, &points);
+      bool malformed = false;
+      std::vector<core::Point2> points = toPoints(msg, &malformed);
+      onPoints(k, msg.header, &points, malformed);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "PointCloud2 callback: %s", e.what());
     }
   }
 
-  void onPoints(std::size_t k, const std_msgs::Header& header, std::vector<core::Point2>* points) {
+  // A malformed cloud, like an empty one, is a reading without echoes: the sensor's features
+  // go missing rather than keep values from before.
+  void onPoints(std::size_t k, const std_msgs::Header& header, std::vector<core::Point2>* points, bool malformed) {
     std::lock_guard<std::mutex> lock(mutex_);
     Sensor& s = sensors_[k];
-    if (points->empty()) {
+    if (malformed) {
+      ++s.malformed_clouds;
+      NODELET_WARN_THROTTLE(10.0, "%s: PointCloud2 layout unusable (x/y not FLOAT32/FLOAT64 inside point_step, or "
+                            "data size not row_step * height): no reading [%zu]", s.input.name.c_str(),
+                            s.malformed_clouds);
+    } else if (points->empty()) {
       ++s.empty_clouds;
       NODELET_WARN_THROTTLE(10.0, "%s: sonar cloud with no points: no reading [%zu]", s.input.name.c_str(), s.empty_clouds);
     }
     if (!toBase(s, header, points)) return;
     const core::SonarAssignment echoes = s.sonar.assignEchoes(*points);
+    s.non_finite_points += echoes.non_finite;
+    s.points_outside_cones += echoes.outside_cones;
+    if (echoes.by_index && echoes.outside_cones > 0)
+      NODELET_WARN_THROTTLE(10.0, "%s: echo point outside its transducer's cone (ring order, yaws or frame wrong?) [%zu]",
+                            s.input.name.c_str(), s.points_outside_cones);
     add(k, header.stamp, s.sonar.compute(echoes.ranges));
   }
 
@@ -279,6 +308,9 @@ class FeaturesNodelet : public nodelet::Nodelet {
       status.add(p + "bad scan geometry", s.geometry_errors);
       status.add(p + "unknown frame ids", s.unknown_frames);
       status.add(p + "empty clouds", s.empty_clouds);
+      status.add(p + "malformed clouds", s.malformed_clouds);
+      status.add(p + "non-finite points", s.non_finite_points);
+      status.add(p + "points outside their cone", s.points_outside_cones);
       status.add(p + "tf failures", s.tf_failures);
     }
     status.add("observations published", published_);

@@ -21,6 +21,15 @@
 namespace topo_em {
 
 class LocalizerNodelet : public nodelet::Nodelet {
+ public:
+  // Unloaded while observations flow (every shutdown): a callback still running would use
+  // state_pub_ and diagnostics_, which are destroyed before the subscribers. shutdown() waits
+  // for it.
+  ~LocalizerNodelet() override {
+    map_sub_.shutdown();
+    observation_sub_.shutdown();
+  }
+
  private:
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();

@@ -3,7 +3,7 @@
 
 Three places (laser free area / sonar echo range): A open laser, close sonar; B short laser,
 far sonar; C medium laser with noisy ranges. The robot visits A B C A B C ..., 6 s each at
-20 Hz of sensor time, written by the test into a bag and played with rosbag play at 10x.
+20 Hz of sensor time, written by the test into a bag and played with rosbag play at 4x.
 In one visit of A the sonar falls silent: its features must be missing there.
 """
 import math
@@ -82,14 +82,16 @@ class PipelineTest(unittest.TestCase):
                         yaw = 2 * math.pi * k / N_SONAR
                         r = 0.25 + sonar_r + rng.gauss(0, 0.02)
                         cloud.points.append(Point32(r * math.cos(yaw), r * math.sin(yaw), 0.0))
-                    bag.write("/sonar", cloud, stamp)
-                # 2 ms later in bag time: the sonar of a stamp comes before the scan that publishes it.
+                    # 22 ms of bag time before the scan of its stamp, which publishes it: the two
+                    # come over separate connections, and a 2-reading window loses its sonar
+                    # features when a loaded machine delivers the scan first.
+                    bag.write("/sonar", cloud, stamp - rospy.Duration(0.02))
                 bag.write("/scan", scan, stamp + rospy.Duration(0.002))
                 truth.append((stamp, place, visit == silent_visit))
                 t += 1.0 / RATE_HZ
         bag.close()
         # --delay: the nodelets subscribe to the player's topics before the first message.
-        subprocess.check_call(["rosbag", "play", "--quiet", "--delay", "2", "-r", "10", path])
+        subprocess.check_call(["rosbag", "play", "--quiet", "--delay", "2", "-r", "4", path])
         return truth
 
     def test_pipeline(self):
@@ -121,8 +123,10 @@ class PipelineTest(unittest.TestCase):
         for o in late_silent:
             self.assertEqual([f.missing for f in o.features], [False, False, True, True])
         # Elsewhere, once the windows have filled, everything is observed.
-        for s, place, quiet in truth[int(3 * RATE_HZ):int(VISIT_S * RATE_HZ)]:
-            self.assertFalse(any(f.missing for f in by_stamp[s].features))
+        for k, (s, place, quiet) in enumerate(truth[int(3 * RATE_HZ):int(VISIT_S * RATE_HZ)]):
+            self.assertFalse(any(f.missing for f in by_stamp[s].features),
+                             "scan %d of place %s: missing %s" % (int(3 * RATE_HZ) + k, place,
+                                                                 [f.name for f in by_stamp[s].features if f.missing]))
 
         # The latched map: three places, valid weights and transitions.
         self.assertTrue(maps, "no TopoMap received")

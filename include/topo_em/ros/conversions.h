@@ -31,10 +31,13 @@ ros::Time toRosTime(double seconds);
 /// its angles gets size 0, so the core reports it unusable; a negative increment is processed.
 core::LaserScanView toScanView(const sensor_msgs::LaserScan& msg, core::ScanGeometryStatus* geometry);
 
-/// The (x, y) of a sonar cloud's echo points, in the cloud's frame. A PointCloud2 without an x
-/// field, or with less data than its size says, gives no points.
+/// The (x, y) of a sonar cloud's echo points, in the cloud's frame. For a PointCloud2, x and y
+/// must be FLOAT32 or FLOAT64 fields inside point_step, and data must hold exactly
+/// row_step * height bytes with row_step >= point_step * width; either byte order. A cloud
+/// that breaks this gives no points and sets *malformed (if given); an empty one
+/// (width * height = 0) gives no points and is not malformed.
 std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud& msg);
-std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg);
+std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg, bool* malformed = nullptr);
 
 /// Applies `transform` (target <- cloud frame) to points in the plane z = 0.
 void transformPoints(const geometry_msgs::Transform& transform, std::vector<core::Point2>* points);

@@ -1,5 +1,7 @@
 // Message <-> core conversions, without a master.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 
@@ -210,6 +212,87 @@ TEST(Conversions, CloudPointsAndPlanarTransform) {
   EXPECT_EQ(points[1].y, 0.25);
   cloud2.data.resize(8);  // less data than the header says
   EXPECT_TRUE(toPoints(cloud2).empty());
+}
+
+// A two-point cloud {(1.5, -2), (3, 0.25)} with x and y of `size` bytes (4 or 8) and `type`.
+sensor_msgs::PointCloud2 twoPointCloud(std::uint8_t type, std::uint32_t size) {
+  sensor_msgs::PointCloud2 c;
+  c.height = 1;
+  c.width = 2;
+  sensor_msgs::PointField f;
+  f.datatype = type;
+  f.count = 1;
+  f.name = "x";
+  f.offset = 0;
+  c.fields.push_back(f);
+  f.name = "y";
+  f.offset = size;
+  c.fields.push_back(f);
+  c.point_step = 2 * size;
+  c.row_step = 2 * c.point_step;
+  c.data.assign(c.row_step, 0);
+  if (size == 4) {
+    const float v[4] = {1.5f, -2.0f, 3.0f, 0.25f};
+    std::memcpy(c.data.data(), v, sizeof v);
+  } else if (size == 8) {
+    const double v[4] = {1.5, -2.0, 3.0, 0.25};
+    std::memcpy(c.data.data(), v, sizeof v);
+  }
+  return c;
+}
+
+// Layouts real drivers send are read; broken ones give no points and say so, never a read
+// past the data (the iterator this replaced ran off the end on some of these).
+TEST(Conversions, PointCloud2LayoutsReadOrRefused) {
+  using PF = sensor_msgs::PointField;
+  auto expectPoints = [](const sensor_msgs::PointCloud2& c, const char* what) {
+    bool malformed = true;
+    const std::vector<core::Point2> p = toPoints(c, &malformed);
+    EXPECT_FALSE(malformed) << what;
+    ASSERT_EQ(p.size(), 2u) << what;
+    EXPECT_EQ(p[0].x, 1.5) << what;
+    EXPECT_EQ(p[0].y, -2.0) << what;
+    EXPECT_EQ(p[1].x, 3.0) << what;
+    EXPECT_EQ(p[1].y, 0.25) << what;
+  };
+  auto expectMalformed = [](const sensor_msgs::PointCloud2& c, const char* what) {
+    bool malformed = false;
+    EXPECT_TRUE(toPoints(c, &malformed).empty()) << what;
+    EXPECT_TRUE(malformed) << what;
+  };
+  expectPoints(twoPointCloud(PF::FLOAT32, 4), "float32");
+  expectPoints(twoPointCloud(PF::FLOAT64, 8), "float64");
+  sensor_msgs::PointCloud2 c = twoPointCloud(PF::FLOAT32, 4);
+  c.is_bigendian = true;  // the same values, bytes swapped
+  for (std::size_t i = 0; i < c.data.size(); i += 4) std::reverse(c.data.begin() + i, c.data.begin() + i + 4);
+  expectPoints(c, "big-endian");
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.row_step = 20;  // 4 bytes of padding at the end of the row
+  c.data.resize(20);
+  expectPoints(c, "row padding");
+
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.data.push_back(0);
+  expectMalformed(c, "a trailing byte");
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.point_step = 0;
+  expectMalformed(c, "point_step 0");
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.fields[1].offset = 6;  // y would straddle the next point
+  expectMalformed(c, "y past point_step");
+  expectMalformed(twoPointCloud(PF::INT8, 1), "INT8 coordinates");
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.fields[0].name = "range";
+  expectMalformed(c, "no x field");
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.height = 2;  // the header promises a second row the data does not hold
+  expectMalformed(c, "a missing row");
+
+  c = twoPointCloud(PF::FLOAT32, 4);
+  c.width = 0;
+  bool malformed = true;
+  EXPECT_TRUE(toPoints(c, &malformed).empty());
+  EXPECT_FALSE(malformed) << "an empty cloud is a reading without echoes, not a broken one";
 }
 
 TEST(Conversions, RosTimeOfBadSecondsIsZero) {

@@ -97,6 +97,13 @@ if(TOPO_EM_BENCHMARKS)
     add_executable(bench_${b} bench/bench_${b}.cpp)
     target_link_libraries(bench_${b} topo_em_core)
   endforeach()
+  # 10^6 observations through mapper + localizer; the three nodelets in one process.
+  add_executable(bench_soak bench/soak.cpp)
+  target_link_libraries(bench_soak topo_em_offline)
+  add_executable(bench_pipeline bench/bench_pipeline.cpp)
+  target_include_directories(bench_pipeline PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(bench_pipeline ${catkin_LIBRARIES})
+  add_dependencies(bench_pipeline ${PROJECT_NAME}_generate_messages_cpp)
 endif()
 
 # === rviz plugins (owned by the rviz section; begin) ===

@@ -31,6 +31,11 @@ start=$(date +%s.%N)
 rosrun topo_em offline --bag "$bag" --features-params "$out/features.yaml" \
   --mapper-params "$repo/launch/config/mapper.yaml" --no-progress >"$out/pipeline.txt"
 end=$(date +%s.%N)
-echo; echo "== pipeline (offline tool, 120 s bag, 40 Hz laser: 4800 observations)"
+echo; echo "== offline tool (120 s bag, 40 Hz laser: 4800 observations)"
 grep -E "^(observations|refits|states|time):" "$out/pipeline.txt"
 awk -v s="$start" -v e="$end" 'BEGIN { printf "wall %.2f s, real-time factor %.0fx\n", e - s, 120 / (e - s) }'
+
+echo; echo "== pipeline: the three nodelets in one process (offline, live, live at SCHED_FIFO)"
+bash "$here/run_pipeline_bench.sh" pipeline
+echo; echo "== soak: 10^6 observations, mapper + localizer (re-fit every 5000; ~8 min)"
+bash "$here/run_pipeline_bench.sh" soak

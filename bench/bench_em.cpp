@@ -130,15 +130,26 @@ double gemmRate() {
   return 2.0 * n * n * static_cast<double>(n) / (ms * 1e-3);
 }
 
-// exp rate of this build [exp/s]: best of 5 over 1e6 arguments in [-30, 0], the faster of
-// Eigen's vectorised exp and expNonPositive (gaussian.h, what the E-step uses).
+// exp rate of this build [exp/s]: best of 5 over 256 passes of 4096 arguments in [-30, 0], the
+// faster of Eigen's vectorised exp and expNonPositive (gaussian.h, what the E-step uses). The
+// arrays (2 x 32 KB) stay in cache, as the E-step's blocks do: the rate of the arithmetic, not
+// of memory (one pass over 8 MB arrays, as this measured before, ran 15-25 % slower here).
 double expRate() {
-  const Eigen::ArrayXd a = -15.0 * (Eigen::ArrayXd::Random(1000000) + 1.0);
-  Eigen::ArrayXd b(a.size()), c(a.size());
-  const double eigen_ms = best(5, [&] { b = a.exp(); }).first;
-  const double ours_ms = best(5, [&] { topo_em::core::expNonPositive(a.data(), c.data(), a.size()); }).first;
+  const int n = 4096, passes = 256;
+  const Eigen::ArrayXd a = -15.0 * (Eigen::ArrayXd::Random(n) + 1.0);
+  Eigen::ArrayXd b(n), c(n);
+  // The empty asm with a memory clobber keeps the compiler from merging identical passes.
+  const double eigen_ms = best(5, [&] {
+    for (int p = 0; p < passes; ++p) {
+      b = a.exp();
+      asm volatile("" : : "r"(b.data()) : "memory");
+    }
+  }).first;
+  const double ours_ms = best(5, [&] {
+    for (int p = 0; p < passes; ++p) topo_em::core::expNonPositive(a.data(), c.data(), n);
+  }).first;
   if (!std::isfinite(b.sum()) || (b - c).abs().maxCoeff() > 1e-15) std::cerr << "exp implementations disagree\n";
-  return static_cast<double>(a.size()) / (std::min(eigen_ms, ours_ms) * 1e-3);
+  return static_cast<double>(n) * passes / (std::min(eigen_ms, ours_ms) * 1e-3);
 }
 
 std::map<std::string, std::string> runPeers(const std::string& script, const std::string& dir, int iterations) {
@@ -161,21 +172,28 @@ std::map<std::string, std::string> runPeers(const std::string& script, const std
 
 }  // namespace
 
-// Arithmetic lower bound of one iteration (E-step + M-step, per observation i and state j):
-// E: d = o - mu (M), z = L^-1 d (M(M+1)/2 mul + M(M-1)/2 add), |z|^2 (2M), log-density (2),
-//    log-sum-exp (max, subtract, sum, scale: 4) and one exp;
-// M: sum w (1), d (M), w d (M), sum w d (M), sum w d d^T lower triangle (M(M+1)).
-// Flops run at the GEMM rate, exps at the exp rate; the machine bound takes the best rates of
-// the -O3 and -march=native builds.
+// Arithmetic lower bound of one iteration (E-step + M-step): per observation i and state j,
+// the operations of the cheapest dense formulation (every w_ij computed),
+// E: d = o - mu (M), z = L^-1 d (M(M+1)/2 mul + M(M-1)/2 add), |z|^2 (M mul + M-1 add),
+//    log-density (2), log-sum-exp (max, subtract, sum, scale: 4; one division per observation:
+//    1/N) and one exp;
+// M: sufficient statistics as raw moments (R = S2 / n - mu mu^T afterwards, O(N M^2) per
+//    iteration, not counted): sum w (1), w o (M), sum w o (M), sum (w o) o^T lower triangle
+//    (M(M+1)). (A centred scatter, sum w d d^T with d = o - mu, needs M more per pair. This
+//    bound counted that and 2M for |z|^2, and not the division, before: 67 flops a pair, now 62.)
+// Not counted: delta (11)-(12), which topo_em computes every iteration and the peers do not
+// (the stopping rule, an L t N float ring streamed from memory).
+// Flops run at the GEMM rate, exps at the in-cache exp rate; the machine bound takes the best
+// rates of the -O3 and -march=native builds.
 struct Bound {
   double flops, exps, gemm, exp_rate;
   double ms() const { return 1e3 * (flops / gemm + exps / exp_rate); }
 };
 
 Bound bound() {
-  const double per_ij = kM + kM * (kM + 1) / 2.0 + kM * (kM - 1) / 2.0 + 2.0 * kM + 2.0 + 4.0 + 1.0 + 3.0 * kM +
-                        kM * (kM + 1.0);
-  return {per_ij * kT * kN, static_cast<double>(kT) * kN, gemmRate(), expRate()};
+  const double e_step = kM + kM * (kM + 1) / 2.0 + kM * (kM - 1) / 2.0 + (2.0 * kM - 1.0) + 2.0 + 4.0 + 1.0 / kN;
+  const double m_step = 1.0 + 2.0 * kM + kM * (kM + 1.0);
+  return {(e_step + m_step) * kT * kN, static_cast<double>(kT) * kN, gemmRate(), expRate()};
 }
 
 int main(int argc, char** argv) {

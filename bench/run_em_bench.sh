@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds and runs bench_em (topo_em vs OpenCV vs scikit-learn, one core). Installs the peers
-# from Debian if they are missing. Usage: bench/run_em_bench.sh [--iterations K]
+# from Debian if they are missing. Usage: bench/run_em_bench.sh [--ours-only] [--iterations K]
+# --ours-only: topo_em alone, both builds, no peers (for iterating on em.cpp): one line per
+# build, "ms_per_iteration gemm_gflops exp_million_per_s".
 # Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
 # for the main build; by default -O3 only, like the catkin Release build).
 set -euo pipefail
@@ -25,11 +27,18 @@ build() {  # build OUTPUT EXTRA_FLAGS...
     "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" \
     "$repo/src/core/dynamic_em.cpp" "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
 }
-# The -O3 build is what the catkin Release build gives; the -march=native one shows what the
-# same code does with this CPU's vector units (numpy/OpenBLAS pick theirs at run time).
+# The -O3 build is what the catkin Release build gives: em.cpp's kernels pick SSE2, AVX2 or
+# AVX-512 at load time (as numpy/OpenBLAS do), the rest (Eigen) is SSE2. The -march=native one
+# compiles everything for this CPU (GCC's tuning for it may then prefer 256-bit vectors).
 # shellcheck disable=SC2086
 build "$out/bench_em" ${BENCH_CXXFLAGS:-}
 build "$out/bench_em_native" -march=native
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
+if [[ "${1:-}" == --ours-only ]]; then
+  shift
+  echo "-O3:           $("$out/bench_em" --ours-only "$@")"
+  echo "-march=native: $("$out/bench_em_native" --ours-only "$@")"
+  exit 0
+fi
 native="$("$out/bench_em_native" --ours-only "$@")"
 "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@"

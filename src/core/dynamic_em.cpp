@@ -520,9 +520,27 @@ std::string DynamicEm::setParams(const DynamicEmParams& params) {
     return "the feature bounds cannot change at run time";
   if (params.store_capacity != params_.store_capacity) return "store_capacity cannot change at run time";
   if (params.seed != params_.seed) return "seed cannot change at run time";
+  const bool mode_changed = params.entropy_mode != params_.entropy_mode;
   params_ = params;
   params_error_.clear();
+  // map() labels the entropies with the mode: they must be in it now, not after the next refit.
+  if (mode_changed) refreshEntropy();
   return "";
+}
+
+void DynamicEm::refreshEntropy() {
+  const int n = mixture_.numStates();
+  if (n == 0) return;
+  // The responsibilities the entropies (and observation counts) were computed from: the last
+  // refit's, even when observations came since; after setMap, none yet: the store's now.
+  Eigen::MatrixXd fresh;
+  const Eigen::MatrixXd* w = &store_resp_;
+  if (store_resp_.cols() != n) {
+    if (store_size_ == 0) return;  // nothing to compute them from: the loaded map's stay
+    fresh = storeResponsibilities();
+    w = &fresh;
+  }
+  entropy_ = params_.entropy_mode == EntropyMode::Paper ? paperEntropy(*w) : normalizedEntropy(*w);
 }
 
 std::string DynamicEm::setMap(const TopoMap& map) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <memory>
 #include <random>
 #include <sstream>
 
@@ -87,6 +88,7 @@ struct StdState {
 
 // State j restricted to the observed dimensions o of one missing pattern.
 struct PatternState {
+  Eigen::VectorXd mean;       // mu_o
   Eigen::MatrixXd whiten;     // L_oo^-1
   Eigen::MatrixXd regression; // R_mo R_oo^-1: E[x_m | x_o] = mu_m + regression (x_o - mu_o)
   Eigen::MatrixXd cond_cov;   // R_mm - R_mo R_oo^-1 R_om
@@ -100,42 +102,89 @@ struct Stats {
   Eigen::MatrixXd cond_mass;          // [pattern, state]: sum of w_ij over the pattern's rows
 };
 
-// The two hot loops (log-density, exp) are also compiled for AVX2 and AVX-512 and the CPU's
-// best version is picked at load time (GCC function multi-versioning), as numpy and OpenBLAS
-// do; the portable -O3 build otherwise only gets SSE2. Results are then per-CPU deterministic.
+// The kernels of the complete-data E- and M-step (every loop over observations) are also
+// compiled for AVX2 and AVX-512 and the CPU's best version is picked at load time (GCC function
+// multi-versioning), as numpy and OpenBLAS do; the portable -O3 build otherwise only gets SSE2.
+// Results are then per-CPU deterministic. They are plain loops over arrays (no Eigen
+// expressions: Eigen picks its SSE2 packets at compile time, whatever the clone).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define TOPO_EM_VECTOR_CLONES __attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")))
 #else
 #define TOPO_EM_VECTOR_CLONES
 #endif
+#if defined(__GNUC__)
+#define TOPO_EM_ALWAYS_INLINE __attribute__((always_inline)) inline
+#define TOPO_EM_PREFETCH_FOR_WRITE(address) __builtin_prefetch((address), 1)
+#else
+#define TOPO_EM_ALWAYS_INLINE inline
+#define TOPO_EM_PREFETCH_FOR_WRITE(address) static_cast<void>(address)
+#endif
 
-// log N(x_i; mu, R) for nb complete rows of a column-major block (feature k of row i at
-// x[k * ld + i]). The row loop is innermost so the compiler vectorises it across rows; with
-// kM fixed the feature loops unroll and z stays in registers. Always inlined, so that each
-// clone of logDensity() vectorises it for its own instruction set.
+// Rows per inner loop of the kernels: the inner loop (fixed length) is the one the compiler
+// vectorises, the outer one issues one prefetch per chunk.
+constexpr int kChunk = 16;
+// The kernels keep explicit partial sums in kLanes lanes (row i goes to lane i mod kLanes)
+// and combine them in a fixed order: the compiler may then vectorise the sums without
+// reassociating them, and every clone adds the same numbers in the same order.
+constexpr int kLanes = 8;
+
+template <class T>
+T laneSum(const T* a) {  // a[0 .. kLanes), pairwise
+  return ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+}
+
+// One 64-byte line of [next, end) per step(): the kernels of one block step it once per
+// chunk, prefetching the next block's ring while this block's arithmetic runs. The ring
+// (L t N floats, 9.6 MB at t = 1e5, N = 8, L = 3) does not stay in cache from one iteration
+// to the next: read on demand it made the delta kernel wait on memory for a third of the
+// iteration, and prefetched in one burst it made the kernel issuing the burst wait instead.
+struct LinePrefetch {
+  const char* next = nullptr;
+  const char* end = nullptr;
+  TOPO_EM_ALWAYS_INLINE void step() {
+    if (next < end) {
+      TOPO_EM_PREFETCH_FOR_WRITE(next);  // the current slot is written; the others it does not hurt
+      next += 64;
+    }
+  }
+};
+
+// log c_j + log N(x_i; mu_j, R_j) of row i (feature k at x[k * ld + i]); w = L^-1 column-major.
 template <int kM>
-__attribute__((always_inline)) inline void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean, const double* whiten,
-                     double log_const, double* out) {
+TOPO_EM_ALWAYS_INLINE double logDensityRow(const double* x, Eigen::Index ld, Eigen::Index i, const double* mu,
+                                           const double* w, double log_const) {
+  double d[kM];
+#pragma GCC unroll 16
+  for (int k = 0; k < kM; ++k) d[k] = x[k * ld + i] - mu[k];
+  double maha = 0.0;
+#pragma GCC unroll 16
+  for (int k = 0; k < kM; ++k) {
+    double z = 0.0;
+#pragma GCC unroll 16
+    for (int l = 0; l <= k; ++l) z += w[k + l * kM] * d[l];
+    maha += z * z;
+  }
+  return log_const - 0.5 * maha;
+}
+
+// logDensityRow for nb rows of a column-major block. With kM fixed the feature loops unroll
+// completely, so what is left, the row loop, is the one the compiler vectorises (otherwise it
+// vectorises the short l loop instead).
+template <int kM>
+TOPO_EM_ALWAYS_INLINE void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean,
+                                           const double* whiten, double log_const, double* out, LinePrefetch* prefetch) {
   // Local copies: the compiler then knows they do not alias `out` and keeps them in registers.
   double w[kM * kM], mu[kM];
   for (int k = 0; k < kM * kM; ++k) w[k] = whiten[k];
   for (int k = 0; k < kM; ++k) mu[k] = mean[k];
-  // The feature loops are unrolled completely so that what is left, the row loop, is the one
-  // the compiler vectorises (otherwise it vectorises the short l loop instead).
-  for (Eigen::Index i = 0; i < nb; ++i) {
-    double d[kM];
-#pragma GCC unroll 16
-    for (int k = 0; k < kM; ++k) d[k] = x[k * ld + i] - mu[k];
-    double maha = 0.0;
-#pragma GCC unroll 16
-    for (int k = 0; k < kM; ++k) {
-      double z = 0.0;
-#pragma GCC unroll 16
-      for (int l = 0; l <= k; ++l) z += w[k + l * kM] * d[l];
-      maha += z * z;
-    }
-    out[i] = log_const - 0.5 * maha;
+  LinePrefetch pf = *prefetch;
+  Eigen::Index i0 = 0;
+  for (; i0 + kChunk <= nb; i0 += kChunk) {
+    pf.step();
+    for (int q = 0; q < kChunk; ++q) out[i0 + q] = logDensityRow<kM>(x, ld, i0 + q, mu, w, log_const);
   }
+  for (; i0 < nb; ++i0) out[i0] = logDensityRow<kM>(x, ld, i0, mu, w, log_const);
+  *prefetch = pf;
 }
 
 void logDensityBlockDynamic(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const double* mean,
@@ -154,44 +203,196 @@ void logDensityBlockDynamic(const double* x, Eigen::Index ld, Eigen::Index nb, i
   }
 }
 
+// log c + log N(x_i; mu, R) for nb rows of m features (feature k of row i at x[k * ld + i]),
+// w = L^-1 (R = L L^T) column-major, log_const = log c - (m log 2pi + log|R|) / 2.
 TOPO_EM_VECTOR_CLONES
-void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const StdState& s, double* out,
-                std::vector<double>* scratch) {
-  const double* mu = s.mean.data();
-  const double* w = s.whiten.data();
+void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const double* mu, const double* w,
+                double log_const, double* out, std::vector<double>* scratch, LinePrefetch* prefetch) {
   switch (m) {
-    case 1: logDensityBlock<1>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 2: logDensityBlock<2>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 3: logDensityBlock<3>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 4: logDensityBlock<4>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 5: logDensityBlock<5>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 6: logDensityBlock<6>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 7: logDensityBlock<7>(x, ld, nb, mu, w, s.log_const, out); break;
-    case 8: logDensityBlock<8>(x, ld, nb, mu, w, s.log_const, out); break;
-    default: logDensityBlockDynamic(x, ld, nb, m, mu, w, s.log_const, out, scratch);
+    case 1: logDensityBlock<1>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 2: logDensityBlock<2>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 3: logDensityBlock<3>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 4: logDensityBlock<4>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 5: logDensityBlock<5>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 6: logDensityBlock<6>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 7: logDensityBlock<7>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    case 8: logDensityBlock<8>(x, ld, nb, mu, w, log_const, out, prefetch); break;
+    default: logDensityBlockDynamic(x, ld, nb, m, mu, w, log_const, out, scratch);
   }
 }
 
-// moments(p, j) += sum_i z(i, p) w(i, j) over nb rows (column-major z: nb x kz, w: nb x n,
-// leading dimensions ldz, ldw; moments: kz x n). Eight independent partial sums per dot
-// product let the compiler vectorise without reassociating (the order is fixed, so the result
-// is deterministic); cloned like logDensity because Eigen's GEMM is fixed to SSE2 at -O3.
+// Row maxima m_i = max_j l_ij of one block (column j of l at l + j * ld). Returns whether
+// some m_i is not finite (a row no state can explain).
 TOPO_EM_VECTOR_CLONES
-void momentsBlock(const double* z, Eigen::Index ldz, int kz, const double* w, Eigen::Index ldw, int n,
-                  Eigen::Index nb, double* moments) {
+bool rowMax(const double* l, Eigen::Index ld, int n, Eigen::Index nb, double* mx) {
+  for (Eigen::Index i = 0; i < nb; ++i) mx[i] = l[i];
+  for (int j = 1; j < n; ++j) {
+    const double* lj = l + j * ld;
+    for (Eigen::Index i = 0; i < nb; ++i) mx[i] = mx[i] < lj[i] ? lj[i] : mx[i];
+  }
+  bool bad = false;
+  for (Eigen::Index i = 0; i < nb; ++i) bad |= !(std::abs(mx[i]) <= std::numeric_limits<double>::max());
+  return bad;
+}
+
+// exp(l - m) of one term, 0 below e^kNegligibleLog; adds it to *sum.
+TOPO_EM_ALWAYS_INLINE double expTerm(double l, double m, double* sum) {
+  double a = l - m;
+  a = a < -708.0 ? -708.0 : a;  // expNonPositiveOne's range; flushed to 0 below anyway
+  const double e = expNonPositiveOne(a);
+  const double w = a < kNegligibleLog ? 0.0 : e;
+  *sum += w;
+  return w;
+}
+
+// E-step (7) of one block in the log domain, in place: l_ij = log c_j + log N(x_i; mu_j, R_j)
+// becomes w_ij = exp(l_ij - m_i) / sum_j exp(l_ij - m_i) with m_i = mx[i] (finite); sum[i]
+// gets sum_j exp(l_ij - m_i), for L(S); inv is scratch.
+TOPO_EM_VECTOR_CLONES
+void normalise(double* l, Eigen::Index ld, int n, Eigen::Index nb, const double* mx, double* sum, double* inv,
+               LinePrefetch* prefetch) {
+  LinePrefetch pf = *prefetch;
+  for (Eigen::Index i = 0; i < nb; ++i) sum[i] = 0.0;
+  for (int j = 0; j < n; ++j) {
+    double* lj = l + j * ld;
+    Eigen::Index i0 = 0;
+    for (; i0 + kChunk <= nb; i0 += kChunk) {
+      pf.step();
+      for (int q = 0; q < kChunk; ++q) lj[i0 + q] = expTerm(lj[i0 + q], mx[i0 + q], &sum[i0 + q]);
+    }
+    for (; i0 < nb; ++i0) lj[i0] = expTerm(lj[i0], mx[i0], &sum[i0]);
+  }
+  for (Eigen::Index i = 0; i < nb; ++i) inv[i] = 1.0 / sum[i];
+  for (int j = 0; j < n; ++j)
+    for (Eigen::Index i = 0; i < nb; ++i) l[j * ld + i] *= inv[i];
+  *prefetch = pf;
+}
+
+// delta of eq. (11) over one block, and w(k) stored: ring holds the block's [slot][state][row]
+// floats (row stride kBlock); w(k) goes to slot `cur` and sum_j sum_l |w_ij(k) - w_ij(k - l)|
+// is taken over the lags' slots old[0 .. lags). In float, like the ring: a lane sums
+// <= kBlock / 16 terms in [0, 1], far below any useful Delta_delta * t in error. wf is scratch
+// (kBlock floats).
+TOPO_EM_VECTOR_CLONES
+double ringBlock(const double* w, Eigen::Index ldw, int n, Eigen::Index nb, float* ring, int cur, const int* old,
+                 int lags, float* wf) {
+  constexpr int kFloatLanes = 2 * kLanes;
+  double d = 0.0;
   for (int j = 0; j < n; ++j) {
     const double* wj = w + j * ldw;
-    for (int p = 0; p < kz; ++p) {
-      const double* zp = z + p * ldz;
-      double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    for (Eigen::Index i = 0; i < nb; ++i) wf[i] = static_cast<float>(wj[i]);
+    // The lag L slot is the current one: read before it is overwritten.
+    for (int lag = 0; lag < lags; ++lag) {
+      const float* o = ring + (static_cast<Eigen::Index>(old[lag]) * n + j) * kBlock;
+      float acc[kFloatLanes] = {};
       Eigen::Index i = 0;
-      for (; i + 8 <= nb; i += 8)
-#pragma GCC unroll 8
-        for (int l = 0; l < 8; ++l) acc[l] += zp[i + l] * wj[i + l];
-      double total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
-      for (; i < nb; ++i) total += zp[i] * wj[i];
-      moments[p + j * kz] += total;
+      for (; i + kFloatLanes <= nb; i += kFloatLanes)
+        for (int q = 0; q < kFloatLanes; ++q) acc[q] += std::abs(wf[i + q] - o[i + q]);
+      for (; i < nb; ++i) acc[i % kFloatLanes] += std::abs(wf[i] - o[i]);
+      for (int q = 0; q < kLanes; ++q) acc[q] += acc[q + kLanes];
+      d += static_cast<double>(laneSum(acc));
     }
+    float* c = ring + (static_cast<Eigen::Index>(cur) * n + j) * kBlock;
+    for (Eigen::Index i = 0; i < nb; ++i) c[i] = wf[i];
+  }
+  return d;
+}
+
+// Ghahramani & Jordan: the missing features of nb rows by their conditional expectation given
+// the observed ones, E[x_m | x_o] = mu_m + B (x_o - mu_o), into column mis[b] of fill (stride
+// kBlock); obs holds the k observed features (stride kBlock), B = regression (nm x k,
+// column-major), mu the state's full mean.
+TOPO_EM_VECTOR_CLONES
+void conditionalMean(const double* obs, int k, Eigen::Index nb, const double* mu_o, const int* mis, int nm,
+                     const double* mu, const double* regression, double* fill) {
+  for (int b = 0; b < nm; ++b) {
+    double* f = fill + mis[b] * kBlock;
+    for (Eigen::Index i = 0; i < nb; ++i) f[i] = 0.0;
+    for (int a = 0; a < k; ++a) {
+      const double r = regression[b + a * nm], m = mu_o[a];
+      const double* xa = obs + a * kBlock;
+      for (Eigen::Index i = 0; i < nb; ++i) f[i] += r * (xa[i] - m);
+    }
+    const double m = mu[mis[b]];
+    for (Eigen::Index i = 0; i < nb; ++i) f[i] += m;
+  }
+}
+
+// Row i of a block into lane q of the moment sums acc (see momentsBlockFixed).
+template <int kM>
+TOPO_EM_ALWAYS_INLINE void momentsRow(double (*acc)[kLanes], int q, double w, const double* x, Eigen::Index ld,
+                                      Eigen::Index i) {
+  acc[0][q] += w;
+  int c = 1 + kM;
+#pragma GCC unroll 16
+  for (int k = 0; k < kM; ++k) {
+    const double wx = w * x[k * ld + i];
+    acc[1 + k][q] += wx;
+#pragma GCC unroll 16
+    for (int l = 0; l <= k; ++l) acc[c++][q] += wx * x[l * ld + i];
+  }
+}
+
+// M-step sufficient statistics of one block, every state: with z_i = [1, x_ik, x_ik x_il
+// (l <= k)] (kz = 1 + M + M(M+1)/2 entries), lanes[(j kz + p) kLanes + q] += sum of w_ij z_ip
+// over the block's rows i = q mod kLanes. x: column-major (feature k of row i at k ld + i),
+// w: column j at w + j ldw. The block's partial sums start at 0 and are added to lanes at
+// the end, so a lane is a sum of per-block sums (error growth ~ blocks, not rows). The lane
+// loop is the innermost one (not unrolled) so that it is the loop the compiler vectorises.
+template <int kM>
+TOPO_EM_ALWAYS_INLINE void momentsBlockFixed(const double* x, Eigen::Index ld, const double* w, Eigen::Index ldw,
+                                             int n, Eigen::Index nb, double* lanes, LinePrefetch* prefetch) {
+  constexpr int kz = 1 + kM + kM * (kM + 1) / 2;
+  const Eigen::Index nb_full = nb - nb % kLanes;
+  LinePrefetch pf = *prefetch;
+  for (int j = 0; j < n; ++j) {
+    const double* wj = w + j * ldw;
+    double acc[kz][kLanes] = {};
+    for (Eigen::Index i = 0; i < nb_full; i += kLanes) {
+      pf.step();
+      for (int q = 0; q < kLanes; ++q) momentsRow<kM>(acc, q, wj[i + q], x, ld, i + q);
+    }
+    for (Eigen::Index i = nb_full; i < nb; ++i) momentsRow<kM>(acc, static_cast<int>(i - nb_full), wj[i], x, ld, i);
+    double* dst = lanes + static_cast<Eigen::Index>(j) * kz * kLanes;
+    for (int p = 0; p < kz; ++p)
+      for (int q = 0; q < kLanes; ++q) dst[p * kLanes + q] += acc[p][q];
+  }
+  *prefetch = pf;
+}
+
+void momentsBlockDynamic(const double* x, Eigen::Index ld, int m, const double* w, Eigen::Index ldw, int n,
+                         Eigen::Index nb, double* lanes) {
+  const int kz = 1 + m + m * (m + 1) / 2;
+  for (int j = 0; j < n; ++j) {
+    const double* wj = w + j * ldw;
+    double* dst = lanes + static_cast<Eigen::Index>(j) * kz * kLanes;
+    for (Eigen::Index i = 0; i < nb; ++i) {
+      const int q = static_cast<int>(i % kLanes);
+      const double wv = wj[i];
+      dst[q] += wv;
+      int c = 1 + m;
+      for (int k = 0; k < m; ++k) {
+        const double wx = wv * x[k * ld + i];
+        dst[(1 + k) * kLanes + q] += wx;
+        for (int l = 0; l <= k; ++l) dst[(c++) * kLanes + q] += wx * x[l * ld + i];
+      }
+    }
+  }
+}
+
+TOPO_EM_VECTOR_CLONES
+void momentsBlock(const double* x, Eigen::Index ld, int m, const double* w, Eigen::Index ldw, int n, Eigen::Index nb,
+                  double* lanes, LinePrefetch* prefetch) {
+  switch (m) {
+    case 1: momentsBlockFixed<1>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 2: momentsBlockFixed<2>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 3: momentsBlockFixed<3>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 4: momentsBlockFixed<4>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 5: momentsBlockFixed<5>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 6: momentsBlockFixed<6>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 7: momentsBlockFixed<7>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    case 8: momentsBlockFixed<8>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
+    default: momentsBlockDynamic(x, ld, m, w, ldw, n, nb, lanes);
   }
 }
 
@@ -259,6 +460,7 @@ class Engine {
         const Eigen::LLT<Eigen::MatrixXd> llt(r_oo);
         const Eigen::MatrixXd l = llt.matrixL();
         const int k = static_cast<int>(o.size());
+        ps.mean = s.mean(o);
         ps.whiten = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(k, k));
         const double log_det = 2.0 * l.diagonal().array().log().sum();
         ps.log_const = (s.weight > 0.0 ? std::log(s.weight) : kNegInf) - 0.5 * (k * kLog2Pi + log_det);
@@ -280,23 +482,51 @@ class Engine {
   // statistics (if stats), delta of eqs. (11)-(12) against the ring (if iteration >= 0) and
   // writes responsibilities to resp (if given; row r of used rows goes to resp_rows[r]).
   // Returns L(S) in standardised units when resp is given (only the final E-step needs it).
+  // Complete rows and each missing pattern's rows go through the same block kernels, the
+  // latter with the pattern's marginal states and conditional expectations.
   double pass(int iteration, Stats* stats, Eigen::MatrixXd* resp, const std::vector<Eigen::Index>* resp_rows,
               double* delta, std::size_t* unexplained) {
-    double loglik = 0.0;
+    Pass ps;
+    ps.iteration = iteration;
+    ps.stats = stats;
+    ps.resp = resp;
+    ps.resp_rows = resp_rows;
+    ps.unexplained = unexplained;
+    // Slots of the ring: this iteration's and its lags'. delta is read only from iteration L
+    // on (fit(), eq. 12), so earlier iterations only store w.
+    const int window = params_.stability_window;
+    ps.lags = iteration >= window ? window : 0;
+    lag_slots_.resize(static_cast<std::size_t>(ps.lags));
+    for (int l = 1; l <= ps.lags; ++l) lag_slots_[static_cast<std::size_t>(l - 1)] = (iteration - l) % window;
+    if (iteration >= 0) ensureRing();
+    buf_.resize(kBlock, n_);
+    mx_.resize(kBlock);
+    sum_.resize(kBlock);
+    inv_.resize(kBlock);
+    wf_.resize(static_cast<std::size_t>(kBlock));
+    const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
     if (stats) {
-      stats->mass = Eigen::VectorXd::Zero(n_);
-      stats->s1.assign(static_cast<std::size_t>(n_), Eigen::VectorXd::Zero(m_));
-      stats->s2.assign(static_cast<std::size_t>(n_), Eigen::MatrixXd::Zero(m_, m_));
+      lanes_.assign(static_cast<std::size_t>(kz) * static_cast<std::size_t>(n_) * kLanes, 0.0);
       stats->cond_mass = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(groups_.size()), n_);
     }
-    if (iteration >= 0) ensureRing();
-    double dlt = 0.0;
-    if (params_.use_complete_fast_path && nc_ > 0)
-      loglik += passComplete(iteration, stats, resp, resp_rows, &dlt, unexplained);
-    for (std::size_t g = 0; g < groups_.size(); ++g)
-      loglik += passGroup(g, iteration, stats, resp, resp_rows, &dlt, unexplained);
-    if (delta) *delta = dlt;
-    return loglik;
+    if (params_.use_complete_fast_path && nc_ > 0) passComplete(&ps);
+    for (std::size_t g = 0; g < groups_.size(); ++g) passGroup(g, &ps);
+    if (stats) {
+      stats->mass.resize(n_);
+      stats->s1.assign(static_cast<std::size_t>(n_), Eigen::VectorXd(m_));
+      stats->s2.assign(static_cast<std::size_t>(n_), Eigen::MatrixXd::Zero(m_, m_));
+      for (int j = 0; j < n_; ++j) {
+        const auto js = static_cast<std::size_t>(j);
+        const double* a = lanes_.data() + js * static_cast<std::size_t>(kz) * kLanes;
+        stats->mass[j] = laneSum(a);
+        for (int k = 0; k < m_; ++k) stats->s1[js][k] = laneSum(a + (1 + k) * kLanes);
+        int c = 1 + m_;
+        for (int k = 0; k < m_; ++k)
+          for (int l = 0; l <= k; ++l) stats->s2[js](k, l) = laneSum(a + (c++) * kLanes);
+      }
+    }
+    if (delta) *delta = ps.delta;
+    return ps.loglik;
   }
 
   // M-step (8)-(10) from the statistics of pass(), in place; returns the floors applied and
@@ -381,193 +611,138 @@ class Engine {
     const std::size_t blocks = static_cast<std::size_t>((nu_ + kBlock - 1) / kBlock);
     const std::size_t size = blocks * static_cast<std::size_t>(params_.stability_window) *
                              static_cast<std::size_t>(n_) * static_cast<std::size_t>(kBlock);
-    if (ring_.size() != size) ring_.assign(size, 0.0f);
+    // Not zeroed: a slot is written (iteration k) before it is read (iteration k + 1 .. k + L).
+    if (ring_size_ != size) {
+      ring_.reset(new float[size]);
+      ring_size_ = size;
+    }
   }
 
-  // Start of column (slot, state j) of the ring block holding used row r.
-  float* ringColumn(Eigen::Index r, int slot, int j) {
-    const Eigen::Index block = r / kBlock;
-    return ring_.data() + ((block * params_.stability_window + slot) * n_ + j) * kBlock;
+  // Start of the ring block holding used row r (its [slot][state][row] floats, see ringBlock).
+  float* ringBlockOf(Eigen::Index r) {
+    return ring_.get() + (r / kBlock) * params_.stability_window * n_ * kBlock;
   }
 
-  // delta contribution (11) of row r (used-row index) with responsibilities w[0 .. N), and
-  // storage of w(k) in the ring slot of this iteration. Float, as the ring.
-  double ringUpdate(int iteration, Eigen::Index r, const double* w) {
-    if (iteration < 0) return 0.0;
-    const int window = params_.stability_window;
-    const int lags = std::min(iteration, window);
-    double d = 0.0;
-    const Eigen::Index i = r % kBlock;
-    for (int l = 1; l <= lags; ++l)
-      for (int j = 0; j < n_; ++j) d += std::abs(static_cast<float>(w[j]) - ringColumn(r, (iteration - l) % window, j)[i]);
-    for (int j = 0; j < n_; ++j) ringColumn(r, iteration % window, j)[i] = static_cast<float>(w[j]);
-    return d;
-  }
-
-  double passComplete(int iteration, Stats* stats, Eigen::MatrixXd* resp, const std::vector<Eigen::Index>* resp_rows,
-                      double* delta, std::size_t* unexplained) {
+  // What one pass() is doing, shared by its blocks.
+  struct Pass {
+    int iteration = -1;
+    int lags = 0;
+    Stats* stats = nullptr;
+    Eigen::MatrixXd* resp = nullptr;
+    const std::vector<Eigen::Index>* resp_rows = nullptr;
+    std::size_t* unexplained = nullptr;
+    double delta = 0.0;
     double loglik = 0.0;
-    buf_.resize(kBlock, n_);
-    mx_.resize(kBlock);
-    sum_.resize(kBlock);
-    const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
-    design_.resize(kBlock, kz);
-    if (stats) moments_.setZero(kz, n_);
+  };
+
+  // The ring block after the one holding used row u, to prefetch while u's block is computed.
+  LinePrefetch nextRing(const Pass& ps, Eigen::Index u) {
+    LinePrefetch pf;
+    const Eigen::Index next = (u / kBlock + 1) * kBlock;
+    if (ps.iteration >= 0 && next < nu_) {
+      pf.next = reinterpret_cast<const char*>(ringBlockOf(next));
+      pf.end = pf.next + sizeof(float) * static_cast<std::size_t>(params_.stability_window * n_ * kBlock);
+    }
+    return pf;
+  }
+
+  // E-step (7) for nb used rows u0 .. u0 + nb (inside one ring block) whose log-densities
+  // log c_j + log N_j are in buf_: responsibilities in place, L(S), delta and w(k) in the ring,
+  // responsibilities out.
+  void eStepBlock(Pass* ps, Eigen::Index u0, Eigen::Index nb, LinePrefetch* prefetch) {
+    double* l = buf_.data();
+    // A row whose every log-density is -inf (no state can explain it) would give 0/0: it
+    // is computed with zeros (w = 1/N, L(S) term log N), then given the prior c_j and its
+    // L(S) term removed.
+    unexplained_.clear();
+    if (rowMax(l, kBlock, n_, nb, mx_.data()))
+      for (Eigen::Index i = 0; i < nb; ++i)
+        if (!std::isfinite(mx_[i])) {
+          unexplained_.push_back(i);
+          for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
+          mx_[i] = 0.0;
+        }
+    normalise(l, kBlock, n_, nb, mx_.data(), sum_.data(), inv_.data(), prefetch);
+    // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
+    if (ps->resp) ps->loglik += (mx_.head(nb) + sum_.head(nb).log()).sum();
+    for (Eigen::Index i : unexplained_) {
+      ++*ps->unexplained;
+      if (ps->resp) ps->loglik -= std::log(static_cast<double>(n_));
+      for (int j = 0; j < n_; ++j) buf_(i, j) = states_[static_cast<std::size_t>(j)].weight;
+    }
+    if (ps->iteration >= 0)
+      ps->delta += ringBlock(l, kBlock, n_, nb, ringBlockOf(u0) + u0 % kBlock,
+                             ps->iteration % params_.stability_window, lag_slots_.data(), ps->lags, wf_.data());
+    if (ps->resp)
+      for (int j = 0; j < n_; ++j)
+        for (Eigen::Index i = 0; i < nb; ++i) (*ps->resp)((*ps->resp_rows)[static_cast<std::size_t>(u0 + i)], j) = buf_(i, j);
+  }
+
+  // The complete rows (used rows 0 .. nc), in ring blocks, straight from complete_.
+  void passComplete(Pass* ps) {
     const double* x0 = complete_.data();
     for (Eigen::Index r0 = 0; r0 < nc_; r0 += kBlock) {
       const Eigen::Index nb = std::min(kBlock, nc_ - r0);
-      for (int j = 0; j < n_; ++j)
-        logDensity(x0 + r0, nc_, nb, m_, states_[static_cast<std::size_t>(j)], &buf_(0, j), &scratch_);
-      // E-step (7) in the log domain: w_ij = exp(l_ij - max_j l_ij) / sum_j exp(l_ij - max).
-      auto mx = mx_.head(nb);
-      auto sum = sum_.head(nb);
-      mx = buf_.col(0).head(nb);
-      for (int j = 1; j < n_; ++j) mx = mx.max(buf_.col(j).head(nb));
-      // A row whose every log-density is -inf (no state can explain it) would give 0/0: it
-      // is computed with zeros (w = 1/N, L(S) term log N), then given the prior c_j and its
-      // L(S) term removed.
-      unexplained_.clear();
-      for (Eigen::Index i = 0; i < nb; ++i)
-        if (!std::isfinite(mx[i])) {
-          unexplained_.push_back(i);
-          for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
-          mx[i] = 0.0;
-        }
-      exp_.resize(kBlock);
+      LinePrefetch next_ring = nextRing(*ps, r0);
       for (int j = 0; j < n_; ++j) {
-        auto a = buf_.col(j).head(nb);
-        a = (a - mx).max(-708.0);  // keeps expNonPositive in range; flushed to 0 below anyway
-        expNonPositive(a.data(), exp_.data(), nb);
-        a = (a < kNegligibleLog).select(0.0, exp_.head(nb));
+        const StdState& s = states_[static_cast<std::size_t>(j)];
+        logDensity(x0 + r0, nc_, nb, m_, s.mean.data(), s.whiten.data(), s.log_const, buf_.data() + j * kBlock,
+                   &scratch_, &next_ring);
       }
-      sum = buf_.col(0).head(nb);
-      for (int j = 1; j < n_; ++j) sum += buf_.col(j).head(nb);
-      // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
-      if (resp) loglik += (mx + sum.log()).sum();
-      sum = sum.inverse();
-      for (int j = 0; j < n_; ++j) buf_.col(j).head(nb) *= sum;
-      for (Eigen::Index i : unexplained_) {
-        ++*unexplained;
-        if (resp) loglik -= std::log(static_cast<double>(n_));
-        for (int j = 0; j < n_; ++j) buf_(i, j) = states_[static_cast<std::size_t>(j)].weight;
-      }
-      if (iteration >= 0) *delta += ringUpdateBlock(iteration, r0, nb);
-      if (stats) {
-        // M-step moments of every state at once: [1, x_k, x_k x_l (l <= k)]^T W.
-        auto z = design_.topRows(nb);
-        z.col(0).setOnes();
-        int c = 1 + m_;
-        for (int k = 0; k < m_; ++k) {
-          const Eigen::Map<const Eigen::VectorXd> xk(x0 + k * nc_ + r0, nb);
-          z.col(1 + k) = xk;
-          for (int l = 0; l <= k; ++l)
-            z.col(c++) = xk.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x0 + l * nc_ + r0, nb));
-        }
-        momentsBlock(design_.data(), kBlock, kz, buf_.data(), kBlock, n_, nb, moments_.data());
-      }
-      if (resp)
-        for (int j = 0; j < n_; ++j)
-          for (Eigen::Index i = 0; i < nb; ++i) (*resp)((*resp_rows)[static_cast<std::size_t>(r0 + i)], j) = buf_(i, j);
+      eStepBlock(ps, r0, nb, &next_ring);
+      if (ps->stats) momentsBlock(x0 + r0, nc_, m_, buf_.data(), kBlock, n_, nb, lanes_.data(), &next_ring);
     }
-    if (stats)
-      for (int j = 0; j < n_; ++j) {
-        stats->mass[j] += moments_(0, j);
-        stats->s1[static_cast<std::size_t>(j)] += moments_.block(1, j, m_, 1);
-        int c = 1 + m_;
-        for (int k = 0; k < m_; ++k)
-          for (int l = 0; l <= k; ++l) stats->s2[static_cast<std::size_t>(j)](k, l) += moments_(c++, j);
-      }
-    return loglik;
   }
 
-  // Vectorised ringUpdate for rows r0 .. r0 + nb of the complete block (w in buf_).
-  double ringUpdateBlock(int iteration, Eigen::Index r0, Eigen::Index nb) {
-    const int window = params_.stability_window;
-    const int lags = std::min(iteration, window);
-    double d = 0.0;
-    // In float, like the ring: a block sum of <= 256 terms in [0, 1] loses < 1e-5 absolute,
-    // far below any useful Delta_delta * t.
-    wf_.resize(kBlock);
-    for (int j = 0; j < n_; ++j) {
-      auto wf = wf_.head(nb);
-      wf = buf_.col(j).head(nb).cast<float>();
-      for (int l = 1; l <= lags; ++l) {
-        const float* old = ringColumn(r0, (iteration - l) % window, j);
-        d += static_cast<double>((wf - Eigen::Map<const Eigen::ArrayXf>(old, nb)).abs().sum());
-      }
-      float* cur = ringColumn(r0, iteration % window, j);
-      Eigen::Map<Eigen::ArrayXf>(cur, nb) = wf;
-    }
-    return d;
-  }
-
-  double passGroup(std::size_t g, int iteration, Stats* stats, Eigen::MatrixXd* resp,
-                   const std::vector<Eigen::Index>* resp_rows, double* delta, std::size_t* unexplained) {
+  // The rows of group g (one missing pattern, or every complete row when the fast path is off)
+  // in pieces that stay inside one ring block: the E-step with each state's marginal over the
+  // observed features (the paper's "empty set" dropped), the M-step with the missing features
+  // by their conditional expectation under each state (whose conditional covariance mStep adds).
+  void passGroup(std::size_t g, Pass* ps) {
     const Group& grp = groups_[g];
     const Eigen::MatrixXd& x = *grp.data;
     const std::vector<int>& o = grp.observed;
     const std::vector<int>& mis = grp.missing;
     const int k = static_cast<int>(o.size());
+    const int nm = static_cast<int>(mis.size());
     const std::vector<PatternState>& pst = pattern_states_[g];
-    Eigen::VectorXd d(k), logp(n_), w(n_), e(m_);
-    double loglik = 0.0;
-    for (Eigen::Index i = grp.begin; i < grp.end; ++i) {
+    const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
+    obs_.resize(static_cast<std::size_t>(k * kBlock));
+    if (ps->stats && nm > 0) fill_.resize(static_cast<std::size_t>(m_ * kBlock));
+    const Eigen::Index rows = grp.end - grp.begin;
+    for (Eigen::Index done = 0; done < rows;) {
+      const Eigen::Index u0 = grp.ring_offset + done;
+      const Eigen::Index nb = std::min(rows - done, kBlock - u0 % kBlock);
+      const Eigen::Index r0 = grp.begin + done;
+      for (int a = 0; a < k; ++a)
+        std::copy_n(x.col(o[static_cast<std::size_t>(a)]).data() + r0, nb, obs_.data() + a * kBlock);
+      LinePrefetch next_ring = nextRing(*ps, u0);
       for (int j = 0; j < n_; ++j) {
-        const StdState& s = states_[static_cast<std::size_t>(j)];
-        const PatternState& ps = pst[static_cast<std::size_t>(j)];
-        for (int a = 0; a < k; ++a) d[a] = x(i, o[static_cast<std::size_t>(a)]) - s.mean[o[static_cast<std::size_t>(a)]];
-        double maha = 0.0;
-        for (int a = 0; a < k; ++a) {
-          double z = 0.0;
-          for (int b = 0; b <= a; ++b) z += ps.whiten(a, b) * d[b];
-          maha += z * z;
-        }
-        logp[j] = ps.log_const - 0.5 * maha;
+        const PatternState& pj = pst[static_cast<std::size_t>(j)];
+        logDensity(obs_.data(), kBlock, nb, k, pj.mean.data(), pj.whiten.data(), pj.log_const, buf_.data() + j * kBlock,
+                   &scratch_, &next_ring);
       }
-      const double mx = logp.maxCoeff();
-      if (!std::isfinite(mx)) {
-        ++*unexplained;
-        for (int j = 0; j < n_; ++j) w[j] = states_[static_cast<std::size_t>(j)].weight;
-      } else {
-        double sum = 0.0;
-        for (int j = 0; j < n_; ++j) {
-          const double a = logp[j] - mx;
-          w[j] = a < kNegligibleLog ? 0.0 : std::exp(a);
-          sum += w[j];
-        }
-        if (resp) loglik += mx + std::log(sum);
-        const double inv = 1.0 / sum;
-        for (int j = 0; j < n_; ++j) w[j] *= inv;
-      }
-      *delta += ringUpdate(iteration, grp.ring_offset + (i - grp.begin), w.data());
-      if (stats) {
-        for (int j = 0; j < n_; ++j) {
-          const StdState& s = states_[static_cast<std::size_t>(j)];
-          const PatternState& ps = pst[static_cast<std::size_t>(j)];
-          for (int a = 0; a < k; ++a) {
-            d[a] = x(i, o[static_cast<std::size_t>(a)]) - s.mean[o[static_cast<std::size_t>(a)]];
-            e[o[static_cast<std::size_t>(a)]] = x(i, o[static_cast<std::size_t>(a)]);
+      eStepBlock(ps, u0, nb, &next_ring);
+      if (ps->stats) {
+        if (nm == 0) {  // o = 0 .. M-1: obs_ is the block in feature order
+          momentsBlock(obs_.data(), kBlock, m_, buf_.data(), kBlock, n_, nb, lanes_.data(), &next_ring);
+        } else {
+          for (int a = 0; a < k; ++a)
+            std::copy_n(obs_.data() + a * kBlock, nb, fill_.data() + o[static_cast<std::size_t>(a)] * kBlock);
+          for (int j = 0; j < n_; ++j) {
+            const PatternState& pj = pst[static_cast<std::size_t>(j)];
+            conditionalMean(obs_.data(), k, nb, pj.mean.data(), mis.data(), nm,
+                            states_[static_cast<std::size_t>(j)].mean.data(), pj.regression.data(), fill_.data());
+            const double* wj = buf_.data() + j * kBlock;
+            momentsBlock(fill_.data(), kBlock, m_, wj, kBlock, 1, nb,
+                         lanes_.data() + static_cast<std::size_t>(j) * static_cast<std::size_t>(kz) * kLanes,
+                         &next_ring);
+            ps->stats->cond_mass(static_cast<Eigen::Index>(g), j) += Eigen::Map<const Eigen::ArrayXd>(wj, nb).sum();
           }
-          // Ghahramani & Jordan: the missing part by its conditional expectation given x_o.
-          for (std::size_t b = 0; b < mis.size(); ++b)
-            e[mis[b]] = s.mean[mis[b]] + ps.regression.row(static_cast<Eigen::Index>(b)).dot(d);
-          const double wj = w[j];
-          stats->mass[j] += wj;
-          stats->s1[static_cast<std::size_t>(j)] += wj * e;
-          Eigen::MatrixXd& s2 = stats->s2[static_cast<std::size_t>(j)];
-          for (int a = 0; a < m_; ++a) {
-            const double we = wj * e[a];
-            for (int b = 0; b <= a; ++b) s2(a, b) += we * e[b];
-          }
-          stats->cond_mass(static_cast<Eigen::Index>(g), j) += wj;
         }
       }
-      if (resp) {
-        const Eigen::Index row = (*resp_rows)[static_cast<std::size_t>(grp.ring_offset + (i - grp.begin))];
-        for (int j = 0; j < n_; ++j) (*resp)(row, j) = w[j];
-      }
+      done += nb;
     }
-    return loglik;
   }
 
   const Eigen::MatrixXd& complete_;
@@ -579,11 +754,14 @@ class Engine {
   std::vector<Group> groups_;
   std::vector<StdState> states_;
   std::vector<std::vector<PatternState>> pattern_states_;
-  std::vector<float> ring_;
-  Eigen::ArrayXXd buf_;
-  Eigen::ArrayXd mx_, sum_, exp_;
-  Eigen::ArrayXf wf_;
-  Eigen::MatrixXd design_, moments_;
+  std::unique_ptr<float[]> ring_;
+  std::size_t ring_size_ = 0;
+  Eigen::ArrayXXd buf_;  // kBlock x N: log-densities, then responsibilities of a block
+  Eigen::ArrayXd mx_, sum_, inv_;
+  std::vector<double> lanes_;  // momentsBlock's partial sums: [state][moment][lane]
+  std::vector<int> lag_slots_;
+  std::vector<float> wf_;
+  std::vector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kBlock
   std::vector<double> scratch_;
   std::vector<Eigen::Index> unexplained_;
 };

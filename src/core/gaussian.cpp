@@ -1,8 +1,6 @@
 #include "topo_em/core/gaussian.h"
 
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -31,40 +29,7 @@ double logSumExp(const Eigen::Ref<const Eigen::VectorXd>& x) {
 __attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")))
 #endif
 void expNonPositive(const double* in, double* out, Eigen::Index n) {
-  // exp(x) = 2^k exp(r), k = round(x / ln 2), r = x - k ln 2 in [-ln2/2, ln2/2] (Cody-Waite
-  // split of ln 2), exp(r) by its degree-12 Taylor polynomial (truncation < 2e-16 there), 2^k
-  // built in the exponent bits. Rounding uses the 1.5 * 2^52 trick, whose low mantissa bits
-  // then hold k, so no float-to-int conversion (absent from SSE2) is needed.
-  constexpr double kLog2e = 1.4426950408889634074;
-  constexpr double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
-  constexpr double kMagic = 6755399441055744.0;
-  std::int64_t magic_bits;
-  std::memcpy(&magic_bits, &kMagic, sizeof(double));
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double x = in[i];
-    const double t = x * kLog2e + kMagic;
-    const double k = t - kMagic;
-    const double r = (x - k * kLn2Hi) - k * kLn2Lo;
-    double p = 1.0 / 479001600.0;
-    p = p * r + 1.0 / 39916800.0;
-    p = p * r + 1.0 / 3628800.0;
-    p = p * r + 1.0 / 362880.0;
-    p = p * r + 1.0 / 40320.0;
-    p = p * r + 1.0 / 5040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    std::int64_t t_bits;
-    std::memcpy(&t_bits, &t, sizeof(double));
-    const std::int64_t scale_bits = (t_bits - magic_bits + 1023) << 52;
-    double scale;
-    std::memcpy(&scale, &scale_bits, sizeof(double));
-    out[i] = p * scale;
-  }
+  for (Eigen::Index i = 0; i < n; ++i) out[i] = expNonPositiveOne(in[i]);
 }
 
 Gaussian::Gaussian(const Eigen::VectorXd& mean, const Eigen::MatrixXd& cov)

@@ -68,6 +68,14 @@ std::string OnlineMapper::setParams(const OnlineMapperParams& params) {
   if (!problem.empty()) return problem;
   params_ = params;
   transitions_ = TransitionEstimator(params.transitions);
+  // A new entropy mode changed the states' entropies (DynamicEm::setParams); map_ shows them
+  // now, not after the next refit. map_ and em_ hold the same states in the same order.
+  if (hasMap()) {
+    const TopoMap current = em_.map();
+    map_.entropy_mode = current.entropy_mode;
+    if (current.states.size() == map_.states.size())
+      for (std::size_t j = 0; j < map_.states.size(); ++j) map_.states[j].entropy = current.states[j].entropy;
+  }
   return "";
 }
 

@@ -1,5 +1,6 @@
 // Dynamic EM (dynamic_em.h): number of states, ids, store, init modes, entropy modes, determinism.
 #include "topo_em/core/dynamic_em.h"
+#include "topo_em/core/online_mapper.h"
 
 #include <algorithm>
 #include <cmath>
@@ -254,6 +255,100 @@ TEST(DynamicEm, EntropyModesMatchTheirDefinitions) {
       for (const MapState& s : m.states) EXPECT_NEAR(std::exp(s.entropy), s.observation_count, 0.05 * s.observation_count);
     }
   }
+}
+
+// setParams with another entropy mode: the entropies map() reports are at once those of the
+// new mode, bit for bit the ones of a mapper run in that mode from the start. Thresholds that
+// never remove a state make the two runs fit the same states, so only the mode differs.
+TEST(DynamicEm, SetParamsRecomputesEntropiesInTheNewMode) {
+  DynamicEmParams normalized = params2d();
+  normalized.entropy_threshold = -1.0;  // H in [0, log t]: never <= -1
+  DynamicEmParams paper = params2d();
+  paper.entropy_mode = EntropyMode::Paper;
+  paper.entropy_threshold = -1e9;  // H = sum w log w >= -t / e: never below
+  DynamicEm a(normalized), b(paper);
+  Places pa(31), pb(31);
+  // Places 4-5 sd apart: some observations are shared, so the paper entropy is not 0.
+  pa.sd = pb.sd = Eigen::Vector2d(7.0, 100.0);
+  feed(&a, &pa, 1000, 3);
+  feed(&b, &pb, 1000, 3);
+  ASSERT_TRUE(a.refit().fitted);
+  ASSERT_TRUE(b.refit().fitted);
+  const TopoMap a0 = a.map(), b0 = b.map();
+  ASSERT_EQ(a0.numStates(), 3);
+  ASSERT_EQ(b0.numStates(), 3);
+  for (std::size_t j = 0; j < 3; ++j)
+    ASSERT_EQ(std::memcmp(a0.states[j].mean.data(), b0.states[j].mean.data(), sizeof(double) * 2), 0) << "state " << j;
+  // The two modes differ here (normalised ~log 333 > 0, paper < 0): a stale value shows.
+  for (std::size_t j = 0; j < 3; ++j) {
+    ASSERT_GT(a0.states[j].entropy, 5.0);
+    ASSERT_LT(b0.states[j].entropy, 0.0);
+  }
+
+  ASSERT_EQ(a.setParams(paper), "");
+  const TopoMap a1 = a.map();
+  EXPECT_EQ(a1.entropy_mode, "paper");
+  const Eigen::VectorXd h = paperEntropy(a.storeResponsibilities());
+  for (std::size_t j = 0; j < 3; ++j) {
+    EXPECT_EQ(std::memcmp(&a1.states[j].entropy, &b0.states[j].entropy, sizeof(double)), 0) << "state " << j;
+    EXPECT_DOUBLE_EQ(a1.states[j].entropy, h[static_cast<Eigen::Index>(j)]);
+    EXPECT_EQ(a1.states[j].observation_count, a0.states[j].observation_count);
+  }
+  // Back: the original values, and a change of another parameter leaves them alone.
+  ASSERT_EQ(a.setParams(normalized), "");
+  DynamicEmParams tuned = normalized;
+  tuned.penalty_factor = 2.0;
+  ASSERT_EQ(a.setParams(tuned), "");
+  for (std::size_t j = 0; j < 3; ++j)
+    EXPECT_EQ(std::memcmp(&a.map().states[j].entropy, &a0.states[j].entropy, sizeof(double)), 0) << "state " << j;
+
+  // Observations stored after the refit do not enter: the entropies stay those of the fit
+  // (as observation_count does), which b, fitted in paper mode, still reports too.
+  feed(&a, &pa, 200, 3, 0, 1000.0);
+  feed(&b, &pb, 200, 3, 0, 1000.0);
+  ASSERT_EQ(a.setParams(paper), "");
+  for (std::size_t j = 0; j < 3; ++j)
+    EXPECT_EQ(std::memcmp(&a.map().states[j].entropy, &b.map().states[j].entropy, sizeof(double)), 0) << "state " << j;
+
+  // A loaded map has no refit behind it: its entropies come from the store in the new mode.
+  DynamicEm c(normalized);
+  Places pc(31);
+  pc.sd = pa.sd;
+  feed(&c, &pc, 1000, 3);
+  ASSERT_EQ(c.setMap(a0), "");
+  ASSERT_EQ(c.setParams(paper), "");
+  const Eigen::VectorXd hc = paperEntropy(c.storeResponsibilities());
+  for (std::size_t j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(c.map().states[j].entropy, hc[static_cast<Eigen::Index>(j)]);
+}
+
+// The mapper's map (states and transitions, cached at the refit) follows setParams too.
+TEST(OnlineMapper, SetParamsRecomputesEntropiesInTheNewMode) {
+  OnlineMapperParams normalized;
+  normalized.dynamic_em = params2d();
+  normalized.dynamic_em.entropy_threshold = -1.0;
+  OnlineMapperParams paper = normalized;
+  paper.dynamic_em.entropy_mode = EntropyMode::Paper;
+  paper.dynamic_em.entropy_threshold = -1e9;
+  const std::vector<std::string> names{"area", "area_variance"}, units{"m^2", "m^4"};
+  OnlineMapper a(normalized, names, units), b(paper, names, units);
+  Places pa(32), pb(32);
+  pa.sd = pb.sd = Eigen::Vector2d(7.0, 100.0);
+  for (int i = 0; i < 1000; ++i) {
+    a.addObservation(pa.draw((i / 50) % 3), 0.1 * i);
+    b.addObservation(pb.draw((i / 50) % 3), 0.1 * i);
+  }
+  ASSERT_TRUE(a.refit().fitted);
+  ASSERT_TRUE(b.refit().fitted);
+  ASSERT_EQ(a.map().numStates(), 3);
+  ASSERT_EQ(b.map().numStates(), 3);
+  const Eigen::MatrixXd transitions = a.map().transitions;
+  ASSERT_EQ(a.setParams(paper), "");
+  EXPECT_EQ(a.map().entropy_mode, "paper");
+  for (std::size_t j = 0; j < 3; ++j) {
+    EXPECT_LT(b.map().states[j].entropy, 0.0);
+    EXPECT_EQ(std::memcmp(&a.map().states[j].entropy, &b.map().states[j].entropy, sizeof(double)), 0) << "state " << j;
+  }
+  EXPECT_EQ(a.map().transitions, transitions);
 }
 
 // A place represented by a handful of observations: BIC alone would add a state for 8 far

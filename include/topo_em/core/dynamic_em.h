@@ -154,7 +154,10 @@ class DynamicEm {
 
   /// Changes the parameters at run time (thresholds tuned while watching the map), keeping the
   /// store and the states. Refused, with the reason, when params.validate() fails or when M,
-  /// the feature bounds, the store capacity or the seed would change.
+  /// the feature bounds, the store capacity or the seed would change. A new entropy_mode
+  /// applies at once: the states' entropies are recomputed in it from the responsibilities of
+  /// the last refit (those of observation_count); after setMap, from the store's (kept as
+  /// loaded when the store is empty).
   std::string setParams(const DynamicEmParams& params);
 
   /// The current map: states with stable ids, weights, means, covariances, observation_count
@@ -182,6 +185,8 @@ class DynamicEm {
 
  private:
   Eigen::MatrixXd storeMatrix() const;
+  /// entropy_ of the current states in params_.entropy_mode (see setParams).
+  void refreshEntropy();
 
   DynamicEmParams params_;
   std::string params_error_;

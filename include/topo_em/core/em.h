@@ -22,9 +22,12 @@
 // in EmReport. A term exp(log w_ij - max_j log w_ij) below e^-70 is set to 0: it cannot change
 // any sum, and it keeps the arithmetic out of the (slow) subnormal range.
 //
-// Speed: the hot loops are built for SSE2, AVX2 and AVX-512 and the CPU's best is chosen at
-// load time, so results are bit-for-bit deterministic for one CPU and build, and agree to
-// rounding (~1e-15) across CPUs.
+// Speed: rows are processed in blocks of 256 by vectorised kernels (log-densities, log-sum-exp,
+// delta, sufficient statistics as raw moments), complete rows straight from a column-major
+// copy, incomplete ones per missing pattern with the pattern's marginal states. The kernels
+// are built for SSE2, AVX2 and AVX-512 and the CPU's best is chosen at load time, so results
+// are bit-for-bit deterministic for one CPU and build, and agree to rounding (~1e-15) across
+// CPUs.
 #pragma once
 
 #include <cstdint>
@@ -56,8 +59,9 @@ struct EmParams {
   /// A state whose responsibilities sum to less than this keeps its previous mean and
   /// covariance instead of being re-estimated from ~nothing [observations].
   double min_state_mass = 1e-8;
-  /// Complete rows go through the vectorised block kernel. false routes them through the
-  /// general incomplete-data code instead; the results agree to rounding (tests check it).
+  /// Complete rows are read straight from the data. false routes them through the missing-
+  /// pattern code instead (marginals and conditional expectations with nothing missing); the
+  /// results agree to rounding (tests check it).
   bool use_complete_fast_path = true;
 
   /// "" when usable, otherwise what is wrong.

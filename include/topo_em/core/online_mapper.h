@@ -48,8 +48,8 @@ class OnlineMapper {
   /// differ, invalid map); on refusal nothing changes.
   std::string setMap(const TopoMap& map);
 
-  /// Run-time parameter change keeping the store and the states (see DynamicEm::setParams);
-  /// "" or why it was refused.
+  /// Run-time parameter change keeping the store and the states (see DynamicEm::setParams; a
+  /// new entropy_mode shows in map() at once); "" or why it was refused.
   std::string setParams(const OnlineMapperParams& params);
 
   bool hasMap() const { return !map_.states.empty(); }

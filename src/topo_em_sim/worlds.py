@@ -17,10 +17,12 @@ def paper_world():
 
     As in the paper (section 4) the trip is one way: the robot starts 38 m down a 2 m x 96 m
     corridor, drives east to the door, turns north into the room, and tours the middle of the
-    room clockwise, once per loop. The corridor reaches beyond the laser's 30 m both ways from
-    where the robot drives, so that it is what the paper describes, "a large free-area measured
-    only by the laser": a short corridor with a closed end in view makes the laser's free area
-    a ramp along it instead, and the ramp a row of states.
+    room clockwise, once per loop, cutting the corners as a driver would (stopping to turn on
+    the spot makes the 180 deg laser's free area jump as it does in the door). The corridor
+    reaches beyond the laser's 30 m both ways from where the robot drives, so that it is what
+    the paper describes, "a large free-area measured only by the laser": a short corridor with
+    a closed end in view makes the laser's free area a ramp along it instead, and the ramp a
+    row of states.
     """
     b = WorldBuilder("paper")
     corridor = Rect(-40.0, -1.0, 56.0, 1.0)
@@ -51,7 +53,8 @@ def paper_world():
     b.area("room", room)
     b.area("corridor", corridor)
     approach = [(-20.0, 0.0), (door.x, 0.0), (door.x, 2.6)]
-    tour = [(17.6, 3.8), (14.8, 3.8), (14.8, 7.0), (17.6, 7.0), (17.6, 3.8)]
+    tour = [(17.6, 4.4), (17.1, 3.8), (15.3, 3.8), (14.8, 4.4), (14.8, 6.4), (15.3, 7.0), (17.1, 7.0),
+            (17.6, 6.4), (17.6, 4.4)]
     people_areas = [Rect(room.x0 + 0.3, room.y0 + 0.3, room.x1 - 0.3, room.y1 - 0.3)]
     return b.build(tour, start_yaw=0.0, people_areas=people_areas, default_people=3,
                    labels=("corridor", "entrance", "room"), approach=approach)

@@ -269,7 +269,8 @@ class WorldAndMotionTest(unittest.TestCase):
         two = drive_world(self.paper, 2, 0.0, DriveParams())
         self.assertEqual(len(two.loop_end_times), 2)
         # The approach (38 m of corridor and the door, ~100 s) is driven once, then the tours.
-        self.assertAlmostEqual(two.loop_end_times[0], one.loop_end_times[0], delta=1e-9)
+        # (one slows to stop at its end; two drives on through it: a fraction of a second)
+        self.assertAlmostEqual(two.loop_end_times[0], one.loop_end_times[0], delta=0.5)
         self.assertGreater(one.loop_end_times[0], 38.0 / 0.4)
         tour = two.loop_end_times[1] - two.loop_end_times[0]
         self.assertAlmostEqual(two.t[-1] - two.loop_end_times[0], tour, delta=0.5)

@@ -8,12 +8,12 @@ packages=(
   librviz-dev rviz librostest-dev python3-rostest libtf2-ros-dev libeigen3-dev
   librosbag-dev python3-rosbag python3-roslaunch rosbash libgtest-dev
   ros-sensor-msgs ros-nav-msgs python3-sensor-msgs python3-geometry-msgs
-  python3-nav-msgs python3-tf2-msgs python3-diagnostic-msgs
+  python3-nav-msgs python3-tf2-msgs python3-diagnostic-msgs python3-gencpp
   libdiagnostic-updater-dev libmessage-filters-dev libangles-dev
   libtf2-eigen-dev libtf2-geometry-msgs-dev libtf2-sensor-msgs-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
   libyaml-cpp-dev zlib1g-dev python3-numpy python3-matplotlib python3-pil python3-yaml python3-setuptools
-  xvfb imagemagick
+  xvfb imagemagick clang-14 libclang-rt-14-dev
 )
 if [ "${TOPO_EM_BENCH_DEPS:-0}" = 1 ]; then
   packages+=(python3-sklearn python3-threadpoolctl libopencv-dev)

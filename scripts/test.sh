@@ -19,5 +19,9 @@ log="$ws/test.log"
 # run_tests' own exit status is meaningless; the XML below is the verdict.
 # -k: a test target that errors must not stop the others.
 catkin_make -C "$ws" -j1 run_tests -k >"$log" 2>&1 || true
+# Fuzz smoke: each libFuzzer target ~10 s on its corpus; one JUnit case per target (a build
+# failure, clang missing included, writes failing cases).
+mkdir -p "$results/topo_em"
+bash "$repo/scripts/fuzz.sh" --smoke --junit "$results/topo_em/fuzz-smoke.xml" >>"$log" 2>&1 || true
 
 /usr/bin/python3 "$repo/scripts/count_test_results.py" "$results" "$log"

@@ -47,6 +47,13 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 // Below this |increment| bearings are meaningless (a 1e-9 rad step is 6e9 beams per turn).
 constexpr double kMinIncrement = 1e-9;
+// Longest range a LaserScan or Range message can hold (float32) [m]. Beyond it, r^2 in the area
+// sums is no longer safely finite (a log's 1e300 "maximum range" made an infinite free area).
+constexpr double kMaxRange = std::numeric_limits<float>::max();
+// Longest sonar range accepted [m] (ultrasonic sensors reach ~10 m). sectorUnion's tolerances are
+// 1e-10 of the largest cone of a group: a 3.4e38 m cone (valid as a float) made them 3e28 m and
+// erased every other cone's boundary. Under this bound they stay below 1e-7 m.
+constexpr double kMaxSonarRange = 1000.0;
 
 // Running mean / population variance of the used ranges (Welford: no cancellation).
 struct RangeMoments {
@@ -236,6 +243,79 @@ void uniqueSorted(std::vector<double>* v) {
   v->erase(std::unique(v->begin(), v->end()), v->end());
 }
 
+// The sector of cone t with radius r, its apex relative to `origin`. The yaw is first reduced to
+// [-pi, pi]: a finite but huge yaw would otherwise lose the aperture to rounding (a1 + aperture ==
+// a1) and send angleFrom() adding 2 pi forever.
+Sector makeSector(const SonarTransducer& t, double r, Vec origin) {
+  Sector s;
+  s.c = {t.x - origin.x, t.y - origin.y};
+  s.r = r;
+  s.a1 = std::remainder(t.yaw, kTwoPi) - 0.5 * t.aperture;
+  s.a2 = s.a1 + t.aperture;
+  s.u1 = unit(s.a1);
+  s.u2 = unit(s.a2);
+  s.p1 = s.c + r * s.u1;
+  s.p2 = s.c + r * s.u2;
+  boundSector(&s);
+  return s;
+}
+
+// Adds the area and perimeter of the union of one connected group of sectors (Green's theorem
+// over the boundary pieces of each sector that lie outside every other sector) to *out.
+void traceUnion(const std::vector<Sector>& sectors, const std::vector<std::vector<int>>& neighbours,
+                SectorUnion* out) {
+  double scale = 1.0;
+  for (const Sector& s : sectors) scale = std::max(scale, std::max(std::abs(s.c.x), std::abs(s.c.y)) + s.r);
+  // delta: offset of the inside/outside probes from a boundary piece; tol: distance under
+  // which a vertex counts as lying on a piece. Both far above rounding (1e-16 * scale) and far
+  // below any real geometry.
+  const double delta = 1e-9 * scale;
+  const double tol = 1e-10 * scale;
+  const double min_piece = 1e-12 * scale;
+
+  std::vector<double> splits;
+  double area2 = 0.0;
+  const int m = static_cast<int>(sectors.size());
+  for (int i = 0; i < m; ++i) {
+    const Sector& s = sectors[i];
+    // The two straight edges, counter-clockwise: apex -> p1, then p2 -> apex.
+    const Vec edges[2][2] = {{s.c, s.p1}, {s.p2, s.c}};
+    for (const auto& e : edges) {
+      const Vec p = e[0], q = e[1];
+      const Vec d = q - p;
+      const double len = std::sqrt(dot(d, d));
+      splits.assign({0.0, 1.0});
+      for (int j : neighbours[i]) segmentSplits(p, q, sectors[j], tol, &splits);
+      uniqueSorted(&splits);
+      const Vec normal = {d.y / len, -d.x / len};  // outward: the interior is on the left
+      for (std::size_t k = 0; k + 1 < splits.size(); ++k) {
+        const double t0 = splits[k], t1 = splits[k + 1];
+        if ((t1 - t0) * len < min_piece) continue;
+        const Vec mid = p + (0.5 * (t0 + t1)) * d;
+        if (!onUnionBoundary(sectors, neighbours[i], i, mid + delta * normal, mid - delta * normal)) continue;
+        const Vec a = p + t0 * d, b = p + t1 * d;
+        area2 += cross(a, b);
+        out->perimeter += (t1 - t0) * len;
+      }
+    }
+    splits.assign({s.a1, s.a2});
+    for (int j : neighbours[i]) arcSplits(s, sectors[j], tol, &splits);
+    uniqueSorted(&splits);
+    for (std::size_t k = 0; k + 1 < splits.size(); ++k) {
+      const double b0 = splits[k], b1 = splits[k + 1];
+      if ((b1 - b0) * s.r < min_piece) continue;
+      const Vec radial = unit(0.5 * (b0 + b1));
+      const Vec mid = s.c + s.r * radial;
+      if (!onUnionBoundary(sectors, neighbours[i], i, mid + delta * radial, mid - delta * radial)) continue;
+      // Green: the integral of x dy - y dx along the arc c + r (cos b, sin b), b0 -> b1.
+      area2 += s.r * s.r * (b1 - b0) +
+               s.r * (s.c.x * (std::sin(b1) - std::sin(b0)) - s.c.y * (std::cos(b1) - std::cos(b0)));
+      out->perimeter += (b1 - b0) * s.r;
+    }
+  }
+  out->area += std::max(0.0, 0.5 * area2);
+}
+
 }  // namespace
 
 RangeCounts& RangeCounts::operator+=(const RangeCounts& o) {
@@ -286,7 +366,8 @@ double laserMaxFreeArea(double field_of_view, double max_range) {
 }
 
 std::string LaserFreeAreaCalculator::Params::validate() const {
-  if (!std::isfinite(max_range) || max_range < 0.0) return "max_range must be >= 0 (0 = the scan's range_max)";
+  if (!std::isfinite(max_range) || max_range < 0.0 || max_range > kMaxRange)
+    return "max_range must be in [0, 3.4e38] m (0 = the scan's range_max)";
   if (min_valid_beams < 2) return "min_valid_beams must be >= 2";
   if (!(min_valid_fraction >= 0.0 && min_valid_fraction <= 1.0)) return "min_valid_fraction must be in [0, 1]";
   if (min_returns < 0) return "min_returns must be >= 0";
@@ -319,7 +400,7 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     return out;
   }
   if (!std::isfinite(scan.range_min) || !std::isfinite(scan.range_max) || !(scan.range_max > 0.0) ||
-      scan.range_min > scan.range_max) {
+      scan.range_min > scan.range_max || scan.range_max > kMaxRange) {
     out.geometry = ScanGeometryStatus::kBadRangeLimits;
     out.counts.dropped = n;
     return out;
@@ -406,89 +487,75 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
 
 SectorUnion sectorUnion(const std::vector<SonarTransducer>& cones, const std::vector<double>& radii) {
   SectorUnion out;
-  std::vector<Sector> sectors;
+  // The usable cones, each relative to its own apex (its size, not its position, sets the
+  // rounding of its box), and the apexes: only to find which sectors can touch.
+  std::vector<std::size_t> cone_of;
+  std::vector<Sector> own;
+  std::vector<Vec> apex;
   const std::size_t n = std::min(cones.size(), radii.size());
-  sectors.reserve(n);
-  double scale = 1.0;
   for (std::size_t k = 0; k < n; ++k) {
     const SonarTransducer& t = cones[k];
     const double r = radii[k];
-    if (!(r > 0.0) || !std::isfinite(r) || !std::isfinite(t.x) || !std::isfinite(t.y) ||
+    if (!(r > 0.0) || !(r <= kMaxSonarRange) || !std::isfinite(t.x) || !std::isfinite(t.y) ||
         !std::isfinite(t.yaw) || !(t.aperture > 0.0) || !(t.aperture <= kPi)) {
       continue;
     }
-    Sector s;
-    s.c = {t.x, t.y};
-    s.r = r;
-    s.a1 = t.yaw - 0.5 * t.aperture;
-    s.a2 = s.a1 + t.aperture;
-    s.u1 = unit(s.a1);
-    s.u2 = unit(s.a2);
-    s.p1 = s.c + r * s.u1;
-    s.p2 = s.c + r * s.u2;
-    boundSector(&s);
-    sectors.push_back(s);
-    scale = std::max(scale, std::abs(t.x) + std::abs(t.y) + r);
+    own.push_back(makeSector(t, r, {t.x, t.y}));
+    apex.push_back({t.x, t.y});
+    cone_of.push_back(k);
   }
-  // delta: offset of the inside/outside probes from a boundary piece; tol: distance under
-  // which a vertex counts as lying on a piece. Both far above rounding (1e-16 * scale) and far
-  // below any real geometry.
-  const double delta = 1e-9 * scale;
-  const double tol = 1e-10 * scale;
-  const double min_piece = 1e-12 * scale;
-
-  const int m = static_cast<int>(sectors.size());
+  const int m = static_cast<int>(own.size());
   std::vector<std::vector<int>> neighbours(m);
   for (int i = 0; i < m; ++i) {
-    for (int j = 0; j < m; ++j) {
-      if (i == j) continue;
-      const Sector &a = sectors[i], &b = sectors[j];
-      if (a.lo.x <= b.hi.x + tol && b.lo.x <= a.hi.x + tol && a.lo.y <= b.hi.y + tol && b.lo.y <= a.hi.y + tol) {
+    for (int j = i + 1; j < m; ++j) {
+      const Sector &a = own[i], &b = own[j];
+      // Box of b seen from a's apex; the slack covers the rounding of the boxes and of d. Apexes
+      // too far apart for d to be finite (+-1.8e308) are not neighbours.
+      const Vec d = apex[j] - apex[i];
+      if (!std::isfinite(d.x) || !std::isfinite(d.y)) continue;
+      // (max, not |d.x| + |d.y|: that sum overflows for apexes near +-1.8e308 on both axes)
+      const double slack = 1e-10 * std::max({1.0, a.r, b.r}) + 1e-15 * std::max(std::abs(d.x), std::abs(d.y));
+      if (a.lo.x <= d.x + b.hi.x + slack && d.x + b.lo.x <= a.hi.x + slack && a.lo.y <= d.y + b.hi.y + slack &&
+          d.y + b.lo.y <= a.hi.y + slack) {
         neighbours[i].push_back(j);
+        neighbours[j].push_back(i);
       }
     }
   }
 
-  std::vector<double> splits;
-  double area2 = 0.0;
-  for (int i = 0; i < m; ++i) {
-    const Sector& s = sectors[i];
-    // The two straight edges, counter-clockwise: apex -> p1, then p2 -> apex.
-    const Vec edges[2][2] = {{s.c, s.p1}, {s.p2, s.c}};
-    for (const auto& e : edges) {
-      const Vec p = e[0], q = e[1];
-      const Vec d = q - p;
-      const double len = std::sqrt(dot(d, d));
-      splits.assign({0.0, 1.0});
-      for (int j : neighbours[i]) segmentSplits(p, q, sectors[j], tol, &splits);
-      uniqueSorted(&splits);
-      const Vec normal = {d.y / len, -d.x / len};  // outward: the interior is on the left
-      for (std::size_t k = 0; k + 1 < splits.size(); ++k) {
-        const double t0 = splits[k], t1 = splits[k + 1];
-        if ((t1 - t0) * len < min_piece) continue;
-        const Vec mid = p + (0.5 * (t0 + t1)) * d;
-        if (!onUnionBoundary(sectors, neighbours[i], i, mid + delta * normal, mid - delta * normal)) continue;
-        const Vec a = p + t0 * d, b = p + t1 * d;
-        area2 += cross(a, b);
-        out.perimeter += (t1 - t0) * len;
+  // Sectors of different connected components of the overlap graph are disjoint, so the union's
+  // area and perimeter are sums over the components. Each component is traced in its own frame
+  // (origin at its first apex) with tolerances of its own size: Green's theorem is translation
+  // invariant for closed boundaries, and so one cone placed far away (a corrupt pose in a log)
+  // can neither overflow the cross products of the others nor blur their geometry with a
+  // tolerance sized for its distance.
+  std::vector<bool> visited(m, false);
+  std::vector<int> members, local_index(m, -1);
+  for (int first = 0; first < m; ++first) {
+    if (visited[first]) continue;
+    members.assign({first});
+    visited[first] = true;
+    for (std::size_t q = 0; q < members.size(); ++q) {
+      for (int j : neighbours[members[q]]) {
+        if (!visited[j]) {
+          visited[j] = true;
+          members.push_back(j);
+        }
       }
     }
-    splits.assign({s.a1, s.a2});
-    for (int j : neighbours[i]) arcSplits(s, sectors[j], tol, &splits);
-    uniqueSorted(&splits);
-    for (std::size_t k = 0; k + 1 < splits.size(); ++k) {
-      const double b0 = splits[k], b1 = splits[k + 1];
-      if ((b1 - b0) * s.r < min_piece) continue;
-      const Vec radial = unit(0.5 * (b0 + b1));
-      const Vec mid = s.c + s.r * radial;
-      if (!onUnionBoundary(sectors, neighbours[i], i, mid + delta * radial, mid - delta * radial)) continue;
-      // Green: the integral of x dy - y dx along the arc c + r (cos b, sin b), b0 -> b1.
-      area2 += s.r * s.r * (b1 - b0) +
-               s.r * (s.c.x * (std::sin(b1) - std::sin(b0)) - s.c.y * (std::cos(b1) - std::cos(b0)));
-      out.perimeter += (b1 - b0) * s.r;
+    // Index order inside the component: onUnionBoundary breaks ties between identical cones by it.
+    std::sort(members.begin(), members.end());
+    const Vec origin = apex[members.front()];
+    std::vector<Sector> sectors;
+    std::vector<std::vector<int>> local_neighbours(members.size());
+    for (std::size_t a = 0; a < members.size(); ++a) local_index[members[a]] = static_cast<int>(a);
+    for (std::size_t a = 0; a < members.size(); ++a) {
+      const std::size_t k = cone_of[members[a]];
+      sectors.push_back(makeSector(cones[k], radii[k], origin));
+      for (int j : neighbours[members[a]]) local_neighbours[a].push_back(local_index[j]);
     }
+    traceUnion(sectors, local_neighbours, &out);
   }
-  out.area = std::max(0.0, 0.5 * area2);
   return out;
 }
 
@@ -501,6 +568,7 @@ std::string SonarFreeAreaCalculator::Params::validate() const {
     if (!(t.aperture > 0.0 && t.aperture <= kPi)) return which + "aperture must be in (0, pi] rad";
     if (!std::isfinite(t.min_range) || t.min_range < 0.0) return which + "min_range must be >= 0";
     if (!std::isfinite(t.max_range) || !(t.max_range > t.min_range)) return which + "max_range must exceed min_range";
+    if (t.max_range > kMaxSonarRange) return which + "max_range must be at most 1000 m";
   }
   if (min_valid_transducers < 1) return "min_valid_transducers must be >= 1";
   if (!(min_valid_fraction >= 0.0 && min_valid_fraction <= 1.0)) return "min_valid_fraction must be in [0, 1]";

@@ -39,6 +39,42 @@ std::string formatDouble(double v) {
   return std::string(buf, r.ptr);
 }
 
+// Strict UTF-8 (no overlong forms, no surrogates, nothing above U+10FFFF). YAML text is Unicode:
+// yaml-cpp reads other bytes as they are but its emitter writes U+FFFD for them, so a name that
+// is not UTF-8 would not survive a save/load round trip.
+bool isUtf8(const std::string& s) {
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const std::size_t n = s.size();
+  std::size_t k = 0;
+  while (k < n) {
+    const unsigned char c = p[k];
+    std::size_t extra;
+    unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the first continuation byte
+    if (c < 0x80) {
+      ++k;
+      continue;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      extra = 1;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      extra = 2;
+      if (c == 0xE0) lo = 0xA0;  // overlong
+      if (c == 0xED) hi = 0x9F;  // surrogates
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      extra = 3;
+      if (c == 0xF0) lo = 0x90;  // overlong
+      if (c == 0xF4) hi = 0x8F;  // above U+10FFFF
+    } else {
+      return false;
+    }
+    if (k + extra >= n) return false;  // truncated sequence
+    if (p[k + 1] < lo || p[k + 1] > hi) return false;
+    for (std::size_t e = 2; e <= extra; ++e)
+      if (p[k + e] < 0x80 || p[k + e] > 0xBF) return false;
+    k += extra + 1;
+  }
+  return true;
+}
+
 void setError(std::string* error, const std::string& msg) {
   if (error) *error = msg;
 }
@@ -95,6 +131,7 @@ class Parser {
   std::string toString(const YAML::Node& n, const std::string& where) {
     spend(1, where);
     if (!n.IsScalar()) fail(where, "expected a string");
+    if (!isUtf8(n.Scalar())) fail(where, "is not valid UTF-8");
     return n.Scalar();
   }
 
@@ -210,9 +247,12 @@ core::TopoMap parseMap(const YAML::Node& root, std::size_t text_size) {
     st.entropy = p.toDouble(p.field(s, "entropy", where), joinPath(where, "entropy"));
     st.mean = p.toVector(p.field(s, "mean", where), joinPath(where, "mean"), m);
     st.covariance = p.toMatrix(p.field(s, "covariance", where), joinPath(where, "covariance"), m);
-    const double scale = std::max(1e-300, st.covariance.cwiseAbs().maxCoeff());
-    if ((st.covariance - st.covariance.transpose()).cwiseAbs().maxCoeff() > kSymmetryTolerance * scale)
-      fail(joinPath(where, "covariance"), "is not symmetric");
+    // (m = 0: a 0 x 0 covariance is symmetric, and maxCoeff() of an empty matrix is undefined)
+    if (m > 0) {
+      const double scale = std::max(1e-300, st.covariance.cwiseAbs().maxCoeff());
+      if ((st.covariance - st.covariance.transpose()).cwiseAbs().maxCoeff() > kSymmetryTolerance * scale)
+        fail(joinPath(where, "covariance"), "is not symmetric");
+    }
     map.states.push_back(std::move(st));
   }
 
@@ -292,6 +332,18 @@ bool saveMap(const core::TopoMap& map, const std::string& path, std::string* err
   }
   if (path.empty()) {
     setError(error, "empty map file path");
+    return false;
+  }
+  for (const std::vector<std::string>* names : {&map.feature_names, &map.feature_units}) {
+    for (const std::string& name : *names) {
+      if (!isUtf8(name)) {
+        setError(error, "refusing to save feature name or unit '" + name + "': not valid UTF-8 (it would not read back)");
+        return false;
+      }
+    }
+  }
+  if (!isUtf8(map.entropy_mode)) {
+    setError(error, "refusing to save entropy_mode '" + map.entropy_mode + "': not valid UTF-8 (it would not read back)");
     return false;
   }
   const std::string text = mapToYaml(map);

@@ -3,8 +3,10 @@
 
 Exit status: 0 when at least one test ran and none failed or errored, 1 otherwise.
 Each test target writes one XML file; rostest writes a rostest-*.xml summary beside the
-rosunit-*.xml of its test node, so only the summaries are counted for rostests (the same
-cases would otherwise be counted twice, the way catkin_test_results does for gtests).
+rosunit-<test-name>.xml of its test node. The summary has one case per <test>, "test<test-name>",
+which passes whenever the node ran and wrote results, whatever they say: the node's own cases
+are counted from its rosunit file, and the summary's case only where that file is missing (a
+node that crashed or timed out) or where it failed with none of the node's cases failing.
 """
 import os
 import re
@@ -46,6 +48,36 @@ def count_file(path):
     return passed, failed, skipped, names
 
 
+def count_rostest(path, rosunit, used):
+    """count_file() for a rostest summary, each <test> counted from its node's rosunit file."""
+    try:
+        cases = list(ET.parse(path).getroot().iter("testcase"))
+    except ET.ParseError:
+        cases = []
+    if not cases:
+        return count_file(path)
+    passed = failed = skipped = 0
+    names = []
+    for case in cases:
+        name = case.get("name", "?")
+        test_name = name[len("test"):] if name.startswith("test") else name
+        summary_failed = case.find("failure") is not None or case.find("error") is not None
+        if test_name in rosunit:
+            used.add(test_name)
+            p, fl, s, n = count_file(rosunit[test_name])
+            if summary_failed and not fl:
+                fl, n = 1, ["%s (%s)" % (name, os.path.basename(path))]
+        elif summary_failed:
+            p, fl, s, n = 0, 1, 0, ["%s (%s)" % (name, os.path.basename(path))]
+        else:
+            p, fl, s, n = 1, 0, 0, []
+        passed += p
+        failed += fl
+        skipped += s
+        names += n
+    return passed, failed, skipped, names
+
+
 def main():
     results, log = sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else None
     files = []
@@ -53,15 +85,25 @@ def main():
         for f in filenames:
             if f.endswith(".xml"):
                 files.append(os.path.join(dirpath, f))
-    rostest_summaries = {os.path.basename(f) for f in files if os.path.basename(f).startswith("rostest-")}
+    rosunit = {os.path.basename(f)[len("rosunit-"):-len(".xml")]: f
+               for f in files if os.path.basename(f).startswith("rosunit-")}
+    used = set()
     total_p = total_f = total_s = 0
     failed_names = []
     for f in sorted(files):
         base = os.path.basename(f)
-        # rosunit-<name>.xml duplicates the cases of rostest-<...>.xml when a summary exists.
-        if base.startswith("rosunit-") and rostest_summaries:
-            continue
-        p, fl, s, names = count_file(f)
+        if base.startswith("rosunit-"):
+            continue  # counted through its rostest summary, or below when it has none
+        if base.startswith("rostest-"):
+            p, fl, s, names = count_rostest(f, rosunit, used)
+        else:
+            p, fl, s, names = count_file(f)
+        total_p += p
+        total_f += fl
+        total_s += s
+        failed_names += names
+    for name in sorted(set(rosunit) - used):
+        p, fl, s, names = count_file(rosunit[name])
         total_p += p
         total_f += fl
         total_s += s

@@ -10,11 +10,13 @@
   <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
   <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
   <arg name="use_sim_time" default="false"/>
+  <!-- Put before the manager's command line, e.g. "env LD_PRELOAD=..." (scripts/sanitize.sh). -->
+  <arg name="manager_prefix" default="$(optenv TOPO_EM_NODELET_PREFIX)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
   <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
 
-  <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen">
+  <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen" launch-prefix="$(arg manager_prefix)">
     <param name="num_worker_threads" value="4"/>
   </node>
 

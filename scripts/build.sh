@@ -16,7 +16,7 @@ pkg="$ws/src/topo_em"
 mkdir -p "$pkg"
 for entry in "$repo"/*; do
   name=$(basename "$entry")
-  case "$name" in ws|out) continue ;; esac
+  case "$name" in ws|ws_sanitize|out) continue ;; esac
   [ "$(readlink "$pkg/$name" 2>/dev/null)" = "$entry" ] || ln -sfn "$entry" "$pkg/$name"
 done
 for link in "$pkg"/*; do  # entries removed from the checkout

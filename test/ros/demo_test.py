@@ -59,19 +59,24 @@ class DemoTest(unittest.TestCase):
         deadline = time.time() + 60.0
         while time.time() < deadline:
             with self.lock:
-                if (self.observations and self.maps
+                if (self.observations and self.maps and self.states
                         and self.maps[-1].header.stamp >= self.observations[-1].header.stamp
-                        and len(self.states) >= len(self.observations)):
+                        and self.states[-1].header.stamp >= self.observations[-1].header.stamp):
                     break
             time.sleep(0.5)
         with self.lock:
             observations, states, maps, labels = list(self.observations), list(self.states), list(self.maps), list(self.labels)
 
         # About one Observation per scan (10 Hz laser), and a State for each from the first map on.
+        # The localizer has the first map once the mapper's first re-fit is done, which may be a few
+        # observations after the map's stamp (slow builds: scripts/sanitize.sh); they go unlocalised.
         self.assertGreater(len(observations), 0.9 * DURATION_S * 10.0)
         first_map = maps[0].header.stamp
+        first_state = min(s.header.stamp for s in states)
+        self.assertGreater(first_state, first_map)
+        self.assertLess((first_state - first_map).to_sec(), 2.0)
         self.assertEqual(sorted(s.header.stamp for s in states),
-                         sorted(o.header.stamp for o in observations if o.header.stamp > first_map))
+                         sorted(o.header.stamp for o in observations if o.header.stamp >= first_state))
         for s in states:
             self.assertTrue(all(math.isfinite(b) for b in s.belief))
             self.assertTrue(math.isfinite(s.probability))

@@ -194,7 +194,10 @@ class PipelineTest(unittest.TestCase):
                 replay_states.append(msg)
         rospy.Subscriber("saved_state", State, keep, queue_size=10000)
         pub = rospy.Publisher("replay_observation", Observation, queue_size=10000)
-        proc = subprocess.Popen(["rosrun", "nodelet", "nodelet", "standalone", "topo_em/localizer",
+        # scripts/sanitize.sh preloads the sanitizer runtimes into what loads the nodelets.
+        prefix = os.environ.get("TOPO_EM_NODELET_PREFIX", "")
+        proc = subprocess.Popen(["rosrun"] + (["--prefix", prefix] if prefix else []) +
+                                ["nodelet", "nodelet", "standalone", "topo_em/localizer",
                                  "__name:=saved_localizer", "_map_file:=" + path,
                                  "observation:=replay_observation", "state:=saved_state"])
         try:

@@ -76,6 +76,23 @@ double bhattacharyya(const Eigen::VectorXd& m1, const Eigen::MatrixXd& r1, const
   return std::isfinite(db) ? std::exp(-std::max(0.0, db)) : 0.0;
 }
 
+// The state whose removal costs the least likelihood without re-fitting, the removal trial's
+// choice: L(S) - L(S without j) = -sum_i log(1 - w_ij) + t log(1 - c_j), w the t x N
+// responsibilities of the t used rows.
+int cheapestRemoval(const Eigen::VectorXd& weights, const Eigen::MatrixXd& w, std::size_t t) {
+  int best = 0;
+  double best_loss = std::numeric_limits<double>::infinity();
+  for (int j = 0; j < w.cols(); ++j) {
+    double loss = static_cast<double>(t) * std::log1p(-std::min(weights[j], 1.0 - 1e-16));
+    for (Eigen::Index i = 0; i < w.rows(); ++i) loss -= std::log(std::max(1.0 - w(i, j), 1e-300));
+    if (loss < best_loss) {
+      best_loss = loss;
+      best = j;
+    }
+  }
+  return best;
+}
+
 Mixture removeState(const Mixture& mix, int j) {
   Mixture out;
   const int n = mix.numStates();
@@ -110,9 +127,9 @@ std::string DynamicEmParams::validate() const {
   const Eigen::Index m = feature_lower.size();
   if (m == 0) err << "feature_lower/feature_upper must give the M sensor bounds; ";
   if (feature_upper.size() != m) err << "feature_upper has " << feature_upper.size() << " entries, feature_lower " << m << "; ";
-  else if (m > 0 && (!feature_lower.allFinite() || !feature_upper.allFinite() ||
-                     !(feature_upper.array() > feature_lower.array()).all()))
-    err << "feature bounds must be finite with lower < upper; ";
+  else if (m > 0 && !usableFeatureBounds(feature_lower, feature_upper, m))
+    err << "feature bounds must be finite, |bound| <= " << kMaxFeatureMagnitude << ", upper - lower >= "
+        << kMinFeatureSpan << "; ";
   const std::string em_err = em.validate();
   if (!em_err.empty()) err << "em: " << em_err << "; ";
   if (em.feature_resolution.size() != 0 && em.feature_resolution.size() != m)
@@ -157,19 +174,9 @@ void DynamicEm::addObservation(const Eigen::VectorXd& observation, double stamp)
     ++dropped_;
     return;
   }
-  Eigen::VectorXd row = observation;
-  int observed = 0;
   std::size_t out_of_bounds = 0;
-  for (int k = 0; k < m; ++k) {
-    if (!std::isfinite(row[k])) {
-      if (!isMissing(row[k])) ++non_finite_;
-      row[k] = std::numeric_limits<double>::quiet_NaN();
-    } else {
-      ++observed;
-      if (row[k] < params_.feature_lower[k] || row[k] > params_.feature_upper[k]) ++out_of_bounds;
-    }
-  }
-  if (observed == 0) {
+  const Eigen::VectorXd row = usableValues(observation, &non_finite_, &out_of_range_, &out_of_bounds);
+  if (countObserved(row) == 0) {
     ++dropped_;
     return;
   }
@@ -189,6 +196,25 @@ void DynamicEm::addObservation(const Eigen::VectorXd& observation, double stamp)
     ++evicted_;
   }
   ++store_version_;
+}
+
+Eigen::VectorXd DynamicEm::usableValues(const Eigen::VectorXd& observation, std::size_t* non_finite,
+                                        std::size_t* out_of_range, std::size_t* out_of_bounds) const {
+  Eigen::VectorXd row = observation;
+  for (Eigen::Index k = 0; k < row.size(); ++k) {
+    const double lo = params_.feature_lower[k], hi = params_.feature_upper[k];
+    if (!std::isfinite(row[k])) {
+      if (!isMissing(row[k])) ++*non_finite;
+      row[k] = std::numeric_limits<double>::quiet_NaN();
+    } else if (!inUsableRange(row[k], true, lo, hi)) {
+      // Stored as NaN, so the store holds only what EmData uses (and the count is made once).
+      ++*out_of_range;
+      row[k] = std::numeric_limits<double>::quiet_NaN();
+    } else if (row[k] < lo || row[k] > hi) {
+      ++*out_of_bounds;
+    }
+  }
+  return row;
 }
 
 Eigen::MatrixXd DynamicEm::storeMatrix() const {
@@ -256,7 +282,14 @@ FitResult DynamicEm::refit() {
         params_.initial_states, params_.feature_lower, params_.feature_upper, data, rng_());
     cur = stabilise(init);
   } else {
-    cur = stabilise(mixture_);
+    // max_states may have been lowered (setParams) or a loaded map may hold more (setMap):
+    // remove the cheapest state until it fits, re-reading the responsibilities after each.
+    Mixture warm = mixture_;
+    while (warm.numStates() > params_.max_states) {
+      warm = removeState(warm, cheapestRemoval(warm.weights, em.responsibilities(data, warm), t));
+      ++res.max_states_removals;
+    }
+    cur = stabilise(warm);
   }
 
   std::vector<int> window;  // N of the trials since the last accepted change
@@ -577,6 +610,9 @@ std::string DynamicEm::setMap(const TopoMap& map) {
   // The cached store responsibilities belong to the replaced states.
   store_resp_.resize(0, 0);
   store_resp_version_ = store_version_ - 1;
+  // map() labels the entropies with our mode: a map saved in the other one would show its
+  // entropies under the wrong name until the next refit.
+  if (map.entropy_mode != toString(params_.entropy_mode)) refreshEntropy();
   return "";
 }
 
@@ -610,7 +646,9 @@ Eigen::MatrixXd DynamicEm::storeResponsibilities() const {
 
 Eigen::VectorXd DynamicEm::responsibilities(const Eigen::VectorXd& observation) const {
   if (mixture_.numStates() == 0) return Eigen::VectorXd();
-  return ExpectationMaximization::responsibilities(mixture_, observation);
+  if (observation.size() != dimension()) return ExpectationMaximization::responsibilities(mixture_, observation);
+  std::size_t uncounted = 0;
+  return ExpectationMaximization::responsibilities(mixture_, usableValues(observation, &uncounted, &uncounted, &uncounted));
 }
 
 }  // namespace core

@@ -26,6 +26,11 @@ constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 // row's sum (>= 1) nor any statistic visibly, and it keeps w_ij (and its float copy in the
 // ring, >= 4e-31 / N) out of the subnormal range, where arithmetic is ~100x slower.
 constexpr double kNegligibleLog = -70.0;
+// Smallest ratio of a floored covariance's eigenvalues (floorCovariance): 1e-12 keeps the
+// condition number at 1e12, so Cholesky's rounding (~M eps times it, 2e-3 at M = 10) cannot
+// make the rebuilt matrix indefinite. Only a floored state 1e12 times wider along one direction
+// than the floor is affected: at the default floor, a variance of 1e6 data variances.
+constexpr double kResolvable = 1e-12;
 
 // Uniform in [0, 1) from the top 53 bits: the same numbers on every standard library, which
 // std::uniform_real_distribution does not promise.
@@ -571,7 +576,11 @@ class Engine {
   }
 
   // Makes R >= F (Loewner) with F = diag(floor_std^2): when R - F is not positive definite,
-  // the eigenvalues of F^-1/2 R F^-1/2 below 1 are raised to 1. Returns whether R changed.
+  // the eigenvalues of F^-1/2 R F^-1/2 below 1 are raised to 1, and to kResolvable times the
+  // largest: R is rebuilt from them, and an eigenvalue below ~M eps of the largest would be lost
+  // in that rounding (a state of variance 2e4 along one direction and 1e-19 across, with the
+  // floor at 1e-12, came out of the rebuild not positive definite and its Cholesky factor was
+  // used anyway). Returns whether R changed.
   bool floorCovariance(Eigen::MatrixXd* r, bool force) const {
     const Eigen::VectorXd f2 = floor_std_.array().square();
     if (!force) {
@@ -588,7 +597,7 @@ class Engine {
       *r = f2.asDiagonal();
       return true;
     }
-    lambda = lambda.cwiseMax(1.0);
+    lambda = lambda.cwiseMax(std::max(1.0, kResolvable * lambda.maxCoeff()));
     whitened = vectors * lambda.asDiagonal() * vectors.transpose();
     *r = floor_std_.asDiagonal() * whitened * floor_std_.asDiagonal();
     *r = 0.5 * (*r + r->transpose()).eval();
@@ -768,6 +777,15 @@ class Engine {
 
 }  // namespace
 
+bool usableFeatureBounds(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, Eigen::Index m) {
+  if (lower.size() != m || upper.size() != m) return false;
+  for (Eigen::Index k = 0; k < m; ++k)
+    if (!(std::abs(lower[k]) <= kMaxFeatureMagnitude && std::abs(upper[k]) <= kMaxFeatureMagnitude &&
+          upper[k] - lower[k] >= kMinFeatureSpan))
+      return false;
+  return true;
+}
+
 std::string EmParams::validate() const {
   std::ostringstream err;
   if (max_iterations < 1) err << "max_iterations must be >= 1; ";
@@ -775,8 +793,12 @@ std::string EmParams::validate() const {
   if (!(delta_threshold >= 0.0) || !std::isfinite(delta_threshold)) err << "delta_threshold must be finite and >= 0; ";
   if (feature_resolution.size() > 0 && !(feature_resolution.array() > 0.0).all())
     err << "feature_resolution entries must be > 0; ";
-  if (feature_resolution.size() > 0 && !feature_resolution.allFinite()) err << "feature_resolution must be finite; ";
-  if (!(resolution_fraction > 0.0) || !std::isfinite(resolution_fraction)) err << "resolution_fraction must be > 0; ";
+  if (feature_resolution.size() > 0 && !(feature_resolution.array() <= kMaxFeatureMagnitude).all())
+    err << "feature_resolution entries must be finite and <= " << kMaxFeatureMagnitude << "; ";
+  // Both bounds are derived in em.h (kMinResolutionFraction): below, the floor is lost in
+  // rounding (2.2e-308 gave a covariance of exactly 0); above, a state is wider than the data.
+  if (!(resolution_fraction >= kMinResolutionFraction && resolution_fraction <= kMaxResolutionFraction))
+    err << "resolution_fraction must be in [" << kMinResolutionFraction << ", " << kMaxResolutionFraction << "]; ";
   if (!(min_state_mass >= 0.0) || !std::isfinite(min_state_mass)) err << "min_state_mass must be finite and >= 0; ";
   std::string s = err.str();
   if (s.size() >= 2) s.resize(s.size() - 2);
@@ -809,24 +831,29 @@ EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower
     : rows_(observations.rows()) {
   const Eigen::Index t = observations.rows();
   const int m = static_cast<int>(observations.cols());
-  // Classify rows: +-Inf counts as missing (and is counted), NaN is missing.
+  const bool bounds_ok = usableFeatureBounds(lower, upper, m);
+  // Classify values: NaN is missing; +-Inf and finite values outside the usable range (em.h)
+  // are treated as missing and counted. `used` is the one test every pass below applies.
+  auto used = [&](double v, int k) {
+    return std::isfinite(v) && inUsableRange(v, bounds_ok, bounds_ok ? lower[k] : 0.0, bounds_ok ? upper[k] : 0.0);
+  };
   std::vector<int> observed_count(static_cast<std::size_t>(t), 0);
   for (Eigen::Index i = 0; i < t; ++i)
     for (int k = 0; k < m; ++k) {
       const double v = observations(i, k);
-      if (std::isfinite(v)) ++observed_count[static_cast<std::size_t>(i)];
+      if (used(v, k)) ++observed_count[static_cast<std::size_t>(i)];
+      else if (std::isfinite(v)) ++out_of_range_values_;
       else if (!isMissing(v)) ++non_finite_values_;
     }
   // Per-feature mean and standard deviation of the observed values of usable rows (two passes).
+  // No overflow: |v| <= kMaxFeatureMagnitude = 1e100, so the sums stay below 4e200 t.
   center_ = Eigen::VectorXd::Zero(m);
   scale_ = Eigen::VectorXd::Ones(m);
-  const bool bounds_ok = lower.size() == m && upper.size() == m && lower.allFinite() && upper.allFinite() &&
-                         (upper.array() > lower.array()).all();
   for (int k = 0; k < m; ++k) {
     double sum = 0.0;
     std::size_t cnt = 0;
     for (Eigen::Index i = 0; i < t; ++i)
-      if (std::isfinite(observations(i, k))) {
+      if (used(observations(i, k), k)) {
         sum += observations(i, k);
         ++cnt;
       }
@@ -839,7 +866,7 @@ EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower
     const double mean = sum / static_cast<double>(cnt);
     double ss = 0.0;
     for (Eigen::Index i = 0; i < t; ++i)
-      if (std::isfinite(observations(i, k))) ss += (observations(i, k) - mean) * (observations(i, k) - mean);
+      if (used(observations(i, k), k)) ss += (observations(i, k) - mean) * (observations(i, k) - mean);
     const double sd = std::sqrt(ss / static_cast<double>(cnt));
     center_[k] = mean;
     // Constant (to rounding) values carry no scale of their own: use the sensor's.
@@ -857,7 +884,7 @@ EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower
     } else {
       std::vector<int> obs;
       for (int k = 0; k < m; ++k)
-        if (std::isfinite(observations(i, k))) obs.push_back(k);
+        if (used(observations(i, k), k)) obs.push_back(k);
       patterns[obs].push_back(i);
       missing_values_ += static_cast<std::size_t>(m - cnt);
     }
@@ -880,7 +907,7 @@ EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower
       const Eigen::Index r = static_cast<Eigen::Index>(incomplete_rows_.size());
       for (int k = 0; k < m; ++k) {
         const double v = observations(i, k);
-        incomplete_(r, k) = std::isfinite(v) ? (v - center_[k]) / scale_[k] : std::numeric_limits<double>::quiet_NaN();
+        incomplete_(r, k) = used(v, k) ? (v - center_[k]) / scale_[k] : std::numeric_limits<double>::quiet_NaN();
       }
       incomplete_rows_.push_back(i);
     }
@@ -904,8 +931,7 @@ Mixture ExpectationMaximization::paperInitialisation(int num_states, const Eigen
   const int m = data.dimension();
   if (num_states < 1) return mix;
   std::mt19937_64 rng(seed);
-  const bool bounds_ok = lower.size() == m && upper.size() == m && lower.allFinite() && upper.allFinite() &&
-                         (upper.array() > lower.array()).all();
+  const bool bounds_ok = usableFeatureBounds(lower, upper, m);
   // Without usable sensor bounds the box is the data's centre +- 2 scales.
   const Eigen::VectorXd lo = bounds_ok ? lower : Eigen::VectorXd(data.center() - 2.0 * data.scale());
   const Eigen::VectorXd hi = bounds_ok ? upper : Eigen::VectorXd(data.center() + 2.0 * data.scale());
@@ -922,12 +948,14 @@ Mixture ExpectationMaximization::paperInitialisation(int num_states, const Eigen
 
 namespace {
 
-// Floor standard deviations in standardised units (see EmParams::feature_resolution).
+// Floor standard deviations in standardised units (see EmParams::feature_resolution), in
+// [resolution_fraction, kMaxResolutionFraction]: a feature_resolution of 1e100 over a scale of
+// 1e-12 would otherwise square to +Inf (kMinResolutionFraction in em.h for the lower end).
 Eigen::VectorXd floorStd(const EmParams& p, const EmData& data) {
   const int m = data.dimension();
   Eigen::VectorXd f = Eigen::VectorXd::Constant(m, p.resolution_fraction);
   if (p.feature_resolution.size() == m)
-    f = f.cwiseMax(p.feature_resolution.cwiseQuotient(data.scale()));
+    f = f.cwiseMax(p.feature_resolution.cwiseQuotient(data.scale())).cwiseMin(kMaxResolutionFraction);
   return f;
 }
 
@@ -1000,6 +1028,7 @@ EmResult ExpectationMaximization::fit(const EmData& data, const Mixture& initial
   rep.missing_values = data.missingValues();
   rep.dropped_observations = data.droppedRows();
   rep.non_finite_values = data.nonFiniteValues();
+  rep.out_of_range_values = data.outOfRangeValues();
   const int n = initial.numStates();
   const int m = data.dimension();
   if (n == 0 || m == 0 || static_cast<int>(initial.means.size()) != n || !params_.validate().empty()) return res;
@@ -1075,18 +1104,29 @@ Eigen::VectorXd ExpectationMaximization::responsibilities(const Mixture& mixture
   if (!prior.allFinite() || !(prior.sum() > 0.0)) prior.setConstant(1.0 / n);
   prior /= prior.sum();
   if (observation.size() != m) return prior;
+  // The values EmData would use (no bounds known here: the magnitude limit only).
   Eigen::VectorXd o = observation;
   for (Eigen::Index k = 0; k < m; ++k)
-    if (!std::isfinite(o[k])) o[k] = std::numeric_limits<double>::quiet_NaN();
+    if (!std::isfinite(o[k]) || !inUsableRange(o[k], false, 0.0, 0.0)) o[k] = std::numeric_limits<double>::quiet_NaN();
   if (countObserved(o) == 0) return prior;
-  Eigen::VectorXd logp(n);
+  Eigen::VectorXd logpdf(n);
   for (int j = 0; j < n; ++j) {
     const Gaussian g(mixture.means[static_cast<std::size_t>(j)], mixture.covariances[static_cast<std::size_t>(j)]);
-    logp[j] = (g.ok() && prior[j] > 0.0) ? std::log(prior[j]) + g.logPdf(o) : kNegInf;
+    logpdf[j] = (g.ok() && prior[j] > 0.0) ? g.logPdf(o) : kNegInf;
+    // A Mahalanobis distance beyond the double range can come out NaN (Inf - Inf in the
+    // triangular solve): the density is 0 all the same.
+    if (std::isnan(logpdf[j])) logpdf[j] = kNegInf;
   }
-  const double lse = logSumExp(logp);
-  if (!std::isfinite(lse)) return prior;
-  return (logp.array() - lse).exp().matrix();
+  const double best = logpdf.maxCoeff();
+  if (!std::isfinite(best)) return prior;
+  // (7), normalised by the sum after subtracting the largest term, as the E-step kernels do.
+  // exp(logp - logSumExp(logp)) is not normalised: for an observation 1e43 away the
+  // log-densities are ~-4e83, logSumExp absorbs log 2 in rounding, and two states got w = 1
+  // each. The log-densities' own maximum goes first, so that log c_j is not absorbed in them
+  // either (states equally far from o then get exactly their prior c_j).
+  const Eigen::ArrayXd logp = prior.array().log() + (logpdf.array() - best);
+  const Eigen::VectorXd e = (logp - logp.maxCoeff()).exp().matrix();
+  return e / e.sum();
 }
 
 Eigen::VectorXd paperEntropy(const Eigen::MatrixXd& responsibilities) {

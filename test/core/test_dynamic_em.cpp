@@ -79,6 +79,17 @@ TEST(DynamicEmParams, Validate) {
   EXPECT_NE(p.validate().find("paper"), std::string::npos);
   p.entropy_threshold = -5.0;
   EXPECT_EQ(p.validate(), "");
+  // Bounds EM can use (em.h usableFeatureBounds): |bound| <= 1e100, span >= 1e-100.
+  p = params2d();
+  p.feature_upper[1] = 1e100;
+  EXPECT_EQ(p.validate(), "");
+  p.feature_upper[1] = 1.01e100;
+  EXPECT_NE(p.validate().find("feature bounds"), std::string::npos);
+  p.feature_upper[1] = 0.99e-100;
+  EXPECT_NE(p.validate().find("feature bounds"), std::string::npos);
+  p = params2d();
+  p.em.resolution_fraction = 2.2250738585072014e-308;  // the floor would square to 0
+  EXPECT_NE(p.validate().find("resolution_fraction"), std::string::npos);
   p = params2d();
   p.feature_upper[1] = -1.0;
   EXPECT_NE(p.validate(), "");
@@ -321,6 +332,88 @@ TEST(DynamicEm, SetParamsRecomputesEntropiesInTheNewMode) {
   for (std::size_t j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(c.map().states[j].entropy, hc[static_cast<Eigen::Index>(j)]);
 }
 
+// A map saved in the other entropy mode (TopoMap::entropy_mode): setMap recomputes its
+// entropies from the store in the mapper's mode, as setParams does. They were kept as loaded:
+// paper entropies (< 0) reported as normalised ones until the next refit.
+TEST(DynamicEm, SetMapRecomputesEntropiesOfAMapInTheOtherMode) {
+  DynamicEmParams paper = params2d();
+  paper.entropy_mode = EntropyMode::Paper;
+  paper.entropy_threshold = -1e9;
+  DynamicEm b(paper);
+  Places pb(31);
+  pb.sd = Eigen::Vector2d(7.0, 100.0);
+  feed(&b, &pb, 1000, 3);
+  ASSERT_TRUE(b.refit().fitted);
+  const TopoMap saved = b.map();
+  ASSERT_EQ(saved.entropy_mode, "paper");
+  ASSERT_EQ(saved.numStates(), 3);
+  for (const MapState& s : saved.states) ASSERT_LT(s.entropy, 0.0);
+
+  DynamicEmParams normalized = params2d();
+  normalized.entropy_threshold = -1.0;
+  DynamicEm c(normalized);
+  Places pc(32);
+  pc.sd = pb.sd;
+  feed(&c, &pc, 1000, 3);
+  ASSERT_EQ(c.setMap(saved), "");
+  const TopoMap loaded = c.map();
+  EXPECT_EQ(loaded.entropy_mode, "normalized");
+  const Eigen::VectorXd h = normalizedEntropy(c.storeResponsibilities());
+  for (std::size_t j = 0; j < 3; ++j) {
+    EXPECT_DOUBLE_EQ(loaded.states[j].entropy, h[static_cast<Eigen::Index>(j)]) << "state " << j;
+    EXPECT_GT(loaded.states[j].entropy, 5.0) << "state " << j;  // ~log 333
+    EXPECT_EQ(loaded.states[j].id, saved.states[j].id);
+  }
+  // The same mode: the map's own entropies stay, bit for bit.
+  DynamicEm d(paper);
+  feed(&d, &pc, 1000, 3);
+  ASSERT_EQ(d.setMap(saved), "");
+  for (std::size_t j = 0; j < 3; ++j)
+    EXPECT_EQ(std::memcmp(&d.map().states[j].entropy, &saved.states[j].entropy, sizeof(double)), 0) << "state " << j;
+}
+
+// A loaded map of 3 places into a mapper whose max_states is 2: the next refit brings N down
+// to the cap, removing the state whose loss costs least (as the removal trial chooses), and
+// says so; the two places kept are still where they were. Before, the cap only stopped
+// additions, and 3 states (3 real places, so no removal passed BIC) stayed.
+TEST(DynamicEm, RefitEnforcesMaxStatesOnALoadedMap) {
+  DynamicEm full(params2d());
+  Places pl(7);
+  feed(&full, &pl, 1000, 3);
+  ASSERT_TRUE(full.refit().fitted);
+  const TopoMap saved = full.map();
+  ASSERT_EQ(saved.numStates(), 3);
+
+  DynamicEmParams p = params2d();
+  p.max_states = 2;
+  DynamicEm d(p);
+  Places same(7);
+  feed(&d, &same, 1000, 3);
+  ASSERT_EQ(d.setMap(saved), "");
+  ASSERT_EQ(d.map().numStates(), 3);
+  const FitResult r = d.refit();
+  ASSERT_TRUE(r.fitted);
+  EXPECT_EQ(r.num_states, 2);
+  EXPECT_EQ(r.max_states_removals, 1);
+  EXPECT_EQ(r.accepted_additions, 0);
+  const TopoMap m = d.map();
+  EXPECT_EQ(m.validate(), "");
+  ASSERT_EQ(m.numStates(), 2);
+  // A survivor still on its place keeps its id (the removed place's observations join the
+  // other survivor, which moves and may overlap its old self too little to keep its own).
+  int kept = 0;
+  for (const MapState& s : m.states) {
+    const int k = saved.indexOf(s.id);
+    if (k < 0) continue;
+    for (int place = 0; place < 3; ++place)
+      if ((s.mean - pl.mu[static_cast<std::size_t>(place)]).cwiseQuotient(pl.sd).norm() < 0.3 &&
+          (saved.states[static_cast<std::size_t>(k)].mean - s.mean).cwiseQuotient(pl.sd).norm() < 0.1)
+        ++kept;
+  }
+  EXPECT_GE(kept, 1);
+  EXPECT_GE(r.removed_ids.size(), 1u);
+}
+
 // The mapper's map (states and transitions, cached at the refit) follows setParams too.
 TEST(OnlineMapper, SetParamsRecomputesEntropiesInTheNewMode) {
   OnlineMapperParams normalized;
@@ -425,6 +518,29 @@ TEST(DynamicEm, BadInputCountedNeverStored) {
   EXPECT_NE(r.message.find("usable"), std::string::npos);
   EXPECT_EQ(d.map().numStates(), 0);
   EXPECT_EQ(d.responsibilities(Eigen::Vector2d(1, 1)).size(), 0);
+}
+
+// A value further than ten spans outside its bounds (em.h inUsableRange) is no reading: it
+// is stored as missing and counted, and responsibilities() takes it the same way. One within
+// that range but outside the bounds is kept (counted as before).
+TEST(DynamicEm, ValuesFarOutsideTheBoundsAreMissing) {
+  DynamicEm d(params2d());  // [0, 100] x [0, 1000]: used up to 1100 and 11000
+  d.addObservation(Eigen::Vector2d(1100.5, 10.0), 0.0);
+  d.addObservation(Eigen::Vector2d(-std::numeric_limits<double>::max(), 1e300), 0.0);  // nothing left
+  d.addObservation(Eigen::Vector2d(1099.0, 10.0), 0.0);
+  EXPECT_EQ(d.outOfRangeValues(), 3u);
+  EXPECT_EQ(d.outOfBoundsValues(), 1u);
+  EXPECT_EQ(d.observationsDropped(), 1u);
+  EXPECT_EQ(d.storeSize(), 2u);
+  Places pl(5);
+  feed(&d, &pl, 1000, 3);
+  ASSERT_TRUE(d.refit().fitted);
+  EXPECT_EQ(d.map().validate(), "");
+  const Eigen::VectorXd far = d.responsibilities(Eigen::Vector2d(1e5, 600.0));
+  const Eigen::VectorXd missing = d.responsibilities(Eigen::Vector2d(kNaN, 600.0));
+  ASSERT_EQ(far.size(), missing.size());
+  EXPECT_EQ(far, missing);
+  EXPECT_EQ(d.outOfRangeValues(), 3u);  // a query is not an observation
 }
 
 TEST(DynamicEm, DegenerateStoreGivesOneFiniteState) {

@@ -121,6 +121,37 @@ TEST(EmParams, ValidateNamesTheProblem) {
   EXPECT_NE(p.validate().find("feature_resolution"), std::string::npos);
 }
 
+// The floor's bounds (derived in em.h at kMinResolutionFraction) and the usable range.
+TEST(EmParams, ResolutionFractionAndFeatureBoundsLimits) {
+  EmParams p;
+  for (const double f : {kMinResolutionFraction, 0.2, kMaxResolutionFraction}) {
+    p.resolution_fraction = f;
+    EXPECT_EQ(p.validate(), "") << f;
+  }
+  for (const double f : {2.2250738585072014e-308, 0.99e-6, 1.01e6, std::numeric_limits<double>::infinity(), kNaN}) {
+    p.resolution_fraction = f;
+    EXPECT_NE(p.validate().find("resolution_fraction"), std::string::npos) << f;
+  }
+  p = EmParams();
+  p.feature_resolution = Eigen::Vector2d(0.5, 1e101);
+  EXPECT_NE(p.validate().find("feature_resolution"), std::string::npos);
+
+  EXPECT_TRUE(usableFeatureBounds(Eigen::Vector2d(-1e100, 0), Eigen::Vector2d(1e100, 1e-100), 2));
+  EXPECT_FALSE(usableFeatureBounds(Eigen::Vector2d(-1e100, 0), Eigen::Vector2d(1e100, 1e-100), 3));
+  EXPECT_FALSE(usableFeatureBounds(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 0.99e-100), 2));
+  EXPECT_FALSE(usableFeatureBounds(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 1.01e100), 2));
+  EXPECT_FALSE(usableFeatureBounds(Eigen::Vector2d(0, kNaN), Eigen::Vector2d(1, 1), 2));
+  EXPECT_FALSE(usableFeatureBounds(Eigen::Vector2d(0, 2), Eigen::Vector2d(1, 1), 2));
+  // Bounds [0, 10]: ten spans either side are used, beyond is not; without bounds, |v| <= 1e100.
+  EXPECT_TRUE(inUsableRange(-100.0, true, 0.0, 10.0));
+  EXPECT_TRUE(inUsableRange(110.0, true, 0.0, 10.0));
+  EXPECT_FALSE(inUsableRange(-100.000001, true, 0.0, 10.0));
+  EXPECT_FALSE(inUsableRange(110.000001, true, 0.0, 10.0));
+  EXPECT_TRUE(inUsableRange(-1e100, false, 0.0, 0.0));
+  EXPECT_FALSE(inUsableRange(1.0000001e100, false, 0.0, 0.0));
+  EXPECT_FALSE(inUsableRange(kNaN, false, 0.0, 0.0));
+}
+
 // Two states in 1-D: c = (0.3, 0.7), mu = (0, 2), sigma^2 = (1, 4); w_ij by hand from (7).
 TEST(EStep, HandComputedTwoStates1d) {
   const Mixture mix = mixture1d(0.3, 0.0, 1.0, 2.0, 4.0);
@@ -162,6 +193,27 @@ TEST(EStep, LogDomainNeverZeroOverZero) {
 }
 
 // One iteration = E-step from the initial mixture then (8), (9), (10), checked by hand on 5 points.
+// One observation 1e40 standard deviations from three states of equal mean and variance:
+// the log-densities, ~-5e79, are equal to the last bit, so (7) gives the prior c_j exactly.
+// exp(logp - logSumExp(logp)) gave (1, 1, 1): log 3 and log c_j were lost in rounding.
+TEST(EStep, ObservationFarFromEveryStateGetsThePrior) {
+  Mixture mix;
+  mix.weights = Eigen::Vector3d(0.2, 0.3, 0.5);
+  for (int j = 0; j < 3; ++j) {
+    mix.means.push_back(Eigen::VectorXd::Constant(1, 1.0));
+    mix.covariances.push_back(Eigen::MatrixXd::Constant(1, 1, 2.0));
+  }
+  const Eigen::VectorXd w = ExpectationMaximization::responsibilities(mix, Eigen::VectorXd::Constant(1, 1e40));
+  ASSERT_EQ(w.size(), 3);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-15);
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(w[j], mix.weights[j], 1e-15) << j;
+  // Different means: 1e40 - 1 and 1e40 + 1 are the same double as 1e40, so still the prior;
+  // and a finite value beyond kMaxFeatureMagnitude is not used at all (nothing observed).
+  mix.means[2][0] = -1.0;
+  EXPECT_NEAR(ExpectationMaximization::responsibilities(mix, Eigen::VectorXd::Constant(1, 1e40))[2], 0.5, 1e-15);
+  EXPECT_NEAR(ExpectationMaximization::responsibilities(mix, Eigen::VectorXd::Constant(1, 1e300))[2], 0.5, 1e-15);
+}
+
 TEST(MStep, EquationsOnTinyData) {
   Eigen::MatrixXd x(5, 2);
   x << 0.0, 0.0, 1.0, 0.5, 0.2, 1.0, 4.0, 4.0, 5.0, 3.5;
@@ -234,6 +286,68 @@ TEST(Em, CompleteDataEqualsPlainEm) {
   EXPECT_NEAR(fast.report.log_likelihood, general.report.log_likelihood, 1e-8);
 }
 
+// The block kernels (fixed M up to 8, a generic loop above: M = 9) against the general
+// missing-pattern code on complete rows, at t around the 256-row block edge, alone and followed
+// by incomplete rows (these then start inside a block and straddle the next edge). Three
+// overlapping places, so that responsibilities are far from 0 and 1 and every state moves.
+TEST(Em, FastAndGeneralPathsAgreeAroundTheBlockEdge) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g;
+  for (const int m : {3, 5, 9})
+    for (const int t : {255, 256, 257, 513})
+      for (const int incomplete : {0, 70}) {
+        SCOPED_TRACE("M " + std::to_string(m) + " t " + std::to_string(t) + " incomplete " + std::to_string(incomplete));
+        Eigen::MatrixXd x(t + incomplete, m);
+        for (Eigen::Index i = 0; i < x.rows(); ++i)
+          for (int k = 0; k < m; ++k) x(i, k) = g(rng) + 1.5 * static_cast<double>((i + k) % 3);
+        // Rows t.. lose one feature or two (M - 1 at most), several patterns.
+        for (int r = 0; r < incomplete; ++r) {
+          x(t + r, r % m) = kNaN;
+          if (r % 3 == 0) x(t + r, (r / 3 + 1) % m) = kNaN;
+        }
+        Mixture init;
+        init.weights = Eigen::Vector3d(0.2, 0.3, 0.5);
+        for (int j = 0; j < 3; ++j) {
+          init.means.push_back(Eigen::VectorXd::Constant(m, 0.4 + 1.2 * j));
+          init.covariances.push_back(2.0 * Eigen::MatrixXd::Identity(m, m));
+        }
+        EmParams p;
+        p.max_iterations = 12;
+        p.delta_threshold = 0.0;  // every run does 12 iterations
+        const EmData data(x);
+        ASSERT_EQ(data.incompleteRows(), static_cast<std::size_t>(incomplete));
+        const EmResult fast = ExpectationMaximization(p).fit(data, init);
+        p.use_complete_fast_path = false;
+        const EmResult general = ExpectationMaximization(p).fit(data, init);
+        expectFiniteSpd(fast);
+        expectFiniteSpd(general);
+        ASSERT_EQ(fast.report.iterations, 12);
+        ASSERT_EQ(general.report.iterations, 12);
+        // Both move far from the start (the comparison is not of two unmoved mixtures) ...
+        EXPECT_GT((fast.mixture.means[0] - init.means[0]).norm(), 0.1);
+        // ... and differ only in summation order and exp implementation.
+        EXPECT_LT((fast.responsibilities - general.responsibilities).cwiseAbs().maxCoeff(), 1e-10);
+        for (std::size_t j = 0; j < 3; ++j) {
+          EXPECT_LT((fast.mixture.means[j] - general.mixture.means[j]).cwiseAbs().maxCoeff(), 1e-10) << j;
+          EXPECT_LT((fast.mixture.covariances[j] - general.mixture.covariances[j]).cwiseAbs().maxCoeff(), 1e-10) << j;
+          EXPECT_NEAR(fast.mixture.weights[static_cast<Eigen::Index>(j)], general.mixture.weights[static_cast<Eigen::Index>(j)], 1e-12) << j;
+        }
+        EXPECT_NEAR(fast.report.log_likelihood, general.report.log_likelihood, 1e-11 * std::abs(general.report.log_likelihood));
+        // delta is summed in float (the ring): the same to float rounding.
+        EXPECT_NEAR(fast.report.delta, general.report.delta, 1e-5 * general.report.delta);
+        EXPECT_GT(general.report.delta, 0.0);
+        // The two share the per-block kernels: textbook EM, written apart, checks those.
+        if (incomplete == 0) {
+          Mixture ref = init;
+          for (int k = 0; k < 12; ++k) ref = plainEmStep(x, ref);
+          for (std::size_t j = 0; j < 3; ++j) {
+            EXPECT_LT((fast.mixture.means[j] - ref.means[j]).cwiseAbs().maxCoeff(), 1e-10) << j;
+            EXPECT_LT((fast.mixture.covariances[j] - ref.covariances[j]).cwiseAbs().maxCoeff(), 1e-10) << j;
+          }
+        }
+      }
+}
+
 TEST(Em, ThirtyPercentMissingStillRecovers) {
   const ThreePlaces tp;
   Eigen::MatrixXd x = tp.sample(4000, 21);
@@ -291,6 +405,54 @@ TEST(Em, InfIsMissingAndCounted) {
   EXPECT_EQ(r.report.non_finite_values, 2u);
   EXPECT_EQ(r.report.missing_values, 3u);
   EXPECT_EQ(r.report.incomplete_observations, 3u);
+}
+
+// Finite values EM cannot use (em.h "Usable values") are missing, counted apart from +-Inf.
+// Here -1.8e308 and 2.5e299 made the squared deviations, so the standard deviations, +Inf (two
+// -1.8e308 make the centre -Inf: test_fuzz_regressions). Values at the limit, +-1e100, are used
+// and stay finite throughout.
+TEST(EmData, ValuesBeyondTheUsableRangeAreMissingAndCounted) {
+  const ThreePlaces tp;
+  Eigen::MatrixXd x = tp.sample(500, 8);
+  x(0, 0) = -std::numeric_limits<double>::max();
+  x(0, 1) = -std::numeric_limits<double>::max();  // nothing left: dropped
+  x(1, 1) = 2.5e299;
+  x(2, 0) = 1.0000001e100;
+  x(3, 0) = std::numeric_limits<double>::infinity();
+  EmData data(x);
+  EXPECT_EQ(data.outOfRangeValues(), 4u);
+  EXPECT_EQ(data.nonFiniteValues(), 1u);
+  EXPECT_EQ(data.droppedRows(), 1u);
+  EXPECT_EQ(data.incompleteRows(), 3u);
+  EXPECT_TRUE(data.center().allFinite() && data.scale().allFinite());
+  EmResult r = ExpectationMaximization().fit(data, tp.start());
+  expectFiniteSpd(r);
+  EXPECT_EQ(r.report.out_of_range_values, 4u);
+  // The other 496 rows are unchanged: the places are still found (as RecoversThreeGaussians).
+  for (std::size_t j = 0; j < 3; ++j) EXPECT_LT((r.mixture.means[j] - tp.mu[j]).norm(), 0.3) << j;
+
+  // With bounds [-10, 10]^2: 210 is just inside ten spans above, 210.001 is not.
+  x = tp.sample(500, 8);
+  x(0, 0) = 210.0;
+  x(1, 1) = 210.001;
+  data = EmData(x, Eigen::Vector2d(-10, -10), Eigen::Vector2d(10, 10));
+  EXPECT_EQ(data.outOfRangeValues(), 1u);
+  EXPECT_EQ(data.incompleteRows(), 1u);
+
+  // Two places at -1e100 and +1e100, the largest magnitude used: all finite, in feature units.
+  Eigen::MatrixXd far(200, 1);
+  for (Eigen::Index i = 0; i < far.rows(); ++i) far(i, 0) = (i % 2 ? 1e100 : -1e100) * (1.0 - 1e-3 * static_cast<double>(i % 7));
+  const EmData fd(far);
+  EXPECT_EQ(fd.outOfRangeValues(), 0u);
+  Mixture two;
+  two.weights = Eigen::Vector2d(0.5, 0.5);
+  two.means = {Eigen::VectorXd::Constant(1, -0.9e100), Eigen::VectorXd::Constant(1, 0.9e100)};
+  two.covariances = {Eigen::MatrixXd::Constant(1, 1, 1e198), Eigen::MatrixXd::Constant(1, 1, 1e198)};
+  r = ExpectationMaximization().fit(fd, two);
+  expectFiniteSpd(r);
+  EXPECT_NEAR(r.mixture.means[0][0], -0.997e100, 1e-3 * 1e100);
+  EXPECT_NEAR(r.mixture.means[1][0], 0.997e100, 1e-3 * 1e100);
+  EXPECT_TRUE(std::isfinite(r.report.log_likelihood));
 }
 
 TEST(StoppingRule, DeltaOverLastLIterations) {
@@ -391,6 +553,35 @@ TEST(Degenerate, StateThatLosesAllObservations) {
   EXPECT_GT(r.report.empty_state_updates, 0u);
   EXPECT_LT(r.mixture.weights[2], 1e-12);
   EXPECT_LT(r.responsibilities.col(2).maxCoeff(), 1e-12);
+}
+
+// A state of variance 2.3e4 along (0.88, 0.47) and 7e-20 across it (factorisable as given),
+// the floor at 1e-12 (resolution_fraction 1e-6, data of unit scale): raising 7e-20 to 1e-12
+// and rebuilding the matrix lost the 1e-12 in rounding (16 orders below 2.3e4), and the E-step
+// used the Cholesky factor of the result, which had failed: the state took 6e-6 of the
+// weight and moved to (-0.46, -0.46). Floored to 2.3e4 x 1e-12 across instead, it is a line
+// none of the four observations is near (the nearest 0.4 away, 2600 standard deviations).
+TEST(Degenerate, FlooredCovarianceStaysFactorisable) {
+  Eigen::MatrixXd x(4, 2);
+  x << 1, 1, 1, -1, -1, 1, -1, -1;  // centre 0, scale 1: standardised = feature units
+  Mixture mix;
+  mix.weights = Eigen::Vector2d(0.5, 0.5);
+  mix.means = {Eigen::Vector2d(0, 0), Eigen::Vector2d(0.5, 0.5)};
+  Eigen::Matrix2d r;
+  r << 18001.697013102064, 9702.2335494896615, 9702.2335494896615, 5229.13677417914;
+  mix.covariances = {r, Eigen::Matrix2d::Identity()};
+  EmParams p;
+  p.resolution_fraction = 1e-6;
+  p.max_iterations = 1;
+  const EmData data(x);
+  ASSERT_EQ(data.scale(), Eigen::Vector2d(1, 1));
+  const EmResult res = ExpectationMaximization(p).fit(data, mix);
+  expectFiniteSpd(res);
+  EXPECT_LT(res.mixture.weights[0], 1e-300);
+  EXPECT_EQ(res.mixture.means[0], Eigen::Vector2d(0, 0));  // kept: no mass
+  EXPECT_GE(res.report.empty_state_updates, 1u);
+  EXPECT_LT(res.mixture.means[1].norm(), 1e-15);  // the other state takes all four
+  EXPECT_LT((res.mixture.covariances[1] - Eigen::Matrix2d::Identity()).norm(), 1e-12);
 }
 
 TEST(Degenerate, InvalidInitialMixtureIsRepaired) {

@@ -8,9 +8,12 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
 #include "topo_em/core/carmen.h"
+#include "topo_em/core/dynamic_em.h"
+#include "topo_em/core/em.h"
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/topo_map.h"
 #include "topo_em/io/carmen_file.h"
@@ -209,6 +212,216 @@ TEST(FuzzRegressions, CarmenNulByteStaysInItsLine) {
   EXPECT_EQ(log.errors[0].first, 1u);
   ASSERT_EQ(log.params.size(), 1u);
   EXPECT_EQ(log.params.at("b"), "2");
+}
+
+// --- fuzz_dynamic_em ---------------------------------------------------------------------------
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMax = std::numeric_limits<double>::max();
+
+// What fuzz_dynamic_em asserts of every map: valid, finite, SPD in feature units.
+void expectUsableMap(const core::DynamicEm& em) {
+  const core::TopoMap map = em.map();
+  EXPECT_EQ(map.validate(), "");
+  for (const core::MapState& s : map.states) {
+    EXPECT_TRUE(s.mean.allFinite()) << "state " << s.id;
+    EXPECT_TRUE(s.covariance.allFinite()) << "state " << s.id;
+    EXPECT_EQ(Eigen::LLT<Eigen::MatrixXd>(s.covariance).info(), Eigen::Success) << "state " << s.id;
+    EXPECT_TRUE(std::isfinite(s.entropy) && std::isfinite(s.observation_count)) << "state " << s.id;
+  }
+}
+
+core::DynamicEmParams fuzzParams(double lower, double upper0, double upper1) {
+  core::DynamicEmParams p;
+  p.feature_lower = Eigen::Vector2d(lower, lower);
+  p.feature_upper = Eigen::Vector2d(upper0, upper1);
+  p.em.max_iterations = 30;
+  p.em.delta_threshold = 0.0010002288853284504;
+  p.em.resolution_fraction = 0.0010004559395742731;
+  return p;
+}
+
+// responsibilities_sum_to_2: the map's two states share mean and variance along feature 1, and
+// the observation (Inf, -4.46e43) has only feature 1 (Inf is missing). Both log-densities were
+// ~-4e83, logSumExp absorbed log 2 in rounding and exp(logp - lse) gave (1, 1). Both states are
+// equally far from it, so the posterior is the prior.
+TEST(FuzzRegressions, ResponsibilitiesOfAFarObservationSumToOne) {
+  core::Mixture mix;
+  mix.weights = Eigen::Vector2d(0.46925803724001774, 0.53074196275998231);
+  mix.means = {Eigen::Vector2d(12.785325992736645, 0.0), Eigen::Vector2d(77.239415334120224, 0.0)};
+  const Eigen::Matrix2d r = Eigen::Vector2d(869.34117781544444, 2499.6635361556127).asDiagonal();
+  mix.covariances = {r, r};
+  const Eigen::VectorXd w = core::ExpectationMaximization::responsibilities(mix, Eigen::Vector2d(kInf, -4.4601490578792419e+43));
+  ASSERT_EQ(w.size(), 2);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-15);
+  EXPECT_NEAR(w[0], mix.weights[0], 1e-15);
+  EXPECT_NEAR(w[1], mix.weights[1], 1e-15);
+}
+
+// zero_covariance (37 bytes): M = 1, bounds [-0, 1e300], resolution_fraction 2.2e-308, both
+// accepted by validate(); one stored observation (-1e9), so its state's covariance is the floor,
+// in standardised units (2.2e-308)^2, which underflowed to 0: the covariance was exactly 0 in
+// feature units too, and map().validate() failed.
+// Such a floor is refused now (em.h kMinResolutionFraction derives the bound), and so are
+// bounds beyond 1e100. At the limits that remain, the floor is a normal double in feature units.
+TEST(FuzzRegressions, CovarianceFloorCannotUnderflow) {
+  core::DynamicEmParams p;
+  p.feature_lower = Eigen::VectorXd::Constant(1, -0.0);
+  p.feature_upper = Eigen::VectorXd::Constant(1, 1e300);
+  p.em.max_iterations = 1;
+  p.em.stability_window = 4;
+  p.em.delta_threshold = 1e-9;
+  p.em.resolution_fraction = 2.2250738585072014e-308;
+  p.em.min_state_mass = 1e-300;
+  p.em.use_complete_fast_path = false;
+  p.max_states = 2;
+  p.entropy_threshold = 1e9;
+  p.new_state_init = core::NewStateInit::Uniform;
+  p.penalty_factor = 3.1415926535897931;
+  p.oscillation_interval = 2;
+  p.oscillation_threshold = 0;
+  p.max_outer_steps = 1;
+  p.id_match_min_overlap = 1e-300;
+  p.store_capacity = 2;
+  p.min_observations = 1;
+  p.seed = 114581206242164736u;
+  EXPECT_NE(p.validate().find("resolution_fraction"), std::string::npos) << p.validate();
+  EXPECT_NE(p.validate().find("feature bounds"), std::string::npos) << p.validate();
+  // EM on its own, given that floor: refused too, the initial mixture comes back as it was.
+  {
+    const core::EmData data(Eigen::MatrixXd::Constant(1, 1, -1e9), p.feature_lower, p.feature_upper);
+    const core::Mixture init =
+        core::ExpectationMaximization::paperInitialisation(1, p.feature_lower, p.feature_upper, data, p.seed);
+    const core::EmResult r = core::ExpectationMaximization(p.em).fit(data, init);
+    EXPECT_EQ(r.mixture.validate(), "");
+    EXPECT_EQ(r.report.iterations, 0);
+  }
+  // The smallest fraction, with the widest and the narrowest bounds allowed: one observation
+  // (constant data: scale = half the span), so the covariance is exactly the floor^2.
+  p.em.resolution_fraction = core::kMinResolutionFraction;
+  for (const double span : {2.0 * core::kMaxFeatureMagnitude, core::kMinFeatureSpan}) {
+    const double lo = span > 1.0 ? -core::kMaxFeatureMagnitude : 0.0;
+    p.feature_lower[0] = lo;
+    p.feature_upper[0] = lo + span;
+    ASSERT_EQ(p.validate(), "");
+    core::DynamicEm em(p);
+    em.addObservation(Eigen::VectorXd::Constant(1, lo + 0.25 * span), 0.0);
+    ASSERT_TRUE(em.refit().fitted);
+    expectUsableMap(em);
+    const double floor = core::kMinResolutionFraction * 0.5 * span;
+    ASSERT_EQ(em.map().numStates(), 1);
+    EXPECT_NEAR(em.map().states[0].covariance(0, 0), floor * floor, 1e-9 * floor * floor) << "span " << span;
+  }
+}
+
+// nan_mean_from_dbl_max_rows: two rows of (-1.8e308, -1.8e308) (finite, so stored) among a few
+// ordinary ones: EmData's sum of feature values overflowed to -Inf, the centre was -Inf and the
+// state mean NaN. Values that far outside the bounds are treated as missing now (counted).
+TEST(FuzzRegressions, DblMaxRowsDoNotMakeNanMeans) {
+  core::DynamicEmParams p = fuzzParams(0.0015259021896696368, 99.994796398870847, 99.994796398870847);
+  p.em.min_state_mass = 0.0025940337224383916;
+  p.max_states = 2;
+  p.entropy_mode = core::EntropyMode::Paper;
+  p.entropy_threshold = -0.15259021896696423;
+  p.new_state_init = core::NewStateInit::Uniform;
+  p.penalty_factor = 6.2920874341954676;
+  p.oscillation_interval = 1;
+  p.oscillation_threshold = 0;
+  p.max_outer_steps = 1;
+  p.id_match_min_overlap = 0.0030518043793392844;
+  p.store_capacity = 160;
+  p.min_observations = 1;
+  p.seed = 9305563435974197705u;
+  ASSERT_EQ(p.validate(), "");
+  core::DynamicEm em(p);
+  const std::vector<Eigen::Vector2d> rows = {
+      {kNaN, kInf}, {kInf, -4.8682296316415328e+33}, {1e-300, -999.54222934309905}, {-kMax, -kMax},
+      {-kMax, -kMax}, {320.33264667734807, 562.52384222171349}, {3.1415926535897931, 1000.0}};
+  for (std::size_t i = 0; i < rows.size(); ++i) em.addObservation(rows[i], 0.1 * static_cast<double>(i));
+  ASSERT_TRUE(em.refit().fitted);
+  expectUsableMap(em);
+  EXPECT_EQ(em.storeSize(), 3u);          // the other rows have nothing usable left
+  EXPECT_EQ(em.outOfRangeValues(), 5u);   // -4.9e33 and the four -1.8e308
+  EXPECT_EQ(em.nonFiniteValues(), 2u);
+}
+
+// nan_mean_from_dbl_max_rows_2: in the second refit (after setMap() of the first map, as the
+// fuzzer did) feature 1 held -1.8e308 and -1e300 besides 2.5e299 and 9.3e284: the sum of its
+// values overflowed to -Inf, the centre was -Inf and the state mean NaN. (Without the -1e300
+// the sum stays finite, the squared deviations overflow instead, the scale falls back to the
+// half width and the state sits at -1e307: finite, and as wrong.) All four are unusable now.
+TEST(FuzzRegressions, HugeValuesInOneFeatureDoNotMakeNanMeans) {
+  core::DynamicEmParams p = fuzzParams(0.0015259021896696368, 99.994796398870847, 99.994796398870847);
+  p.em.min_state_mass = 0.0;
+  p.initial_states = 1;
+  p.max_states = 5;
+  p.penalty_factor = 1.0000000000000001e-09;
+  p.oscillation_interval = 1;
+  p.oscillation_threshold = 2;
+  p.max_outer_steps = 1;
+  p.id_match_min_overlap = 0.00051880674448767834;
+  p.store_capacity = 209;
+  p.min_observations = 6;
+  p.seed = 3105514491892727967u;
+  ASSERT_EQ(p.validate(), "");
+  core::DynamicEm em(p);
+  const std::vector<Eigen::Vector2d> first = {
+      {382.83360036621639, 562.52384222171349}, {0.0, 562.52384222171349}, {-998.99290455481798, 453.17769130998704},
+      {867.2159914549477, 562.52384222171349}, {-996.91767757686728, 109.3919279774168}, {-999.48119325551227, kNaN}};
+  for (const Eigen::Vector2d& r : first) em.addObservation(r, 0.0);
+  ASSERT_TRUE(em.refit().fitted);
+  expectUsableMap(em);
+  ASSERT_EQ(em.setMap(em.map()), "");
+  const std::vector<Eigen::Vector2d> second = {
+      {593.77431906614788, 570.33646143282203}, {-812.49713893339435, -kMax}, {kInf, 9.2948219139624515e+284},
+      {kNaN, -997.0702677958343}, {-812.49713893339435, 2.5114111240133818e+299}, {kInf, -993.25551232166015},
+      {kNaN, -994.99504081788359}, {-812.49713893339435, -999.51171129930572}, {-812.49713893339435, -6.1569358309609523e-289},
+      {kInf, -993.43862058442051}, {-585.93118181124589, 1e-9}, {kNaN, -1e300}};
+  for (const Eigen::Vector2d& r : second) em.addObservation(r, 1.0);
+  ASSERT_TRUE(em.refit().fitted);
+  expectUsableMap(em);
+  EXPECT_EQ(em.outOfRangeValues(), 4u);  // -1.8e308, 9.3e284, 2.5e299, -1e300
+  // Every value used lies in [-1000, 1000]: so do the state means.
+  for (const core::MapState& s : em.map().states) EXPECT_LE(s.mean.cwiseAbs().maxCoeff(), 1000.0) << "state " << s.id;
+}
+
+// max_states_not_enforced_after_setParams: a map of 2 states, then setParams() lowering
+// max_states from 5 to 1: the next refit() kept 2 states (the cap only stopped additions).
+TEST(FuzzRegressions, LoweredMaxStatesIsEnforcedByTheNextRefit) {
+  core::DynamicEmParams p = fuzzParams(0.0015259021896696368, 115.62001919584957, 99.994796398870847);
+  p.max_states = 5;
+  p.entropy_threshold = 2.0;  // states of >= e^2 = 7.4 observations (the two places have 10 and 9)
+  p.max_outer_steps = 8;
+  ASSERT_EQ(p.validate(), "");
+  core::DynamicEm em(p);
+  const std::vector<Eigen::Vector2d> rows = {
+      {20.848335668562079, 21.313888498437446}, {21.460084816226029, 16.631654637471073},
+      {25.507040716156766, 16.608125824099382}, {88.55333950276534, 57.962295094523668},
+      {21.413027189482648, 20.890369857747022}, {90.29447169227042, 56.221162905018588},
+      {23.154159378987732, 19.149237668241938}, {92.035603881775501, 60.503406938666224},
+      {24.895291568492816, 17.408105478736854}, {87.753359848127872, 58.762274749161143},
+      {20.613047534845176, 21.690349512384493}, {89.494492037632952, 57.044671373027747},
+      {20.542461094730108, 19.949217322879409}, {91.235624227138032, 61.303386593303699},
+      {24.095311913855344, 18.208085133374325}, {92.976756416643113, 59.562254403798612},
+      {19.813067880207704, 22.490329167021962}, {88.694512382995484, 57.821122214293524},
+      {19.671894999977564, 16.702241077586145}};
+  for (std::size_t i = 0; i < rows.size(); ++i) em.addObservation(rows[i], 0.1 * static_cast<double>(i));
+  ASSERT_TRUE(em.refit().fitted);
+  ASSERT_EQ(em.map().numStates(), 2);
+  p.max_states = 1;
+  ASSERT_EQ(em.setParams(p), "");
+  const core::FitResult fit = em.refit();
+  ASSERT_TRUE(fit.fitted);
+  EXPECT_EQ(fit.num_states, 1);
+  EXPECT_EQ(em.map().numStates(), 1);
+  EXPECT_EQ(fit.max_states_removals, 1);
+  expectUsableMap(em);
+  // The one state left covers both places: its mean is the mean of all 19 rows.
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& r : rows) mean += r;
+  mean /= static_cast<double>(rows.size());
+  EXPECT_LT((em.map().states[0].mean - mean).norm(), 1e-9);
 }
 
 }  // namespace

@@ -75,7 +75,8 @@ std::string toString(EntropyMode mode);  ///< "normalized" / "paper" (TopoMap::e
 std::string toString(NewStateInit init);  ///< "combination" / "uniform" / "poorly_represented"
 
 struct DynamicEmParams {
-  /// Physical limits of each feature [feature units], size M (this sets M), lower < upper.
+  /// Physical limits of each feature [feature units], size M (this sets M), lower < upper,
+  /// usable as em.h says (|bound| <= kMaxFeatureMagnitude, upper - lower >= kMinFeatureSpan).
   Eigen::VectorXd feature_lower;
   Eigen::VectorXd feature_upper;
   /// EM of each stabilisation: max_iterations, L, Delta_delta, resolution floor (em.h).
@@ -116,6 +117,10 @@ struct FitResult {
   int accepted_additions = 0, rejected_additions = 0;
   int accepted_removals = 0, rejected_removals = 0;  ///< BIC-checked removal trials
   int entropy_removals = 0;     ///< states removed because H_j <= H_min
+  /// States removed before the first stabilisation because the warm start had more than
+  /// max_states (lowered by setParams, or a loaded map of more states): the cheapest one by
+  /// one, as the removal trial chooses, without a BIC check (the cap is hard).
+  int max_states_removals = 0;
   /// New-state inits that fell back: Combination with N < 2 -> PoorlyRepresented;
   /// PoorlyRepresented with every observation fully represented -> Uniform.
   int init_fallbacks = 0;
@@ -139,8 +144,11 @@ class DynamicEm {
   bool setFeatureNames(const std::vector<std::string>& names, const std::vector<std::string>& units);
 
   /// Append an observation (size M, NaN = missing, +-Inf counted and treated as missing) taken
-  /// at `stamp` [s]. O(M). A row with nothing observed or of the wrong size is dropped and
-  /// counted. When the store is full the oldest observation is evicted.
+  /// at `stamp` [s]. O(M). A finite value outside the bounds is kept and counted
+  /// (outOfBoundsValues), one outside the range EM uses (em.h inUsableRange: more than
+  /// kOutOfRangeSpans spans outside) is counted and treated as missing (outOfRangeValues). A row
+  /// with nothing observed or of the wrong size is dropped and counted. When the store is
+  /// full the oldest observation is evicted.
   void addObservation(const Eigen::VectorXd& observation, double stamp);
 
   /// Re-estimate the map from the store, warm-started from the current states.
@@ -149,7 +157,9 @@ class DynamicEm {
   /// Replaces the current states by a map's (a saved map loaded by the mapper): its ids are
   /// kept and new ids continue after the largest, its states are the warm start of the next
   /// refit(). "" or why it was refused (dimension differs from M, map.validate() fails); on
-  /// refusal nothing changes. The store is kept.
+  /// refusal nothing changes. The store is kept. A map whose entropy_mode is not params()'s
+  /// gets its entropies recomputed as setParams does (kept as loaded when the store is empty);
+  /// one of more than max_states states is cut down at the next refit().
   std::string setMap(const TopoMap& map);
 
   /// Changes the parameters at run time (thresholds tuned while watching the map), keeping the
@@ -157,7 +167,7 @@ class DynamicEm {
   /// the feature bounds, the store capacity or the seed would change. A new entropy_mode
   /// applies at once: the states' entropies are recomputed in it from the responsibilities of
   /// the last refit (those of observation_count); after setMap, from the store's (kept as
-  /// loaded when the store is empty).
+  /// loaded when the store is empty). A lower max_states applies at the next refit().
   std::string setParams(const DynamicEmParams& params);
 
   /// The current map: states with stable ids, weights, means, covariances, observation_count
@@ -169,7 +179,8 @@ class DynamicEm {
   Eigen::MatrixXd storeResponsibilities() const;
   /// Stamps of the store rows, oldest first [s].
   Eigen::VectorXd storeStamps() const;
-  /// Responsibilities of one observation for the current states (size N; empty before a fit).
+  /// Responsibilities of one observation for the current states (size N; empty before a fit),
+  /// its values taken as addObservation would store them.
   Eigen::VectorXd responsibilities(const Eigen::VectorXd& observation) const;
 
   const Mixture& mixture() const { return mixture_; }
@@ -181,10 +192,15 @@ class DynamicEm {
   std::size_t observationsEvicted() const { return evicted_; }
   std::size_t nonFiniteValues() const { return non_finite_; }   ///< +-Inf entries made missing
   std::size_t outOfBoundsValues() const { return out_of_bounds_; }  ///< kept, but counted
+  std::size_t outOfRangeValues() const { return out_of_range_; }    ///< made missing (see addObservation)
   std::size_t covarianceFloors() const { return covariance_floors_; }  ///< over all refits
 
  private:
   Eigen::MatrixXd storeMatrix() const;
+  /// observation (size M) with every value EM would not use made NaN, each counted in its
+  /// counter; finite values kept outside the bounds are counted in out_of_bounds.
+  Eigen::VectorXd usableValues(const Eigen::VectorXd& observation, std::size_t* non_finite, std::size_t* out_of_range,
+                               std::size_t* out_of_bounds) const;
   /// entropy_ of the current states in params_.entropy_mode (see setParams).
   void refreshEntropy();
 
@@ -206,7 +222,7 @@ class DynamicEm {
   std::uint64_t store_resp_version_ = 0;
   FitResult last_fit_;
   double newest_stamp_used_ = 0.0;
-  std::size_t received_ = 0, dropped_ = 0, evicted_ = 0, non_finite_ = 0, out_of_bounds_ = 0;
+  std::size_t received_ = 0, dropped_ = 0, evicted_ = 0, non_finite_ = 0, out_of_bounds_ = 0, out_of_range_ = 0;
   std::size_t covariance_floors_ = 0;
 };
 

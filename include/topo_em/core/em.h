@@ -10,6 +10,14 @@
 // "Supervised learning from incomplete data via an EM approach"). With nothing missing this is
 // plain EM.
 //
+// Usable values: EM uses an observed value when it is finite, |v| <= kMaxFeatureMagnitude and,
+// when the sensor bounds are given (and usable, see usableFeatureBounds), no further than
+// kOutOfRangeSpans spans (upper - lower) outside them; any other value is treated as missing
+// and counted (EmReport::non_finite_values for +-Inf, out_of_range_values for the rest). A
+// finite reading of 1e308 is no more a measurement than +Inf is, and kept it would break the
+// arithmetic (its square overflows) or, only just representable, set the store's scale alone
+// and squeeze every real place into one state.
+//
 // Numerics: EM runs on internally standardised data (per feature: minus the mean, divided by
 // the standard deviation of the observed values; a constant or absent feature falls back to
 // half the width of its sensor bounds), so features in m^2 and m^4 are equally well
@@ -17,7 +25,8 @@
 // domain (log-sum-exp), so responsibilities are never 0/0. After each M-step a covariance R is
 // floored so that R >= D^2 (Loewner order) with D = diag(resolution), the smallest spread a
 // state may have along each feature, in feature units: when R - D^2 is not positive definite,
-// the eigenvalues of D^-1 R D^-1 below 1 are raised to 1. A state whose responsibilities sum to
+// the eigenvalues of D^-1 R D^-1 below 1 are raised to 1 (and to 1e-12 of the largest, so that
+// the matrix rebuilt from them stays factorisable in double). A state whose responsibilities sum to
 // (almost) nothing keeps its previous mean and covariance. Every such intervention is counted
 // in EmReport. A term exp(log w_ij - max_j log w_ij) below e^-70 is set to 0: it cannot change
 // any sum, and it keeps the arithmetic out of the (slow) subnormal range.
@@ -30,6 +39,7 @@
 // CPUs.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -38,6 +48,60 @@
 
 namespace topo_em {
 namespace core {
+
+/// Largest magnitude of a value EM uses [feature units]. Why 1e100: the mixture is returned in
+/// feature units, where a covariance or second moment is a square of a difference of two such
+/// values, <= 4e200, and the sums forming them add up to 1e100 of those: all below the double
+/// range (1.8e308). Standardisation itself then cannot overflow either (sums of values and of
+/// squared deviations, EmData). A Mahalanobis distance in feature units may still overflow to
+/// +Inf (a density of 0), which every caller treats as such.
+constexpr double kMaxFeatureMagnitude = 1e100;
+/// With sensor bounds, a value further than this many spans (upper - lower) below lower or
+/// above upper is treated as missing [1]. The bounds are the sensor's physical limits, so a
+/// reading even one span outside is corrupt; 10 keeps anything a calibration error or a
+/// rounding could give, and limits how far one corrupt reading can stretch the store's scale.
+constexpr double kOutOfRangeSpans = 10.0;
+/// Narrowest usable sensor range upper - lower [feature units] (see kMinResolutionFraction).
+constexpr double kMinFeatureSpan = 1e-100;
+/// Range of EmParams::resolution_fraction [1].
+///
+/// Lower bound, derived. EM works in standardised units, where the floor of feature k is the
+/// standard deviation f_k = max(f, r_k / s_k) >= f (s_k the feature's internal scale, f
+/// resolution_fraction, r_k feature_resolution), and returns covariances in feature units,
+/// where it is sigma_k = s_k f_k. The floor diag(f_k^2) (diag(sigma_k^2)) is positive definite
+/// only if each square is a positive normal double: f_k, sigma_k >= sqrt(DBL_MIN) = 1.5e-154
+/// (below, the square is subnormal, then 0: the fuzzer's f = 2.2e-308 squared to exactly 0,
+/// and so did the covariance of a state of one observation). The first needs f >= 1.5e-154.
+/// For the second, EmData takes s_k >= 1e-12 h_k (a spread below 1e-12 of the half width h_k =
+/// (upper - lower) / 2 counts as constant and gets h_k itself), and usable bounds have h_k >=
+/// kMinFeatureSpan / 2 (without bounds h_k = 1): sigma_k >= f 5e-113 for any bounds that
+/// validate() allows, and f >= 3e-42 would do. The bound is set far higher by the other
+/// condition for a usable floor, that it be resolvable in double next to the state's own spread:
+/// the floored covariance is rebuilt as V diag(lambda) V^T, with an error ~M eps lambda_max
+/// (~2e-15 for M = 10, lambda_max ~1, a state as wide as the data in standardised units); a
+/// floor variance f^2 below that is lost in rounding and the Cholesky factorisation fails (for
+/// the rare state much wider than the data the floor is raised to 1e-12 lambda_max besides).
+/// f >= 1e-6 gives f^2 = 1e-12, ~450 times that error, and sigma_k >= 5e-119, sigma_k^2 >=
+/// 2.5e-237, nowhere near underflow. Upper bound: a state 1e6 times wider than the data is
+/// no longer a place; it keeps sigma_k^2 <= (1e6 x 2 kMaxFeatureMagnitude)^2 = 4e212 and the
+/// floor in standardised units f^2 <= 1e12.
+constexpr double kMinResolutionFraction = 1e-6;
+constexpr double kMaxResolutionFraction = 1e6;
+
+/// Whether lower/upper are usable sensor bounds for M = m features: sizes m, finite, |bound| <=
+/// kMaxFeatureMagnitude, upper - lower >= kMinFeatureSpan. EmData and paperInitialisation
+/// ignore bounds that are not (as if none were given); DynamicEmParams::validate() refuses them.
+bool usableFeatureBounds(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, Eigen::Index m);
+
+/// Whether EM uses the finite value v of a feature (see "Usable values" above): |v| <=
+/// kMaxFeatureMagnitude and, when bounded (the feature's bounds are usable), lower -
+/// kOutOfRangeSpans (upper - lower) <= v <= upper + kOutOfRangeSpans (upper - lower).
+inline bool inUsableRange(double v, bool bounded, double lower, double upper) {
+  if (!(std::abs(v) <= kMaxFeatureMagnitude)) return false;
+  if (!bounded) return true;
+  const double margin = kOutOfRangeSpans * (upper - lower);
+  return v >= lower - margin && v <= upper + margin;
+}
 
 /// Parameters of the fixed-N EM (defaults are the ones the mapper uses).
 struct EmParams {
@@ -51,10 +115,13 @@ struct EmParams {
   /// observation as data accumulate and an online map would never stabilise [1].
   double delta_threshold = 1e-3;
   /// Smallest standard deviation a state may have along each feature [feature units], size M,
-  /// or empty. Typically the sensor resolution carried through the feature extraction.
+  /// or empty; each in (0, kMaxFeatureMagnitude]. Typically the sensor resolution carried
+  /// through the feature extraction. One above kMaxResolutionFraction times the feature's
+  /// internal scale acts as that many scales.
   Eigen::VectorXd feature_resolution;
   /// Resolution used where feature_resolution is empty or smaller: this fraction of the
-  /// feature's internal scale (the standard deviation of its observed values) [1].
+  /// feature's internal scale (the standard deviation of its observed values) [1], in
+  /// [kMinResolutionFraction, kMaxResolutionFraction] (why: see there).
   double resolution_fraction = 1e-3;
   /// A state whose responsibilities sum to less than this keeps its previous mean and
   /// covariance instead of being re-estimated from ~nothing [observations].
@@ -93,6 +160,7 @@ struct EmReport {
   std::size_t missing_values = 0;        ///< missing entries in the used rows
   std::size_t dropped_observations = 0;  ///< rows with nothing observed (responsibility = c_j)
   std::size_t non_finite_values = 0;     ///< +-Inf entries treated as missing
+  std::size_t out_of_range_values = 0;   ///< finite entries outside the usable range (inUsableRange), treated as missing
   std::size_t covariance_floors = 0;     ///< (state, iteration) pairs where R was floored
   std::size_t empty_state_updates = 0;   ///< (state, iteration) pairs kept for lack of mass
   std::size_t unexplained_observations = 0; ///< (row, iteration) pairs with every state at log 0: w = c_j
@@ -104,8 +172,9 @@ struct EmReport {
 class EmData {
  public:
   /// observations: t x M, row = observation, NaN = missing. lower/upper: the features' sensor
-  /// bounds [feature units], size M or empty; their half width is the scale of a feature whose
-  /// observed values are constant or absent (else 1 feature unit).
+  /// bounds [feature units], size M or empty (or unusable, see usableFeatureBounds: then
+  /// ignored); their half width is the scale of a feature whose observed values are constant
+  /// or absent (else 1 feature unit), and values far outside them are not used (inUsableRange).
   explicit EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower = Eigen::VectorXd(),
                   const Eigen::VectorXd& upper = Eigen::VectorXd());
 
@@ -116,6 +185,7 @@ class EmData {
   const Eigen::VectorXd& scale() const { return scale_; }    ///< [feature units], > 0
   std::size_t droppedRows() const { return dropped_rows_.size(); }
   std::size_t nonFiniteValues() const { return non_finite_values_; }
+  std::size_t outOfRangeValues() const { return out_of_range_values_; }  ///< finite, not used (inUsableRange)
   std::size_t missingValues() const { return missing_values_; }
   std::size_t incompleteRows() const { return incomplete_rows_.size(); }
 
@@ -134,6 +204,7 @@ class EmData {
   std::vector<std::size_t> pattern_begin_;
   std::vector<Eigen::Index> dropped_rows_;
   std::size_t non_finite_values_ = 0;
+  std::size_t out_of_range_values_ = 0;
   std::size_t missing_values_ = 0;
   /// sum over used rows of sum over observed features of log scale_k: L(S) in feature units
   /// is L(S) in standardised units minus this.

@@ -48,6 +48,7 @@
 #include <sensor_msgs/PointCloud.h>
 
 #include <topo_em/Observation.h>
+#include <topo_em/core/features.h>
 #include <topo_em/State.h>
 #include <topo_em/TopoMap.h>
 
@@ -133,6 +134,7 @@ struct Item {
   ros::Time time;
   sensor_msgs::LaserScan::ConstPtr scan;
   sensor_msgs::PointCloud::ConstPtr sonar;
+  bool observed = false;  ///< a scan the features nodelet publishes an Observation on
 };
 
 // What the pipeline sent back, shared between the receiving thread and the publisher.
@@ -140,9 +142,11 @@ class Tracker {
  public:
   explicit Tracker(std::size_t scans) { observations_.reserve(scans); }
 
-  void published(const ros::Time& stamp, Clock::time_point at) {
+  /// observed: a scan that gets an Observation; the others leave flight with the next one that does.
+  void published(const ros::Time& stamp, Clock::time_point at, bool observed) {
     std::lock_guard<std::mutex> lock(mutex_);
-    pending_[stamp] = at;
+    pending_[stamp] = {at, observed};
+    observed_pending_ += observed ? 1 : 0;
   }
 
   void onObservation(const topo_em::Observation::ConstPtr& msg) {
@@ -179,7 +183,7 @@ class Tracker {
     std::unique_lock<std::mutex> lock(mutex_);
     while (pending_.size() >= window) {
       if (changed_.wait_for(lock, stuck) == std::cv_status::timeout && pending_.size() >= window) {
-        pending_.erase(pending_.begin());
+        eraseFirst();
         ++stuck_;
       }
     }
@@ -189,12 +193,14 @@ class Tracker {
   bool waitDone(const ros::Time& map_target, Clock::time_point deadline, std::chrono::milliseconds stuck) {
     std::unique_lock<std::mutex> lock(mutex_);
     Clock::time_point last_change = Clock::now();
-    while (!(pending_.empty() && newest_map_stamp_ >= map_target)) {
+    // Scans after the last observed one never leave flight: they need no answer.
+    while (!(observed_pending_ == 0 && newest_map_stamp_ >= map_target)) {
       if (Clock::now() > deadline) return false;
       if (changed_.wait_for(lock, std::chrono::milliseconds(10)) == std::cv_status::no_timeout)
         last_change = Clock::now();
-      if (!pending_.empty() && Clock::now() - last_change > stuck) {
-        pending_.erase(pending_.begin());
+      if (observed_pending_ > 0 && Clock::now() - last_change > stuck) {
+        while (!pending_.begin()->second.second) pending_.erase(pending_.begin());
+        eraseFirst();
         ++stuck_;
         last_change = Clock::now();
       }
@@ -225,6 +231,8 @@ class Tracker {
 
  private:
   // Caller holds mutex_.
+  // An answer for `stamp` also retires the unobserved scans before it (the features nodelet
+  // takes scans in order).
   void retire(const ros::Time& stamp, const Clock::time_point* received) {
     const auto it = pending_.find(stamp);
     if (it == pending_.end()) {
@@ -232,17 +240,23 @@ class Tracker {
       return;
     }
     if (received) {
-      const double ms = std::chrono::duration<double, std::milli>(*received - it->second).count();
+      const double ms = std::chrono::duration<double, std::milli>(*received - it->second.first).count();
       latencies_ms_.push_back(ms);
       latency_rows_.emplace_back(stamp, ms);
     }
-    pending_.erase(it);
+    while (pending_.begin() != it) eraseFirst();
+    eraseFirst();
     changed_.notify_all();
+  }
+  void eraseFirst() {
+    observed_pending_ -= pending_.begin()->second.second ? 1 : 0;
+    pending_.erase(pending_.begin());
   }
 
   std::mutex mutex_;
   std::condition_variable changed_;
-  std::map<ros::Time, Clock::time_point> pending_;  // scans in flight, by stamp
+  std::map<ros::Time, std::pair<Clock::time_point, bool>> pending_;  // scans in flight, by stamp: published, observed
+  std::size_t observed_pending_ = 0;
   std::vector<double> latencies_ms_;
   std::vector<std::pair<ros::Time, double>> latency_rows_;
   std::vector<std::pair<ros::Time, bool>> observations_;  // stamp, a feature present; receipt order
@@ -293,10 +307,15 @@ int main(int argc, char** argv) {
   }
   int refit_period = 50;
   ros::param::get("/topo_mapper/refit_period_observations", refit_period);
+  // With ~min_publish_interval only some scans get an Observation (and a State): the same
+  // decimator says which; only those are in flight and timed.
+  double min_publish_interval = 0.0;
+  ros::param::get("/topo_features/min_publish_interval", min_publish_interval);
+  topo_em::core::StampDecimator decimator(min_publish_interval);
 
   // The bag, instantiated up front.
   std::vector<Item> items;
-  std::size_t scans = 0;
+  std::size_t scans = 0, all_scans = 0;  // those with an Observation, all
   const Clock::time_point load_start = Clock::now();
   try {
     rosbag::Bag bag(opt.bag, rosbag::bagmode::Read);
@@ -307,7 +326,9 @@ int main(int argc, char** argv) {
       it.scan = m.instantiate<sensor_msgs::LaserScan>();
       if (!it.scan) it.sonar = m.instantiate<sensor_msgs::PointCloud>();
       if (!it.scan && !it.sonar) continue;
-      scans += it.scan ? 1 : 0;
+      it.observed = it.scan && decimator.pass(it.scan->header.stamp.toSec());
+      scans += it.observed ? 1 : 0;
+      all_scans += it.scan ? 1 : 0;
       items.push_back(std::move(it));
     }
   } catch (const std::exception& e) {
@@ -392,7 +413,7 @@ int main(int argc, char** argv) {
     if (live) {
       const Clock::time_point due = start + toDuration((it.time - items.front().time).toSec());
       std::this_thread::sleep_until(due);
-    } else if (it.scan) {
+    } else if (it.observed) {
       tracker.waitBelow(window, stuck);
     }
     if (it.time > last_clock) {
@@ -400,7 +421,7 @@ int main(int argc, char** argv) {
       last_clock = it.time;
     }
     if (it.scan) {
-      tracker.published(it.scan->header.stamp, Clock::now());
+      tracker.published(it.scan->header.stamp, Clock::now(), it.observed);
       scan_pub.publish(it.scan);
     } else {
       sonar_pub.publish(it.sonar);
@@ -447,7 +468,7 @@ int main(int argc, char** argv) {
 
   std::printf("mode %s%s: bag %s, %.2f s, %zu messages (%zu /scan, %zu /sonar), loaded in %.2f s (not timed)\n",
               opt.mode.c_str(), live ? "" : (" (window " + std::to_string(opt.window) + ")").c_str(), opt.bag.c_str(),
-              bag_s, items.size(), scans, items.size() - scans, load_s);
+              bag_s, items.size(), all_scans, items.size() - all_scans, load_s);
   std::printf("received: %zu Observations, %zu States, %zu TopoMaps (last map stamp %.3f, wanted >= %.3f)%s\n", obs,
               tracker.states(), tracker.maps(), tracker.newestMapStamp().toSec(), map_target.toSec(),
               complete ? "" : "  -- INCOMPLETE (timeout)");
@@ -457,8 +478,9 @@ int main(int argc, char** argv) {
               to_map, to_end);
   std::printf("real-time factor: %.1fx (to the last State and the final TopoMap); %.1fx to the last State only\n",
               slowest > 0.0 ? bag_s / slowest : 0.0, to_states > 0.0 ? bag_s / to_states : 0.0);
-  std::printf("CPU: %.3f s process total = %.1f us per observation (%zu observations)\n", cpu,
-              1e6 * cpu / static_cast<double>(std::max<std::size_t>(1, obs)), obs);
+  std::printf("CPU: %.3f s process total = %.1f us per observation (%zu observations), %.1f us per scan\n", cpu,
+              1e6 * cpu / static_cast<double>(std::max<std::size_t>(1, obs)), obs,
+              1e6 * cpu / static_cast<double>(std::max<std::size_t>(1, all_scans)));
   std::printf("latency scan -> State [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, max %.3f\n", lat.size(),
               percentile(lat, 0.5), percentile(lat, 0.9), percentile(lat, 0.99),
               lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()));

@@ -27,7 +27,8 @@ build_soak() {
 
 build_pipeline() {
   local ws="$repo/ws"
-  g++ -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Wpedantic -I"$ws/devel/include" -I/usr/include/xmlrpcpp \
+  g++ -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Wpedantic -I"$ws/devel/include" -I"$repo/include" \
+    -I/usr/include/eigen3 -I/usr/include/xmlrpcpp \
     -I/usr/include/pluginlib -I/usr/include/class_loader -I/usr/include/ament_index_cpp -I/usr/include/rcpputils \
     -I/usr/include/rcutils "$here/bench_pipeline.cpp" -o "$out/bench_pipeline" \
     -lnodeletlib -lrosbag -lrosbag_storage -lroscpp -lroscpp_serialization -lrostime -lrosconsole -lcpp_common \
@@ -68,10 +69,12 @@ run_pipeline() {
   # live_rt: the same live run with the process at SCHED_FIFO priority 10, i.e. not preempted by
   # the other (batch) jobs of a shared machine, as on a robot's own computer. Needs root or
   # CAP_SYS_NICE; skipped otherwise.
-  local modes="offline live"
+  # *_10hz: features.yaml's min_publish_interval 0.1, an Observation on every 4th scan (the
+  # ~10 Hz observations the mapper's parameters assume); the others: one per scan (shipped).
+  local modes="offline offline_10hz live live_10hz"
   chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
   for run in $modes; do
-    local mode=${run%_rt} prefix=()
+    local mode=${run%%_*} prefix=()
     [ "$run" = live_rt ] && prefix=(chrt -f 10)
     # A fresh master and parameter set per run: the nodelets start empty each time.
     roscore -p "$port" >"$out/roscore_$run.log" 2>&1 &
@@ -82,6 +85,7 @@ run_pipeline() {
     rosparam load "$repo/launch/config/mapper.yaml" /topo_mapper
     rosparam load "$repo/launch/config/localizer.yaml" /topo_localizer
     rosparam set /topo_localizer/map_file ""
+    [[ "$run" == *_10hz ]] && rosparam set /topo_features/min_publish_interval 0.1
     # The nodelets' ROS_INFO lines go to stdout too: keep the benchmark's own lines.
     "${prefix[@]}" "$out/bench_pipeline" --bag "$bag" --mode "$mode" --window "${PIPELINE_WINDOW:-32}" \
       --latency-csv "$out/latency_$run.csv" 2>"$out/pipeline_$run.log" | grep -v 'INFO\]' >"$out/pipeline_$run.txt" || true
@@ -114,7 +118,7 @@ if [ -f "$out/soak.txt" ] && [ "$what" != pipeline ]; then
   printf '%-48s %-56s %s\n' "soak: us/obs at full store (cpu, median)" "$cpu" ""
 fi
 if [ "$what" != soak ]; then
-  for mode in offline live live_rt; do
+  for mode in offline offline_10hz live live_10hz live_rt; do
     f="$out/pipeline_$mode.txt"
     [ -s "$f" ] || continue
     rtf=$(grep '^real-time factor' "$f" | sed 's/^real-time factor: \([0-9.]*x\).*/\1/')
@@ -124,11 +128,11 @@ if [ "$what" != soak ]; then
     p50=$(grep '^latency' "$f" | sed 's/.*p50 \([0-9.]*\),.*/\1/')
     inc=$(grep -c 'INCOMPLETE' "$f" || true)
     [ "$inc" = 0 ] || printf '%-48s %-56s\n' "pipeline $mode" "INCOMPLETE (timeout)"
-    if [ "$mode" = offline ]; then
-      printf '%-48s %-56s %s\n' "offline real-time factor (States + final map)" "$rtf" ">= 500x"
-      printf '%-48s %-56s %s\n' "offline real-time factor (States only)" "$rtf_states" ""
+    if [ "${mode%%_*}" = offline ]; then
+      printf '%-48s %-56s %s\n' "$mode real-time factor (States + final map)" "$rtf" ">= 500x"
+      printf '%-48s %-56s %s\n' "$mode real-time factor (States only)" "$rtf_states" ""
     fi
     printf '%-48s %-56s %s\n' "$mode CPU per observation [us]" "$cpu" ""
-    printf '%-48s %-56s %s\n' "$mode latency p50 / p99 [ms]" "$p50 / $p99" "$([ "$mode" != offline ] && echo 'p99 <= 2 ms')"
+    printf '%-48s %-56s %s\n' "$mode latency p50 / p99 [ms]" "$p50 / $p99" "$([ "${mode%%_*}" = live ] && echo 'p99 <= 2 ms')"
   done
 fi

@@ -11,6 +11,10 @@ time_reset_threshold: 0.5  # time going back by more than this resets every wind
 base_frame: base_link      # frame of the sonar geometry; sonar clouds are transformed into it (tf)
 publish_on: laser          # one Observation per message of this sensor ...
 publish_rate: 0.0          # ... or, when > 0, at this rate [Hz] (ROS time: works with use_sim_time)
+# With publish_on: skip its messages closer than this to the last published one [s]; 0 = every
+# message. The mapper's parameters (penalty_factor 20, a 20,000-observation store, a re-fit per
+# 50) assume ~10 Hz observations: 0.1 keeps them for a faster laser (a 40 Hz one: every 4th scan).
+min_publish_interval: 0.0
 
 sensors:
   - name: laser            # feature prefix

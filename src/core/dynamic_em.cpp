@@ -16,6 +16,10 @@ namespace core {
 
 namespace {
 
+// An observation is novel when every state produces one at least as far from its mean with
+// probability below this (outside every state's 99.9 % region).
+constexpr double kNoveltyTail = 1e-3;
+
 double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // Regularised upper incomplete gamma Q(a, x) = Gamma(a, x) / Gamma(a) (Numerical Recipes 6.2:
@@ -92,6 +96,38 @@ Mixture removeState(const Mixture& mix, int j) {
   return out;
 }
 
+
+// Chi-square tails Q(k_i/2, d2_ij/2) of rows first.. of x under each state of mix: the
+// probability that state j produces an observation at least as far (Mahalanobis d2 over the k_i
+// observed features) from its mean as o_i. A row with nothing observed gets NaN.
+Eigen::MatrixXd chiSquareTails(const Eigen::MatrixXd& x, Eigen::Index first, const Mixture& mix) {
+  const int n = mix.numStates();
+  const Eigen::Index m = x.cols();
+  Eigen::MatrixXd tail(x.rows() - first, n);
+  std::map<std::vector<int>, std::vector<Eigen::LLT<Eigen::MatrixXd>>> factor;  // per pattern
+  for (Eigen::Index i = first; i < x.rows(); ++i) {
+    std::vector<int> o;
+    for (int k = 0; k < m; ++k)
+      if (!isMissing(x(i, k))) o.push_back(k);
+    if (o.empty()) {
+      tail.row(i - first).setConstant(std::numeric_limits<double>::quiet_NaN());
+      continue;
+    }
+    auto it = factor.find(o);
+    if (it == factor.end()) {
+      std::vector<Eigen::LLT<Eigen::MatrixXd>> f;
+      for (int j = 0; j < n; ++j) f.emplace_back(mix.covariances[static_cast<std::size_t>(j)](o, o));
+      it = factor.emplace(o, std::move(f)).first;
+    }
+    for (int j = 0; j < n; ++j) {
+      const Eigen::VectorXd d = x.row(i)(o).transpose() - mix.means[static_cast<std::size_t>(j)](o);
+      const double d2 = it->second[static_cast<std::size_t>(j)].matrixL().solve(d).squaredNorm();
+      tail(i - first, j) = upperRegularizedGamma(0.5 * static_cast<double>(o.size()), 0.5 * d2);
+    }
+  }
+  return tail;
+}
+
 }  // namespace
 
 std::string toString(EntropyMode mode) { return mode == EntropyMode::Paper ? "paper" : "normalized"; }
@@ -127,6 +163,8 @@ std::string DynamicEmParams::validate() const {
   if (oscillation_interval < 1) err << "oscillation_interval must be >= 1; ";
   if (oscillation_threshold < 0) err << "oscillation_threshold must be >= 0; ";
   if (max_outer_steps < 1) err << "max_outer_steps must be >= 1; ";
+  if (search_period < 1) err << "search_period must be >= 1; ";
+  if (novelty_observations < 1) err << "novelty_observations must be >= 1; ";
   if (store_capacity < 2) err << "store_capacity must be >= 2; ";
   if (min_observations < 1) err << "min_observations must be >= 1; ";
   std::string s = err.str();
@@ -259,6 +297,21 @@ FitResult DynamicEm::refit() {
     cur = stabilise(mixture_);
   }
 
+  // Steps 2-4 only when they may change the map (DynamicEmParams::search_period): 50 new
+  // observations among thousands move a settled map's optimum little, and the trials cost
+  // ~8 stabilisations from far-off starts (90 % of a re-fit) to confirm it again.
+  bool search = search_due_ || refits_since_search_ + 1 >= params_.search_period ||
+                (cur.numStates() > 1 && lowEntropy(cur) >= 0);
+  if (!search) {
+    // The rows stored since the last search: the newest (all of the store if it turned over).
+    const std::uint64_t fresh = std::min<std::uint64_t>(store_version_ - searched_version_, x.rows());
+    const Eigen::MatrixXd tail = chiSquareTails(x, x.rows() - static_cast<Eigen::Index>(fresh), searched_mixture_);
+    for (Eigen::Index i = 0; i < tail.rows(); ++i)
+      if (!std::isnan(tail(i, 0)) && tail.row(i).maxCoeff() < kNoveltyTail) ++res.novel_observations;
+    search = res.novel_observations >= params_.novelty_observations;
+  }
+  res.searched = search;
+
   std::vector<int> window;  // N of the trials since the last accepted change
   bool removal_tried = false;
   auto settled = [&]() {
@@ -273,7 +326,7 @@ FitResult DynamicEm::refit() {
     removal_tried = false;
   };
 
-  while (true) {
+  while (search) {
     if (res.outer_steps >= params_.max_outer_steps) {
       res.hit_outer_cap = true;
       break;
@@ -357,25 +410,12 @@ FitResult DynamicEm::refit() {
         // It is in [0, 1], unit-free, near 0 in the tails and between places, near 1 at a
         // state's centre. o_i is drawn with probability ~ 1 - P(o_i|S); its missing features
         // are filled by the conditional mean under its most responsible state.
-        std::map<std::vector<int>, std::vector<Eigen::LLT<Eigen::MatrixXd>>> factor;
+        const Eigen::MatrixXd tail = chiSquareTails(x, 0, cur.mixture);
         Eigen::VectorXd weight = Eigen::VectorXd::Zero(x.rows());
         for (Eigen::Index i = 0; i < x.rows(); ++i) {
-          std::vector<int> o;
-          for (int k = 0; k < m; ++k)
-            if (!isMissing(x(i, k))) o.push_back(k);
-          if (o.empty()) continue;
-          auto it = factor.find(o);
-          if (it == factor.end()) {
-            std::vector<Eigen::LLT<Eigen::MatrixXd>> f;
-            for (int j = 0; j < n; ++j) f.emplace_back(cur.mixture.covariances[static_cast<std::size_t>(j)](o, o));
-            it = factor.emplace(o, std::move(f)).first;
-          }
+          if (std::isnan(tail(i, 0))) continue;
           double p = 0.0;
-          for (int j = 0; j < n; ++j) {
-            const Eigen::VectorXd d = x.row(i)(o).transpose() - cur.mixture.means[static_cast<std::size_t>(j)](o);
-            const double d2 = it->second[static_cast<std::size_t>(j)].matrixL().solve(d).squaredNorm();
-            p += cur.resp(i, j) * upperRegularizedGamma(0.5 * static_cast<double>(o.size()), 0.5 * d2);
-          }
+          for (int j = 0; j < n; ++j) p += cur.resp(i, j) * tail(i, j);
           weight[i] = std::clamp(1.0 - p, 0.0, 1.0);
         }
         const double total = weight.sum();
@@ -491,6 +531,14 @@ FitResult DynamicEm::refit() {
     for (int a = 0; a < mixture_.numStates(); ++a)
       if (!old_used[static_cast<std::size_t>(a)]) res.removed_ids.push_back(ids_[static_cast<std::size_t>(a)]);
   }
+  if (search) {
+    refits_since_search_ = 0;
+    searched_version_ = store_version_;
+    searched_mixture_ = cur.mixture;
+    search_due_ = false;
+  } else {
+    ++refits_since_search_;
+  }
   mixture_ = cur.mixture;
   ids_ = ids;
   entropy_ = cur.entropy;
@@ -523,6 +571,7 @@ std::string DynamicEm::setParams(const DynamicEmParams& params) {
   const bool mode_changed = params.entropy_mode != params_.entropy_mode;
   params_ = params;
   params_error_.clear();
+  search_due_ = true;  // new thresholds may want another map
   // map() labels the entropies with the mode: they must be in it now, not after the next refit.
   if (mode_changed) refreshEntropy();
   return "";
@@ -574,6 +623,7 @@ std::string DynamicEm::setMap(const TopoMap& map) {
   last_fit_ = FitResult();
   last_fit_.report = map.report;
   newest_stamp_used_ = map.stamp;
+  search_due_ = true;
   // The cached store responsibilities belong to the replaced states.
   store_resp_.resize(0, 0);
   store_resp_version_ = store_version_ - 1;

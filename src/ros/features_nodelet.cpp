@@ -73,6 +73,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     base_frame_ = config.base_frame;
     publish_on_ = config.publish_on;
     publish_on_timer_ = config.publish_rate > 0.0;  // the timer replaces per-message publication
+    decimator_ = core::StampDecimator(config.min_publish_interval);
     const auto bounds = extractor_->featureBounds();
     features_ = FeatureSet{extractor_->featureNames(), extractor_->featureUnits(), bounds.first, bounds.second};
 
@@ -256,7 +257,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       default:
         break;
     }
-    if (!publish_on_timer_ && s.input.name == publish_on_) publish(stamp);
+    if (!publish_on_timer_ && s.input.name == publish_on_ && decimator_.pass(stamp.toSec())) publish(stamp);
     newest_ = std::max(newest_, stamp);
   }
 
@@ -325,6 +326,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   FeatureSet features_;
   std::string base_frame_, publish_on_;
   bool publish_on_timer_ = false;
+  core::StampDecimator decimator_;  // caller of pass() holds mutex_
   ros::Time newest_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;

@@ -265,6 +265,7 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     last_fit_message_.clear();
     if (result.hit_outer_cap || !result.report.converged) ++refits_unconverged_;
+    if (result.searched) ++refits_searched_;
     num_states_ = mapper_->map().numStates();
     map_pub_.publish(toMsg(mapper_->map()));
     NODELET_DEBUG("re-fit: %d states, %d EM iterations, %.1f ms", result.num_states, result.report.em_iterations, ms);
@@ -348,6 +349,7 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("queued", queue_.size());
     status.add("refits", refits_);
     status.add("refits not converged", refits_unconverged_);
+    status.add("refits with a state search", refits_searched_);
     status.add("last refit [ms]", last_refit_ms_);
     status.add("states", num_states_);
   }
@@ -378,6 +380,7 @@ class MapperNodelet : public nodelet::Nodelet {
   double last_refit_ms_ = 0.0;
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;
   std::size_t observations_overflowed_ = 0, refits_ = 0, refits_unconverged_ = 0;
+  std::size_t refits_searched_ = 0;
 
   ros::Publisher map_pub_;
   ros::Subscriber observation_sub_;

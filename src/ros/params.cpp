@@ -128,6 +128,8 @@ bool readParams(const ros::NodeHandle& nh, core::DynamicEmParams* p, std::string
         readParam(nh, "oscillation_interval", &p->oscillation_interval, error) &&
         readParam(nh, "oscillation_threshold", &p->oscillation_threshold, error) &&
         readParam(nh, "max_outer_steps", &p->max_outer_steps, error) &&
+        readParam(nh, "search_period", &p->search_period, error) &&
+        readParam(nh, "novelty_observations", &p->novelty_observations, error) &&
         readParam(nh, "store_capacity", &store_capacity, error) &&
         readParam(nh, "min_observations", &min_observations, error) &&
         readParam(nh, "seed", &seed, error) &&
@@ -323,13 +325,16 @@ bool readParams(const ros::NodeHandle& nh, FeaturesConfig* config, std::string* 
         readParam(nh, "time_reset_threshold", &ex.time_reset_threshold, error) &&
         readParam(nh, "base_frame", &config->base_frame, error) &&
         readParam(nh, "publish_on", &config->publish_on, error) &&
-        readParam(nh, "publish_rate", &config->publish_rate, error)))
+        readParam(nh, "publish_rate", &config->publish_rate, error) &&
+        readParam(nh, "min_publish_interval", &config->min_publish_interval, error)))
     return false;
   if (config->publish_on.empty()) config->publish_on = config->inputs.front().name;
   bool known = false;
   for (const SensorInput& in : config->inputs) known = known || in.name == config->publish_on;
   if (!known) return validated(nh, "publish_on names no configured sensor: " + config->publish_on, error);
   if (!(config->publish_rate >= 0.0)) return validated(nh, "publish_rate must be >= 0", error);
+  if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
+    return validated(nh, "min_publish_interval must be finite and >= 0", error);
   return validated(nh, ex.validate(), error);
 }
 

@@ -298,7 +298,9 @@ bool readDynamicEm(const Params& p, core::DynamicEmParams* d, std::string* error
         p.get("new_state_init", &new_state_init, error) && p.get("penalty_factor", &d->penalty_factor, error) &&
         p.get("oscillation_interval", &d->oscillation_interval, error) &&
         p.get("oscillation_threshold", &d->oscillation_threshold, error) &&
-        p.get("max_outer_steps", &d->max_outer_steps, error) && p.get("store_capacity", &store_capacity, error) &&
+        p.get("max_outer_steps", &d->max_outer_steps, error) && p.get("search_period", &d->search_period, error) &&
+        p.get("novelty_observations", &d->novelty_observations, error) &&
+        p.get("store_capacity", &store_capacity, error) &&
         p.get("min_observations", &min_observations, error) && p.get("seed", &seed, error) &&
         p.get("em_max_iterations", &d->em.max_iterations, error) &&
         p.get("em_stability_window", &d->em.stability_window, error) &&
@@ -464,13 +466,16 @@ bool readFeatures(const Params& p, FeaturesSection* config, std::string* error, 
   if (!(p.get("features", &ex.features, error) && p.get("window", &ex.window, error) &&
         p.get("min_count", &ex.min_count, error) && p.get("time_reset_threshold", &ex.time_reset_threshold, error) &&
         p.get("base_frame", &config->base_frame, error) && p.get("publish_on", &config->publish_on, error) &&
-        p.get("publish_rate", &config->publish_rate, error)))
+        p.get("publish_rate", &config->publish_rate, error) &&
+        p.get("min_publish_interval", &config->min_publish_interval, error)))
     return false;
   if (config->publish_on.empty()) config->publish_on = config->sources.front().name;
   bool known = false;
   for (const SensorSource& in : config->sources) known = known || in.name == config->publish_on;
   if (!known) return validated("features", "publish_on names no configured sensor: " + config->publish_on, error);
   if (!(config->publish_rate >= 0.0)) return validated("features", "publish_rate must be >= 0", error);
+  if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
+    return validated("features", "min_publish_interval must be finite and >= 0", error);
   // ex.validate() (feature names against sensors, window, min_count) is left to the pipeline,
   // which runs it after the command line has had its say (--features, the CARMEN window).
   return true;
@@ -640,8 +645,11 @@ std::string OfflinePipeline::setUp() {
   const int publish_index = extractor_->sensorIndex(publish_on);
   if (publish_index < 0) return ("features: publish_on names no configured sensor: " + publish_on);
   publish_on_ = static_cast<std::size_t>(publish_index);
+  decimator_ = core::StampDecimator(config_.features.min_publish_interval);
   if (!(config_.features.publish_rate >= 0.0) || !std::isfinite(config_.features.publish_rate))
     return ("features: publish_rate must be finite and >= 0");
+  if (!(config_.features.min_publish_interval >= 0.0) || !std::isfinite(config_.features.min_publish_interval))
+    return ("features: min_publish_interval must be finite and >= 0");
 
   // The mapper nodelet's initialiseFeatures(): its ~features (or all), bounds from the
   // observations unless overridden.
@@ -709,7 +717,7 @@ OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, d
   // The nodelet publishes on each publish_on message; with publish_rate > 0 its parameter file
   // documents the timer as the replacement ("... or, when > 0, at this rate"), which is what is
   // done here.
-  if (source == publish_on_ && config_.features.publish_rate <= 0.0) {
+  if (source == publish_on_ && config_.features.publish_rate <= 0.0 && decimator_.pass(stamp)) {
     emit(stamp);
     result.emitted = true;
   }

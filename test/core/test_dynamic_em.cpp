@@ -80,6 +80,12 @@ TEST(DynamicEmParams, Validate) {
   p.entropy_threshold = -5.0;
   EXPECT_EQ(p.validate(), "");
   p = params2d();
+  p.search_period = 0;
+  EXPECT_NE(p.validate().find("search_period"), std::string::npos);
+  p = params2d();
+  p.novelty_observations = 0;
+  EXPECT_NE(p.validate().find("novelty_observations"), std::string::npos);
+  p = params2d();
   p.feature_upper[1] = -1.0;
   EXPECT_NE(p.validate(), "");
   DynamicEm bad(p);
@@ -357,6 +363,7 @@ TEST(DynamicEm, StateWithFewObservationsRefusedByEntropy) {
   for (double h_min : {std::log(20.0), 0.0}) {
     DynamicEmParams p = params2d();
     p.entropy_threshold = h_min;
+    p.search_period = 1;  // the search itself is under test, at every re-fit
     DynamicEm d(p);
     Places pl(14);
     feed(&d, &pl, 900, 3);
@@ -522,4 +529,115 @@ TEST(DynamicEm, AddedStateSplitsTwoMergedPlacesBesideAnOutlierState) {
       if ((s.mean - mu).cwiseQuotient(sd).norm() < 1.0 && std::abs(s.observation_count - 200.0) < 5.0) ++hits;
     EXPECT_EQ(hits, 1) << "place at " << mu.transpose();
   }
+}
+
+// The search schedule (DynamicEmParams::search_period, novelty_observations).
+TEST(DynamicEm, WarmRefitsSearchOnlyOnSchedule) {
+  DynamicEmParams p = params2d();
+  p.search_period = 3;
+  DynamicEm d(p);
+  Places pl(21);
+  feed(&d, &pl, 900, 3);
+  std::vector<bool> searched;
+  std::vector<int> steps;
+  for (int k = 0; k < 7; ++k) {
+    if (k > 0) feed(&d, &pl, 150, 3, 0, 100.0 * k);  // the same three places
+    const FitResult r = d.refit();
+    ASSERT_TRUE(r.fitted);
+    searched.push_back(r.searched);
+    steps.push_back(r.outer_steps);
+    EXPECT_EQ(r.num_states, 3);
+    // Outside all 99.9 % regions: 0.15 of 150 draws of the known places expected.
+    if (!r.searched) EXPECT_LE(r.novel_observations, 2);
+  }
+  // The first fit searches; then every third re-fit.
+  EXPECT_EQ(searched, std::vector<bool>({true, false, false, true, false, false, true}));
+  for (std::size_t k = 0; k < steps.size(); ++k) {
+    if (searched[k]) EXPECT_GE(steps[k], 2) << k;  // warm run + at least one trial
+    else EXPECT_EQ(steps[k], 1) << k;              // the warm stabilisation only
+  }
+  expectThreePlaces(d, pl);
+
+  // search_period 1: the paper's procedure at every re-fit.
+  p.search_period = 1;
+  DynamicEm every(p);
+  Places pl1(21);
+  feed(&every, &pl1, 900, 3);
+  for (int k = 0; k < 3; ++k) {
+    if (k > 0) feed(&every, &pl1, 150, 3, 0, 100.0 * k);
+    EXPECT_TRUE(every.refit().searched);
+  }
+}
+
+TEST(DynamicEm, NovelObservationsTriggerASearch) {
+  for (int novel : {8, 40}) {
+    DynamicEmParams p = params2d();
+    p.search_period = 1000;  // only novelty can trigger
+    DynamicEm d(p);
+    Places pl(22);
+    feed(&d, &pl, 900, 3);
+    ASSERT_TRUE(d.refit().fitted);
+    ASSERT_EQ(d.map().numStates(), 3);
+    const std::vector<std::uint32_t> ids = d.stateIds();
+    // 60 more of the known places (inside their 99.9 % regions), then `novel` of place 3,
+    // 10 sd away from every known place in the variance feature.
+    feed(&d, &pl, 60, 3, 0, 100.0);
+    for (int i = 0; i < novel; ++i) d.addObservation(pl.draw(3), 200.0 + 0.1 * i);
+    const FitResult r = d.refit();
+    EXPECT_EQ(r.novel_observations, novel);  // exactly place 3's: none of the 60, all of these
+    if (novel < p.novelty_observations) {
+      EXPECT_FALSE(r.searched);
+      EXPECT_EQ(r.outer_steps, 1);
+      EXPECT_EQ(r.num_states, 3);
+      EXPECT_EQ(d.stateIds(), ids);
+    } else {
+      EXPECT_TRUE(r.searched);
+      EXPECT_EQ(r.num_states, 4);  // the new place found at this re-fit, not 1000 later
+      const auto nd = nearest(d.map(), pl.mu[3], pl.sd);
+      EXPECT_LT(nd.second, 0.5);
+      EXPECT_EQ(r.added_ids.size(), 1u);
+      EXPECT_TRUE(r.removed_ids.empty());
+    }
+  }
+}
+
+TEST(DynamicEm, EntropyBelowThresholdTriggersASearch) {
+  // A place whose observations leave the store: its state must go at once, not at the next
+  // scheduled search.
+  DynamicEmParams p = params2d();
+  p.search_period = 1000;
+  p.store_capacity = 600;
+  DynamicEm d(p);
+  Places pl(23);
+  feed(&d, &pl, 600, 3);  // places 0, 1, 2 in turns of 50
+  ASSERT_TRUE(d.refit().fitted);
+  ASSERT_EQ(d.map().numStates(), 3);
+  // Places 0 and 1 only from now on: 590 of them evict every place-2 observation but 10 or fewer.
+  for (int i = 0; i < 590; ++i) d.addObservation(pl.draw((i / 50) % 2), 100.0 + 0.1 * i);
+  const FitResult r = d.refit();
+  EXPECT_TRUE(r.searched);
+  EXPECT_EQ(r.num_states, 2);
+  EXPECT_GE(r.entropy_removals, 1);
+  EXPECT_EQ(r.removed_ids.size(), 1u);
+}
+
+TEST(DynamicEm, SetMapAndSetParamsForceASearch) {
+  DynamicEmParams p = params2d();
+  p.search_period = 1000;
+  DynamicEm d(p);
+  Places pl(24);
+  feed(&d, &pl, 900, 3);
+  ASSERT_TRUE(d.refit().searched);
+  feed(&d, &pl, 50, 3, 0, 100.0);
+  EXPECT_FALSE(d.refit().searched);
+  DynamicEmParams q = p;
+  q.entropy_threshold = std::log(10.0);
+  ASSERT_EQ(d.setParams(q), "");
+  feed(&d, &pl, 50, 3, 0, 200.0);
+  EXPECT_TRUE(d.refit().searched);
+  feed(&d, &pl, 50, 3, 0, 300.0);
+  EXPECT_FALSE(d.refit().searched);
+  ASSERT_EQ(d.setMap(d.map()), "");
+  feed(&d, &pl, 50, 3, 0, 400.0);
+  EXPECT_TRUE(d.refit().searched);
 }

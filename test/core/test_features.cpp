@@ -281,6 +281,36 @@ TEST(FeatureExtractor, InvalidParamsSayWhatIsWrong) {
   EXPECT_EQ(bad.observe(1.0).values.size(), 0);
 }
 
+TEST(StampDecimator, AboutOnePerInterval) {
+  // A 40 Hz laser at 0.1 s: every fourth scan (0.075 s < 0.09 s is skipped, 0.1 s passes).
+  StampDecimator d(0.1);
+  std::vector<int> passed;
+  for (int k = 0; k <= 40; ++k)
+    if (d.pass(100.0 + 0.025 * k)) passed.push_back(k);
+  std::vector<int> every_fourth;
+  for (int k = 0; k <= 40; k += 4) every_fourth.push_back(k);
+  EXPECT_EQ(passed, every_fourth);
+  // A 10 Hz sensor with +-5 ms of stamp jitter: every message (gaps 0.09-0.11 s >= 0.09 s).
+  StampDecimator ten(0.1);
+  const double jitter[] = {0.0, 0.005, -0.005, 0.004, -0.004, 0.005, -0.005, 0.0};
+  int n = 0;
+  for (int k = 0; k < 8; ++k) n += ten.pass(200.0 + 0.1 * k + jitter[k]) ? 1 : 0;
+  EXPECT_EQ(n, 8);
+  // 30 Hz at 0.1 s: every third; time going back (a bag loop) passes and starts over.
+  StampDecimator d30(0.1);
+  EXPECT_TRUE(d30.pass(10.0));
+  EXPECT_FALSE(d30.pass(10.0 + 1.0 / 30));
+  EXPECT_FALSE(d30.pass(10.0 + 2.0 / 30));
+  EXPECT_TRUE(d30.pass(10.0 + 3.0 / 30));
+  EXPECT_TRUE(d30.pass(5.0));
+  EXPECT_FALSE(d30.pass(5.05));
+  EXPECT_TRUE(d30.pass(5.095));
+  // interval 0: every stamp, equal ones included.
+  StampDecimator all(0.0);
+  EXPECT_TRUE(all.pass(1.0));
+  EXPECT_TRUE(all.pass(1.0));
+}
+
 }  // namespace
 }  // namespace core
 }  // namespace topo_em

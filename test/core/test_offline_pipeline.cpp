@@ -129,6 +129,8 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(m.penalty_factor, 20.0);
   EXPECT_DOUBLE_EQ(d.penalty_factor, 1.0);
   EXPECT_EQ(m.oscillation_interval, d.oscillation_interval);
+  EXPECT_EQ(m.search_period, d.search_period);
+  EXPECT_EQ(m.novelty_observations, d.novelty_observations);
   EXPECT_EQ(m.store_capacity, d.store_capacity);
   EXPECT_EQ(m.seed, d.seed);
   EXPECT_DOUBLE_EQ(m.em.delta_threshold, d.em.delta_threshold);
@@ -156,6 +158,8 @@ mapper:
   new_state_init: uniform
   penalty_factor: 2.5
   oscillation_interval: 6
+  search_period: 3
+  novelty_observations: 7
   oscillation_threshold: 2
   max_outer_steps: 11
   store_capacity: 1234
@@ -194,6 +198,8 @@ localizer:
   EXPECT_EQ(d.new_state_init, topo_em::core::NewStateInit::Uniform);
   EXPECT_DOUBLE_EQ(d.penalty_factor, 2.5);
   EXPECT_EQ(d.oscillation_interval, 6);
+  EXPECT_EQ(d.search_period, 3);
+  EXPECT_EQ(d.novelty_observations, 7);
   EXPECT_EQ(d.oscillation_threshold, 2);
   EXPECT_EQ(d.max_outer_steps, 11);
   EXPECT_EQ(d.store_capacity, 1234u);
@@ -405,6 +411,20 @@ TEST(OfflinePipeline, PublishRateEmitsOnTheClock) {
   ASSERT_EQ(pipeline.observations().size(), 4u);
   EXPECT_NEAR(pipeline.observations()[0].stamp, 10.4, 1e-9);
   EXPECT_NEAR(pipeline.observations()[3].stamp, 11.9, 1e-9);
+}
+
+TEST(OfflinePipeline, MinPublishIntervalThinsPublishOnMessages) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.min_publish_interval = 0.1;
+  OfflinePipeline pipeline(config);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.error();
+  int emitted = 0;
+  for (int k = 0; k < 40; ++k) emitted += pipeline.addReading(0, 10.0 + 0.025 * k, reading(50.0)).emitted ? 1 : 0;
+  EXPECT_EQ(emitted, 10);  // a 40 Hz laser: one second, 10 observations, at 10.0, 10.1, ...
+  ASSERT_EQ(pipeline.observations().size(), 10u);
+  EXPECT_NEAR(pipeline.observations()[1].stamp, 10.1, 1e-9);
+  config.features.min_publish_interval = -1.0;
+  EXPECT_FALSE(OfflinePipeline(config).ok());
 }
 
 TEST(OfflinePipeline, BadConfigurationsAreRefusedWithTheReason) {

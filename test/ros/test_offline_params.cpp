@@ -124,6 +124,7 @@ void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::
   EXPECT_EQ(a.base_frame, b.base_frame);
   EXPECT_EQ(a.publish_on, b.publish_on);
   EXPECT_DOUBLE_EQ(a.publish_rate, b.publish_rate);
+  EXPECT_DOUBLE_EQ(a.min_publish_interval, b.min_publish_interval);
 }
 
 void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& b) {
@@ -136,6 +137,8 @@ void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& 
   EXPECT_EQ(x.new_state_init, y.new_state_init);
   EXPECT_DOUBLE_EQ(x.penalty_factor, y.penalty_factor);
   EXPECT_EQ(x.oscillation_interval, y.oscillation_interval);
+  EXPECT_EQ(x.search_period, y.search_period);
+  EXPECT_EQ(x.novelty_observations, y.novelty_observations);
   EXPECT_EQ(x.oscillation_threshold, y.oscillation_threshold);
   EXPECT_EQ(x.max_outer_steps, y.max_outer_steps);
   EXPECT_EQ(x.store_capacity, y.store_capacity);
@@ -186,6 +189,7 @@ features:
   base_frame: robot
   publish_on: ring
   publish_rate: 4.0
+  min_publish_interval: 0.25
   sensors:
     - {name: front, type: laser, topic: /base_scan, timeout: 0.5, max_range: 25, field_of_view: 4.7,
        min_valid_beams: 20, min_valid_fraction: 0.25, nan_is_no_return: false}
@@ -203,6 +207,8 @@ mapper:
   new_state_init: combination
   penalty_factor: 4
   oscillation_interval: 5
+  search_period: 4
+  novelty_observations: 9
   oscillation_threshold: 2
   max_outer_steps: 0x20
   store_capacity: 5_000

@@ -91,6 +91,15 @@ struct DynamicEmParams {
   int oscillation_interval = 4; ///< trials over which N must stay put before stopping [trials]
   int oscillation_threshold = 1;///< allowed |N_trial - N| in that interval [states]
   int max_outer_steps = 40;     ///< cap on stabilisations per refit (reported when hit)
+  /// Warm re-fits run steps 2-4 (the add/remove search) only when it may change the map: at
+  /// least every search_period re-fits, and at once when a state's entropy is <= H_min or when
+  /// novelty_observations observations stored since the last search lie outside every state's
+  /// 99.9 % region (a place the map lacks). Otherwise the warm stabilisation (step 1) is the
+  /// re-fit. 1 = search at every re-fit, the paper's procedure [re-fits], >= 1.
+  int search_period = 10;
+  /// See search_period [observations], >= 1. Default 20 = exp(H_min) of the default entropy
+  /// threshold: fewer new observations cannot make a state the entropy rule would keep.
+  int novelty_observations = 20;
   /// A state of the new map keeps the id of a previous state when their Gaussians overlap at
   /// least this much (Bhattacharyya coefficient; 0.5 = equal covariances, means 2.35 sd apart) [1].
   double id_match_min_overlap = 0.5;
@@ -111,6 +120,10 @@ struct FitResult {
   int num_states = 0;
   double bic = 0.0;             ///< -2 L + penalty_factor p log t of the final model [nats]
   int outer_steps = 0;          ///< stabilisations run
+  bool searched = false;        ///< steps 2-4 ran (see DynamicEmParams::search_period)
+  /// Observations stored since the last search outside every state's 99.9 % region, counted
+  /// with the warm-stabilised states before deciding (0 when the search ran anyway).
+  int novel_observations = 0;
   bool stopped_by_oscillation = false;
   bool hit_outer_cap = false;   ///< max_outer_steps reached first
   int accepted_additions = 0, rejected_additions = 0;
@@ -206,6 +219,12 @@ class DynamicEm {
   std::uint64_t store_resp_version_ = 0;
   FitResult last_fit_;
   double newest_stamp_used_ = 0.0;
+  // Search schedule (search_period): re-fits since the last search, the store version then.
+  // A fresh object, setMap and setParams force a search at the next re-fit.
+  int refits_since_search_ = 0;
+  bool search_due_ = true;
+  std::uint64_t searched_version_ = 0;
+  Mixture searched_mixture_;  // the states the last search settled on
   std::size_t received_ = 0, dropped_ = 0, evicted_ = 0, non_finite_ = 0, out_of_bounds_ = 0;
   std::size_t covariance_floors_ = 0;
 };

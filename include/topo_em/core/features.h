@@ -234,5 +234,30 @@ class FeatureExtractor {
   ExtractorCounters counters_;
 };
 
+/// Thins the messages an observation is published on (publish_on) to at most about one per
+/// `interval` of sensor time, whatever the sensor's rate: a stamp passes when it is at least
+/// 0.9 interval after the last one that passed (the 10 % slack lets every message of a sensor
+/// running at 1/interval through despite stamp jitter; a 40 Hz laser at 0.1 s passes every
+/// fourth scan), and after time went back (a bag loop starts over). interval <= 0: every stamp.
+/// Inline: bench/bench_pipeline.cpp predicts with it which scans get an Observation.
+class StampDecimator {
+ public:
+  explicit StampDecimator(double interval = 0.0) : interval_(interval) {}
+  double interval() const { return interval_; }
+  bool pass(double stamp) {
+    if (!(interval_ > 0.0)) return true;
+    if (have_last_ && stamp >= last_ && stamp - last_ < 0.9 * interval_) return false;
+    have_last_ = true;
+    last_ = stamp;
+    return true;
+  }
+  void reset() { have_last_ = false; }
+
+ private:
+  double interval_;
+  bool have_last_ = false;
+  double last_ = 0.0;
+};
+
 }  // namespace core
 }  // namespace topo_em

@@ -55,10 +55,14 @@ struct FeaturesConfig {
   std::string base_frame = "base_link";      ///< frame of the sonar geometry and the Observation
   std::string publish_on;                    ///< publish one observation per message of this sensor ("" = the first)
   double publish_rate = 0.0;                 ///< > 0: publish at this rate instead [Hz]
+  /// publish_on messages closer than this to the last published one are not published on
+  /// (core::StampDecimator) [s]; 0 = every message.
+  double min_publish_interval = 0.0;
 };
 
 /// Reads ~sensors (required: a list of {name, type, topic, timeout, ...}), ~features, ~window,
-/// ~min_count, ~time_reset_threshold, ~base_frame, ~publish_on, ~publish_rate. See
+/// ~min_count, ~time_reset_threshold, ~base_frame, ~publish_on, ~publish_rate,
+/// ~min_publish_interval. See
 /// launch/config/features.yaml for the format.
 bool readParams(const ros::NodeHandle& nh, FeaturesConfig* config, std::string* error);
 

@@ -62,6 +62,7 @@ struct FeaturesSection {
   std::string base_frame = "base_link";  ///< as the nodelet's default (FeaturesConfig)
   std::string publish_on;                ///< resolved to the first sensor when not set
   double publish_rate = 0.0;             ///< > 0: observations on a timer instead [Hz]
+  double min_publish_interval = 0.0;     ///< as FeaturesConfig [s]
 };
 
 /// The mapper nodelet's parameters that change the map (map_file, load_map_on_start,
@@ -230,6 +231,7 @@ class OfflinePipeline {
   Eigen::VectorXd lower_, upper_;
   std::vector<int> selection_;  ///< extractor feature index of each mapped feature
   std::size_t publish_on_ = 0;
+  core::StampDecimator decimator_;  // features.min_publish_interval
   double newest_ = 0.0;
   bool have_newest_ = false;
   double next_tick_ = 0.0;

@@ -17,6 +17,7 @@ oscillation_interval: 4      # trials over which N must stay put before a refit 
 oscillation_threshold: 1     # allowed |N_trial - N| in that interval [states]
 max_outer_steps: 40          # stabilisations per refit at most
 search_period: 10            # a warm re-fit runs the add/remove search at least every this many re-fits ... [re-fits]; 1 = every re-fit (the paper)
+search_fraction: 0.1         # ... and when the observations since the last search are this fraction of the store [1]
 novelty_observations: 20     # ... and at once when this many observations since the last search lie outside every state's 99.9 % region [observations]
 store_capacity: 20000        # observations kept for re-estimation; the oldest is evicted first [observations]
 min_observations: 10         # no fit below this many stored observations [observations]

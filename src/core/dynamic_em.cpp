@@ -181,6 +181,7 @@ std::string DynamicEmParams::validate() const {
   if (oscillation_threshold < 0) err << "oscillation_threshold must be >= 0; ";
   if (max_outer_steps < 1) err << "max_outer_steps must be >= 1; ";
   if (search_period < 1) err << "search_period must be >= 1; ";
+  if (!(search_fraction > 0.0 && search_fraction <= 1.0)) err << "search_fraction must be in (0, 1]; ";
   if (novelty_observations < 1) err << "novelty_observations must be >= 1; ";
   if (store_capacity < 2) err << "store_capacity must be >= 2; ";
   if (min_observations < 1) err << "min_observations must be >= 1; ";
@@ -333,11 +334,12 @@ FitResult DynamicEm::refit() {
   // Steps 2-4 only when they may change the map (DynamicEmParams::search_period): 50 new
   // observations among thousands move a settled map's optimum little, and the trials cost
   // ~8 stabilisations from far-off starts (90 % of a re-fit) to confirm it again.
+  // The rows stored since the last search: the newest (all of the store if it turned over).
+  const std::uint64_t fresh = std::min<std::uint64_t>(store_version_ - searched_version_, x.rows());
   bool search = search_due_ || refits_since_search_ + 1 >= params_.search_period ||
+                static_cast<double>(fresh) >= params_.search_fraction * static_cast<double>(x.rows()) ||
                 (cur.numStates() > 1 && lowEntropy(cur) >= 0);
   if (!search) {
-    // The rows stored since the last search: the newest (all of the store if it turned over).
-    const std::uint64_t fresh = std::min<std::uint64_t>(store_version_ - searched_version_, x.rows());
     const Eigen::MatrixXd tail = chiSquareTails(x, x.rows() - static_cast<Eigen::Index>(fresh), searched_mixture_);
     for (Eigen::Index i = 0; i < tail.rows(); ++i)
       if (!std::isnan(tail(i, 0)) && tail.row(i).maxCoeff() < kNoveltyTail) ++res.novel_observations;

@@ -129,6 +129,7 @@ bool readParams(const ros::NodeHandle& nh, core::DynamicEmParams* p, std::string
         readParam(nh, "oscillation_threshold", &p->oscillation_threshold, error) &&
         readParam(nh, "max_outer_steps", &p->max_outer_steps, error) &&
         readParam(nh, "search_period", &p->search_period, error) &&
+        readParam(nh, "search_fraction", &p->search_fraction, error) &&
         readParam(nh, "novelty_observations", &p->novelty_observations, error) &&
         readParam(nh, "store_capacity", &store_capacity, error) &&
         readParam(nh, "min_observations", &min_observations, error) &&

@@ -299,6 +299,7 @@ bool readDynamicEm(const Params& p, core::DynamicEmParams* d, std::string* error
         p.get("oscillation_interval", &d->oscillation_interval, error) &&
         p.get("oscillation_threshold", &d->oscillation_threshold, error) &&
         p.get("max_outer_steps", &d->max_outer_steps, error) && p.get("search_period", &d->search_period, error) &&
+        p.get("search_fraction", &d->search_fraction, error) &&
         p.get("novelty_observations", &d->novelty_observations, error) &&
         p.get("store_capacity", &store_capacity, error) &&
         p.get("min_observations", &min_observations, error) && p.get("seed", &seed, error) &&
@@ -794,6 +795,8 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     return result;
   }
   const auto start = std::chrono::steady_clock::now();
+  // The map of the whole recording: searched, however recent the last scheduled search was.
+  mapper_->requestSearch();
   result.final_fit = mapper_->refit();
   counters_.refit_wall_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

@@ -94,6 +94,11 @@ TEST(DynamicEmParams, Validate) {
   p.search_period = 0;
   EXPECT_NE(p.validate().find("search_period"), std::string::npos);
   p = params2d();
+  p.search_fraction = 0.0;
+  EXPECT_NE(p.validate().find("search_fraction"), std::string::npos);
+  p.search_fraction = 1.5;
+  EXPECT_NE(p.validate().find("search_fraction"), std::string::npos);
+  p = params2d();
   p.novelty_observations = 0;
   EXPECT_NE(p.validate().find("novelty_observations"), std::string::npos);
   p = params2d();
@@ -651,6 +656,7 @@ TEST(DynamicEm, AddedStateSplitsTwoMergedPlacesBesideAnOutlierState) {
 TEST(DynamicEm, WarmRefitsSearchOnlyOnSchedule) {
   DynamicEmParams p = params2d();
   p.search_period = 3;
+  p.search_fraction = 1.0;  // the period alone (150 new of >= 1050 never reach the store size)
   DynamicEm d(p);
   Places pl(21);
   feed(&d, &pl, 900, 3);
@@ -685,10 +691,31 @@ TEST(DynamicEm, WarmRefitsSearchOnlyOnSchedule) {
   }
 }
 
+TEST(DynamicEm, AYoungStoreIsSearchedMoreOften) {
+  // search_fraction 0.25: a search once the observations since the last one are a quarter of
+  // the store: 100 of 1000, 200 of 1100 no; 300 of 1200 yes.
+  DynamicEmParams p = params2d();
+  p.search_period = 1000;
+  p.search_fraction = 0.25;
+  DynamicEm d(p);
+  Places pl(25);
+  feed(&d, &pl, 900, 3);
+  std::vector<bool> searched{d.refit().searched};
+  for (int k = 1; k <= 4; ++k) {
+    feed(&d, &pl, 100, 3, 0, 100.0 * k);
+    const FitResult r = d.refit();
+    EXPECT_LT(r.novel_observations, p.novelty_observations);
+    searched.push_back(r.searched);
+  }
+  EXPECT_EQ(searched, std::vector<bool>({true, false, false, true, false}));
+  expectThreePlaces(d, pl);
+}
+
 TEST(DynamicEm, NovelObservationsTriggerASearch) {
   for (int novel : {8, 40}) {
     DynamicEmParams p = params2d();
     p.search_period = 1000;  // only novelty can trigger
+    p.search_fraction = 1.0;
     DynamicEm d(p);
     Places pl(22);
     feed(&d, &pl, 900, 3);
@@ -722,6 +749,7 @@ TEST(DynamicEm, EntropyBelowThresholdTriggersASearch) {
   // scheduled search.
   DynamicEmParams p = params2d();
   p.search_period = 1000;
+  p.search_fraction = 1.0;  // 590 new of 600 stored
   p.store_capacity = 600;
   DynamicEm d(p);
   Places pl(23);
@@ -756,4 +784,9 @@ TEST(DynamicEm, SetMapAndSetParamsForceASearch) {
   ASSERT_EQ(d.setMap(d.map()), "");
   feed(&d, &pl, 50, 3, 0, 400.0);
   EXPECT_TRUE(d.refit().searched);
+  feed(&d, &pl, 50, 3, 0, 500.0);
+  EXPECT_FALSE(d.refit().searched);
+  d.requestSearch();  // the offline tool's final map
+  EXPECT_TRUE(d.refit().searched);
+  EXPECT_FALSE(d.refit().searched);
 }

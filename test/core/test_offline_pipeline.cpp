@@ -130,6 +130,7 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(d.penalty_factor, 1.0);
   EXPECT_EQ(m.oscillation_interval, d.oscillation_interval);
   EXPECT_EQ(m.search_period, d.search_period);
+  EXPECT_DOUBLE_EQ(m.search_fraction, d.search_fraction);
   EXPECT_EQ(m.novelty_observations, d.novelty_observations);
   EXPECT_EQ(m.store_capacity, d.store_capacity);
   EXPECT_EQ(m.seed, d.seed);
@@ -159,6 +160,7 @@ mapper:
   penalty_factor: 2.5
   oscillation_interval: 6
   search_period: 3
+  search_fraction: 0.5
   novelty_observations: 7
   oscillation_threshold: 2
   max_outer_steps: 11
@@ -199,6 +201,7 @@ localizer:
   EXPECT_DOUBLE_EQ(d.penalty_factor, 2.5);
   EXPECT_EQ(d.oscillation_interval, 6);
   EXPECT_EQ(d.search_period, 3);
+  EXPECT_DOUBLE_EQ(d.search_fraction, 0.5);
   EXPECT_EQ(d.novelty_observations, 7);
   EXPECT_EQ(d.oscillation_threshold, 2);
   EXPECT_EQ(d.max_outer_steps, 11);
@@ -352,7 +355,8 @@ TEST(OfflinePipeline, ThreeKnownPlacesGiveThreeStates) {
   const topo_em::tools::PipelineResult result = pipeline.finish(false);
   ASSERT_TRUE(result.ok) << result.error;
   EXPECT_EQ(result.map.numStates(), 3);
-  EXPECT_EQ(pipeline.counters().refits, 33u);  // and the final one
+  EXPECT_EQ(pipeline.counters().refits, 33u);  // and the final one,
+  EXPECT_TRUE(result.final_fit.searched);       // searched though the last search was at the 31st
   EXPECT_EQ(result.map.transitions.rows(), 3);
   ASSERT_EQ(result.states.size(), truth.size());
   std::vector<int> states;

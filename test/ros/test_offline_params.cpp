@@ -138,6 +138,7 @@ void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& 
   EXPECT_DOUBLE_EQ(x.penalty_factor, y.penalty_factor);
   EXPECT_EQ(x.oscillation_interval, y.oscillation_interval);
   EXPECT_EQ(x.search_period, y.search_period);
+  EXPECT_DOUBLE_EQ(x.search_fraction, y.search_fraction);
   EXPECT_EQ(x.novelty_observations, y.novelty_observations);
   EXPECT_EQ(x.oscillation_threshold, y.oscillation_threshold);
   EXPECT_EQ(x.max_outer_steps, y.max_outer_steps);
@@ -208,6 +209,7 @@ mapper:
   penalty_factor: 4
   oscillation_interval: 5
   search_period: 4
+  search_fraction: 0.3
   novelty_observations: 9
   oscillation_threshold: 2
   max_outer_steps: 0x20

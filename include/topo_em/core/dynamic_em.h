@@ -98,6 +98,10 @@ struct DynamicEmParams {
   /// 99.9 % region (a place the map lacks). Otherwise the warm stabilisation (step 1) is the
   /// re-fit. 1 = search at every re-fit, the paper's procedure [re-fits], >= 1.
   int search_period = 10;
+  /// ... and when the observations stored since the last search are at least this fraction of
+  /// the store (a young map, still changing: every re-fit while the store is under
+  /// 50 / search_fraction observations at a re-fit per 50) [1], in (0, 1].
+  double search_fraction = 0.1;
   /// See search_period [observations], >= 1. Default 20 = exp(H_min) of the default entropy
   /// threshold: fewer new observations cannot make a state the entropy rule would keep.
   int novelty_observations = 20;
@@ -166,6 +170,9 @@ class DynamicEm {
 
   /// Re-estimate the map from the store, warm-started from the current states.
   FitResult refit();
+  /// The next refit() runs the add/remove search whatever search_period says (the final map
+  /// of a finished recording: the offline tool).
+  void requestSearch() { search_due_ = true; }
 
   /// Replaces the current states by a map's (a saved map loaded by the mapper): its ids are
   /// kept and new ids continue after the largest, its states are the warm start of the next

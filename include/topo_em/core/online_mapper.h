@@ -42,6 +42,8 @@ class OnlineMapper {
   /// Re-estimates the states (warm start), then the transitions from the store's
   /// responsibilities in time order, cut at gaps and time jumps. map() then returns the result.
   FitResult refit();
+  /// See DynamicEm::requestSearch.
+  void requestSearch() { em_.requestSearch(); }
 
   /// Replaces the map by a loaded one (its states become the warm start of the next refit;
   /// ids are kept, new ids continue after the largest). "" or why it was refused (feature names

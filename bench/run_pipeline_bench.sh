@@ -69,9 +69,9 @@ run_pipeline() {
   # live_rt: the same live run with the process at SCHED_FIFO priority 10, i.e. not preempted by
   # the other (batch) jobs of a shared machine, as on a robot's own computer. Needs root or
   # CAP_SYS_NICE; skipped otherwise.
-  # *_10hz: features.yaml's min_publish_interval 0.1, an Observation on every 4th scan (the
-  # ~10 Hz observations the mapper's parameters assume); the others: one per scan (shipped).
-  local modes="offline offline_10hz live live_10hz"
+  # The shipped features.yaml: min_publish_interval 0.1, an Observation on every 4th scan (the
+  # ~10 Hz the mapper's parameters assume); *_every_scan: 0, an Observation per scan.
+  local modes="offline offline_every_scan live live_every_scan"
   chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
   for run in $modes; do
     local mode=${run%%_*} prefix=()
@@ -85,7 +85,7 @@ run_pipeline() {
     rosparam load "$repo/launch/config/mapper.yaml" /topo_mapper
     rosparam load "$repo/launch/config/localizer.yaml" /topo_localizer
     rosparam set /topo_localizer/map_file ""
-    [[ "$run" == *_10hz ]] && rosparam set /topo_features/min_publish_interval 0.1
+    [[ "$run" == *_every_scan ]] && rosparam set /topo_features/min_publish_interval 0.0
     # The nodelets' ROS_INFO lines go to stdout too: keep the benchmark's own lines.
     "${prefix[@]}" "$out/bench_pipeline" --bag "$bag" --mode "$mode" --window "${PIPELINE_WINDOW:-32}" \
       --latency-csv "$out/latency_$run.csv" 2>"$out/pipeline_$run.log" | grep -v 'INFO\]' >"$out/pipeline_$run.txt" || true
@@ -118,7 +118,7 @@ if [ -f "$out/soak.txt" ] && [ "$what" != pipeline ]; then
   printf '%-48s %-56s %s\n' "soak: us/obs at full store (cpu, median)" "$cpu" ""
 fi
 if [ "$what" != soak ]; then
-  for mode in offline offline_10hz live live_10hz live_rt; do
+  for mode in offline offline_every_scan live live_every_scan live_rt; do
     f="$out/pipeline_$mode.txt"
     [ -s "$f" ] || continue
     rtf=$(grep '^real-time factor' "$f" | sed 's/^real-time factor: \([0-9.]*x\).*/\1/')

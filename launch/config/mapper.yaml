@@ -47,3 +47,4 @@ map_file: ""                 # default file of ~save_map / ~load_map
 load_map_on_start: false     # warm-start from map_file when the first observation arrives
 save_map_on_shutdown: false  # write map_file when the nodelet is unloaded
 queue_size: 1000             # Observation subscriber queue
+worker_nice: 10              # nice of the re-fit thread, below the scan -> State path [-20, 19]; < 0 needs CAP_SYS_NICE

@@ -232,6 +232,7 @@ mapper:
   load_map_on_start: off
   save_map_on_shutdown: yes
   queue_size: 50
+  worker_nice: 5
 localizer:
   default_self_transition: 0.75
   transition_floor: 0.002

@@ -91,7 +91,9 @@ class PipelineTest(unittest.TestCase):
                 t += 1.0 / RATE_HZ
         bag.close()
         # --delay: the nodelets subscribe to the player's topics before the first message.
-        subprocess.check_call(["rosbag", "play", "--quiet", "--delay", "2", "-r", "4", path])
+        # -r 2: the sonar leads its scan by 11 ms of wall time (at 4x, 5.5 ms were not always
+        # enough on a 2-core machine busy building: scan 70's Observation lost its sonar).
+        subprocess.check_call(["rosbag", "play", "--quiet", "--delay", "2", "-r", "2", path])
         return truth
 
     def test_pipeline(self):

@@ -209,7 +209,8 @@ bool DynamicEm::setFeatureNames(const std::vector<std::string>& names, const std
 void DynamicEm::addObservation(const Eigen::VectorXd& observation, double stamp) {
   ++received_;
   const int m = dimension();
-  if (!params_error_.empty() || observation.size() != m) {
+  // A non-finite stamp would become the map's stamp and break the transitions' time order.
+  if (!params_error_.empty() || observation.size() != m || !std::isfinite(stamp)) {
     ++dropped_;
     return;
   }

@@ -520,8 +520,10 @@ TEST(DynamicEm, BadInputCountedNeverStored) {
   d.addObservation(Eigen::Vector2d(std::numeric_limits<double>::infinity(), kNaN), 0.0);
   d.addObservation(Eigen::Vector2d(5.0, -std::numeric_limits<double>::infinity()), 0.0);
   d.addObservation(Eigen::Vector2d(500.0, 10.0), 0.0);             // outside the bounds: kept
-  EXPECT_EQ(d.observationsReceived(), 5u);
-  EXPECT_EQ(d.observationsDropped(), 3u);
+  d.addObservation(Eigen::Vector2d(5.0, 10.0), kNaN);              // no time: dropped
+  d.addObservation(Eigen::Vector2d(5.0, 10.0), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(d.observationsReceived(), 7u);
+  EXPECT_EQ(d.observationsDropped(), 5u);
   EXPECT_EQ(d.nonFiniteValues(), 2u);
   EXPECT_EQ(d.outOfBoundsValues(), 1u);
   EXPECT_EQ(d.storeSize(), 2u);

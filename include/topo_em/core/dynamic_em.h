@@ -164,8 +164,8 @@ class DynamicEm {
   /// at `stamp` [s]. O(M). A finite value outside the bounds is kept and counted
   /// (outOfBoundsValues), one outside the range EM uses (em.h inUsableRange: more than
   /// kOutOfRangeSpans spans outside) is counted and treated as missing (outOfRangeValues). A row
-  /// with nothing observed or of the wrong size is dropped and counted. When the store is
-  /// full the oldest observation is evicted.
+  /// with nothing observed, of the wrong size or with a non-finite stamp is dropped and
+  /// counted. When the store is full the oldest observation is evicted.
   void addObservation(const Eigen::VectorXd& observation, double stamp);
 
   /// Re-estimate the map from the store, warm-started from the current states.

@@ -258,7 +258,8 @@ class MapperNodelet : public nodelet::Nodelet {
         else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
       }
       // Re-fit at the same observations whatever the batch sizes (how far the worker lags): the
-      // map then depends on the observation sequence only, and equals the offline tool's.
+      // map then depends on the observation sequence only, and equals the offline tool's at
+      // every scheduled re-fit (the tool adds one searched re-fit at the end of a recording).
       for (const Queued& q : batch) {
         mapper_->addObservation(q.values, q.stamp);
         ++since_refit_;

@@ -3,7 +3,9 @@
 //
 // One refit():
 //   1. stabilise EM (em.h) with the current states, warm-started from the previous solution
-//      (the paper's initialisation with initial_states states the first time);
+//      (the paper's initialisation with initial_states states the first time; a warm start of
+//      more than max_states states is cut down first); a warm refit goes on to 2-4 only when
+//      the search schedule says so (DynamicEmParams::search_period), else it ends here at 5;
 //   2. if a state's entropy (13) is <= H_min, remove the one with the lowest entropy and go to 1;
 //   3. otherwise try to remove the state whose loss costs least likelihood (only kept if the
 //      model-size-penalised score improves: catches spurious splits the entropy cannot see),

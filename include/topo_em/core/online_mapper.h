@@ -1,6 +1,7 @@
 // The mapper as one object: dynamic EM over a bounded store (dynamic_em.h) plus the transition
 // probabilities between its states (transitions.h), producing a complete TopoMap. The mapper
-// nodelet and the offline tool both run this, so live and offline maps are the same maps.
+// nodelet and the offline tool both run this, so live and offline maps are the same maps (the
+// tool adds one searched re-fit at the end of a recording).
 // Eigen + STL only.
 #pragma once
 

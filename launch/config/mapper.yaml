@@ -47,4 +47,5 @@ map_file: ""                 # default file of ~save_map / ~load_map
 load_map_on_start: false     # warm-start from map_file when the first observation arrives
 save_map_on_shutdown: false  # write map_file when the nodelet is unloaded
 queue_size: 1000             # Observation subscriber queue
-worker_nice: 10              # nice of the re-fit thread, below the scan -> State path [-20, 19]; < 0 needs CAP_SYS_NICE
+worker_policy: idle          # re-fit thread below the scan -> State path: idle (SCHED_IDLE) | normal (at worker_nice)
+worker_nice: 10              # nice of the re-fit thread under worker_policy normal [-20, 19]; < 0 needs CAP_SYS_NICE

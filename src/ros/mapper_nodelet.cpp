@@ -2,14 +2,7 @@
 // The subscriber only queues observations; a worker thread owns the mapper, feeds it and
 // re-fits it every ~refit_period_observations observations or ~refit_period seconds of
 // sensor time, so a slow re-fit never drops or delays an observation.
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-
-#include <atomic>
-#include <cerrno>
 #include <condition_variable>
-#include <cstring>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -29,6 +22,7 @@
 #include <topo_em/TopoMap.h>
 
 #include "topo_em/core/online_mapper.h"
+#include "topo_em/core/worker_priority.h"
 #include "topo_em/io/map_file.h"
 #include "topo_em/ros/conversions.h"
 #include "topo_em/ros/params.h"
@@ -72,12 +66,13 @@ class MapperNodelet : public nodelet::Nodelet {
         !readParam(pnh, "load_map_on_start", &load_on_start_, &error) ||
         !readParam(pnh, "save_map_on_shutdown", &save_on_shutdown_, &error) ||
         !readParam(pnh, "queue_size", &queue_size, &error) ||
-        !readParam(pnh, "worker_nice", &worker_nice_, &error)) {
+        !readParam(pnh, "worker_policy", &worker_priority_.policy, &error) ||
+        !readParam(pnh, "worker_nice", &worker_priority_.nice, &error)) {
       NODELET_FATAL("%s; the mapper does not start", error.c_str());
       return;
     }
-    if (worker_nice_ < -20 || worker_nice_ > 19) {
-      NODELET_FATAL("~worker_nice must be in [-20, 19] (got %d); the mapper does not start", worker_nice_);
+    if (const std::string problem = worker_priority_.validate(); !problem.empty()) {
+      NODELET_FATAL("~%s; the mapper does not start", problem.c_str());
       return;
     }
     if (refit_period_observations_ < 1 || !(refit_period_ >= 0.0)) {
@@ -223,14 +218,14 @@ class MapperNodelet : public nodelet::Nodelet {
   // Lock order: mapper_mutex_ (owner of *mapper_ while it is used) before mutex_ (queue,
   // counters, flags). The subscriber callback takes mutex_ only, so it never waits for a re-fit.
   void work() {
-    // Re-fits are background work: at a lower priority than the manager's other threads, whose
-    // features and localizer callbacks make the scan -> State latency (Linux nice is per thread).
-    if (worker_nice_ != 0 &&
-        setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), worker_nice_) != 0)
-      NODELET_WARN("~worker_nice %d not applied to the re-fit thread: %s", worker_nice_, std::strerror(errno));
-    errno = 0;
-    const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
-    if (errno == 0) worker_nice_applied_ = nice;
+    // Re-fits are background work: below the manager's other threads, whose features and
+    // localizer callbacks make the scan -> State latency (core/worker_priority.h says why idle).
+    const std::string problem = core::applyToThisThread(worker_priority_);
+    if (!problem.empty()) NODELET_WARN("re-fit thread: %s", problem.c_str());
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      worker_scheduling_ = core::describeThisThread();
+    }
     while (true) {
       std::deque<Queued> batch;
       bool rebuild = false;  // new thresholds from dynamic_reconfigure
@@ -359,6 +354,11 @@ class MapperNodelet : public nodelet::Nodelet {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "waiting for observations");
     } else if (!last_fit_message_.empty()) {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, last_fit_message_);
+    } else if (queue_.size() > 10 * static_cast<std::size_t>(refit_period_observations_)) {
+      // Ten re-fit periods not yet taken by the worker: the CPU is saturated (a SCHED_IDLE
+      // re-fit thread then gets ~0.3 % of a core) or a re-fit is slower than the observations.
+      status.summaryf(diagnostic_msgs::DiagnosticStatus::WARN, "re-fit thread behind: %zu observations queued",
+                      queue_.size());
     } else {
       status.summary(diagnostic_msgs::DiagnosticStatus::OK, "mapping");
     }
@@ -370,7 +370,7 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("refits", refits_);
     status.add("refits not converged", refits_unconverged_);
     status.add("refits with a state search", refits_searched_);
-    status.add("re-fit thread nice", worker_nice_applied_.load());
+    status.add("re-fit thread scheduling", worker_scheduling_);
     status.add("last refit [ms]", last_refit_ms_);
     status.add("states", num_states_);
   }
@@ -391,8 +391,8 @@ class MapperNodelet : public nodelet::Nodelet {
   std::vector<std::string> configured_features_;
   std::vector<double> lower_override_, upper_override_;
   int refit_period_observations_ = 50;
-  int worker_nice_ = 10;  // nice of the re-fit thread (~worker_nice)
-  std::atomic<int> worker_nice_applied_{0};  // what the thread runs at
+  core::WorkerPriority worker_priority_;  // ~worker_policy, ~worker_nice
+  std::string worker_scheduling_ = "not started";  // what the re-fit thread runs at
   double refit_period_ = 0.0;
   int since_refit_ = 0;  // worker only
   int num_states_ = 0;

@@ -14,6 +14,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "topo_em/core/worker_priority.h"
+
 namespace topo_em {
 namespace tools {
 
@@ -339,7 +341,8 @@ bool readMapper(const Params& p, MapperSection* m, std::string* error) {
   // nodelet refuses is refused here too.
   std::string map_file;
   bool load_on_start = false, save_on_shutdown = false;
-  int queue_size = 0, worker_nice = 0;
+  int queue_size = 0;
+  core::WorkerPriority worker;
   if (!(readDynamicEm(p, &m->online.dynamic_em, error) &&
         p.get("dirichlet_alpha", &m->online.transitions.dirichlet_alpha, error) &&
         validated("mapper", m->online.transitions.validate(), error) && p.get("max_gap", &m->online.max_gap, error) &&
@@ -348,9 +351,9 @@ bool readMapper(const Params& p, MapperSection* m, std::string* error) {
         p.get("feature_lower", &m->feature_lower, error) && p.get("feature_upper", &m->feature_upper, error) &&
         p.get("map_file", &map_file, error) && p.get("load_map_on_start", &load_on_start, error) &&
         p.get("save_map_on_shutdown", &save_on_shutdown, error) && p.get("queue_size", &queue_size, error) &&
-        p.get("worker_nice", &worker_nice, error)))
+        p.get("worker_policy", &worker.policy, error) && p.get("worker_nice", &worker.nice, error) &&
+        validated("mapper", worker.validate(), error)))
     return false;
-  if (worker_nice < -20 || worker_nice > 19) return validated("mapper", "worker_nice must be in [-20, 19]", error);
   if (m->refit_period_observations < 1 || !(m->refit_period >= 0.0))
     return validated("mapper", "refit_period_observations must be >= 1 and refit_period >= 0", error);
   return true;

@@ -14,6 +14,7 @@
 #include <ros/ros.h>
 #include <unistd.h>
 
+#include "topo_em/core/worker_priority.h"
 #include "topo_em/ros/params.h"
 #include "topo_em/tools/offline_pipeline.h"
 
@@ -62,6 +63,7 @@ struct NodeletParams {
   std::vector<std::string> mapper_features;
   std::vector<double> feature_lower, feature_upper;
   topo_em::core::HmmParams hmm;
+  topo_em::core::WorkerPriority worker;
 };
 
 NodeletParams readNodelets(const std::string& ns, bool with_features) {
@@ -76,6 +78,8 @@ NodeletParams readNodelets(const std::string& ns, bool with_features) {
                 topo_em::readParam(m, "features", &p.mapper_features, &e) &&
                 topo_em::readParam(m, "feature_lower", &p.feature_lower, &e) &&
                 topo_em::readParam(m, "feature_upper", &p.feature_upper, &e) &&
+                topo_em::readParam(m, "worker_policy", &p.worker.policy, &e) &&
+                topo_em::readParam(m, "worker_nice", &p.worker.nice, &e) && p.worker.validate().empty() &&
                 p.refit_period_observations >= 1 && p.refit_period >= 0.0;
   p.localizer_ok = topo_em::readParams(ros::NodeHandle(ns + "/localizer"), &p.hmm, &e);
   p.error = e;
@@ -232,6 +236,7 @@ mapper:
   load_map_on_start: off
   save_map_on_shutdown: yes
   queue_size: 50
+  worker_policy: normal
   worker_nice: 5
 localizer:
   default_self_transition: 0.75
@@ -272,6 +277,10 @@ TEST(OfflineParamsAgree, ScalarTyping) {
       {"mapper: {features: [a, 1]}", false},
       {"mapper: {feature_lower: [1, 2.5, -3]}", true},
       {"mapper: {refit_period: -1.0}", false},         // the nodelet's own check
+      {"mapper: {worker_policy: normal, worker_nice: -20}", true},
+      {"mapper: {worker_policy: fifo}", false},        // core::WorkerPriority::validate()
+      {"mapper: {worker_nice: 20}", false},
+      {"mapper: {worker_policy: 1}", false},           // an int, not a string
       {"localizer: {initial_belief_from_weights: on}", true},
       {"localizer: {initial_belief_from_weights: NO}", true},
       {"localizer: {initial_belief_from_weights: 1}", false},

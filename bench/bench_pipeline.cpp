@@ -481,9 +481,10 @@ int main(int argc, char** argv) {
   std::printf("CPU: %.3f s process total = %.1f us per observation (%zu observations), %.1f us per scan\n", cpu,
               1e6 * cpu / static_cast<double>(std::max<std::size_t>(1, obs)), obs,
               1e6 * cpu / static_cast<double>(std::max<std::size_t>(1, all_scans)));
-  std::printf("latency scan -> State [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, max %.3f\n", lat.size(),
-              percentile(lat, 0.5), percentile(lat, 0.9), percentile(lat, 0.99),
-              lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()));
+  const auto over_2ms = std::count_if(lat.begin(), lat.end(), [](double ms) { return ms > 2.0; });
+  std::printf("latency scan -> State [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, max %.3f; %td over 2 ms\n",
+              lat.size(), percentile(lat, 0.5), percentile(lat, 0.9), percentile(lat, 0.99),
+              lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()), over_2ms);
   // Per-thread CPU during the run, largest first (the mapper's re-fit worker is its own thread).
   std::vector<std::pair<double, long>> per_thread;
   for (const auto& t : threads_after) {

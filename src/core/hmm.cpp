@@ -27,10 +27,14 @@ Eigen::MatrixXd logOf(const Eigen::MatrixXd& m) {
   return m.unaryExpr([](double x) { return x > 0.0 ? std::log(x) : kNegInf; });
 }
 
-// The per-row preprocessing shared by viterbi() and smooth(): T x N raw log emissions, with rows
+// What viterbi() and smooth() share: the model of map + params, and T x N raw log emissions, with rows
 // whose every emission underflowed set to 0 (treated as missing) and counted.
-std::string offlineEmissions(const HmmModel& model, const Eigen::MatrixXd& observations,
-                             Eigen::MatrixXd* log_b, std::size_t* unlikely_rows, std::size_t* infinite_features) {
+std::string offlineEmissions(const TopoMap& map, const HmmParams& params, const Eigen::MatrixXd& observations,
+                             HmmModel* model_out, Eigen::MatrixXd* log_b, std::size_t* unlikely_rows,
+                             std::size_t* infinite_features) {
+  const std::string error = HmmModel::build(map, params, model_out);
+  if (!error.empty()) return error;
+  const HmmModel& model = *model_out;
   if (observations.cols() != model.num_features) {
     std::ostringstream err;
     err << "observations have " << observations.cols() << " columns, the map " << model.num_features << " features";
@@ -263,10 +267,8 @@ HmmUpdate HmmFilter::update(const Eigen::VectorXd& o_in) {
 ViterbiResult viterbi(const TopoMap& map, const Eigen::MatrixXd& observations, const HmmParams& params) {
   ViterbiResult r;
   HmmModel model;
-  r.error = HmmModel::build(map, params, &model);
-  if (!r.error.empty()) return r;
   Eigen::MatrixXd log_b;
-  r.error = offlineEmissions(model, observations, &log_b, &r.unlikely_rows, &r.infinite_features);
+  r.error = offlineEmissions(map, params, observations, &model, &log_b, &r.unlikely_rows, &r.infinite_features);
   if (!r.error.empty()) return r;
   const Eigen::Index t_rows = observations.rows();
   const int n = model.numStates();
@@ -310,10 +312,8 @@ ViterbiResult viterbi(const TopoMap& map, const Eigen::MatrixXd& observations, c
 SmootherResult smooth(const TopoMap& map, const Eigen::MatrixXd& observations, const HmmParams& params) {
   SmootherResult r;
   HmmModel model;
-  r.error = HmmModel::build(map, params, &model);
-  if (!r.error.empty()) return r;
   Eigen::MatrixXd log_b;
-  r.error = offlineEmissions(model, observations, &log_b, &r.unlikely_rows, &r.infinite_features);
+  r.error = offlineEmissions(map, params, observations, &model, &log_b, &r.unlikely_rows, &r.infinite_features);
   if (!r.error.empty()) return r;
   const Eigen::Index t_rows = observations.rows();
   const int n = model.numStates();

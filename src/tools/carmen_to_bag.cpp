@@ -92,15 +92,24 @@ geometry_msgs::Quaternion yawQuaternion(double yaw) {
   return q;
 }
 
+// A planar CARMEN pose in the plane z = 0.
+geometry_msgs::Pose toPose(const core::CarmenPose& p) {
+  geometry_msgs::Pose pose;
+  pose.position.x = p.x;
+  pose.position.y = p.y;
+  pose.orientation = yawQuaternion(p.theta);
+  return pose;
+}
+
 geometry_msgs::TransformStamped transform(const ros::Time& stamp, const std::string& parent,
-                                          const std::string& child, double x, double y, double yaw) {
+                                          const std::string& child, const core::CarmenPose& p) {
   geometry_msgs::TransformStamped t;
   t.header.stamp = stamp;
   t.header.frame_id = parent;
   t.child_frame_id = child;
-  t.transform.translation.x = x;
-  t.transform.translation.y = y;
-  t.transform.rotation = yawQuaternion(yaw);
+  t.transform.translation.x = p.x;
+  t.transform.translation.y = p.y;
+  t.transform.rotation = yawQuaternion(p.theta);
   return t;
 }
 
@@ -262,9 +271,9 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
 
     if (!first_stamp.isZero() && (has_front || has_rear)) {
       tf2_msgs::TFMessage tf;
-      if (has_front) tf.transforms.push_back(transform(first_stamp, "base_link", "laser", front_offset, 0.0, 0.0));
+      if (has_front) tf.transforms.push_back(transform(first_stamp, "base_link", "laser", {front_offset, 0.0, 0.0}));
       if (has_rear)
-        tf.transforms.push_back(transform(first_stamp, "base_link", "rear_laser", rear_offset, 0.0, kPi));
+        tf.transforms.push_back(transform(first_stamp, "base_link", "rear_laser", {rear_offset, 0.0, kPi}));
       write("/tf_static", first_stamp, tf);
     }
 
@@ -294,16 +303,13 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
       // odom -> base_link, and only FLASER's corrected pose is the ground truth of the scans.
       if (laser.has_config) return;
       tf2_msgs::TFMessage tf;
-      tf.transforms.push_back(transform(stamp, "odom", "base_link", laser.odom_pose.x, laser.odom_pose.y,
-                                        laser.odom_pose.theta));
+      tf.transforms.push_back(transform(stamp, "odom", "base_link", laser.odom_pose));
       write("/tf", stamp, tf);
       if (!flaser) return;
       geometry_msgs::PoseStamped pose;
       pose.header.stamp = stamp;
       pose.header.frame_id = "map";
-      pose.pose.position.x = laser.pose.x;
-      pose.pose.position.y = laser.pose.y;
-      pose.pose.orientation = yawQuaternion(laser.pose.theta);
+      pose.pose = toPose(laser.pose);
       write("/ground_truth_pose", stamp, pose);
     };
 
@@ -314,14 +320,12 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
       msg.header.stamp = stamp;
       msg.header.frame_id = "odom";
       msg.child_frame_id = "base_link";
-      msg.pose.pose.position.x = odom.pose.x;
-      msg.pose.pose.position.y = odom.pose.y;
-      msg.pose.pose.orientation = yawQuaternion(odom.pose.theta);
+      msg.pose.pose = toPose(odom.pose);
       msg.twist.twist.linear.x = odom.tv;
       msg.twist.twist.angular.z = odom.rv;
       write("/odom", stamp, msg);
       tf2_msgs::TFMessage tf;
-      tf.transforms.push_back(transform(stamp, "odom", "base_link", odom.pose.x, odom.pose.y, odom.pose.theta));
+      tf.transforms.push_back(transform(stamp, "odom", "base_link", odom.pose));
       write("/tf", stamp, tf);
     };
 

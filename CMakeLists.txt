@@ -165,6 +165,12 @@ if(CATKIN_ENABLE_TESTING)
   # catkin_add_gtest links gtest without a main(); every test binary gets ours.
   add_library(topo_em_test_main STATIC EXCLUDE_FROM_ALL test/test_main.cpp)
   target_link_libraries(topo_em_test_main ${GTEST_LIBRARIES})
+  # The shared robot data for tests that need it (test/shared_data.h): skipped with a message
+  # where it is absent. From the checkout's real path: the workspace reaches it through symlinks.
+  get_filename_component(TOPO_EM_REAL_PACKAGE_XML "${PROJECT_SOURCE_DIR}/package.xml" REALPATH)
+  get_filename_component(TOPO_EM_REAL_SOURCE_DIR "${TOPO_EM_REAL_PACKAGE_XML}" DIRECTORY)
+  get_filename_component(TOPO_EM_DEFAULT_DATA_DIR "${TOPO_EM_REAL_SOURCE_DIR}/../shared/data" ABSOLUTE)
+  target_compile_definitions(topo_em_test_main PUBLIC TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
   function(topo_em_add_gtest name)
     catkin_add_gtest(${name} ${ARGN})
     if(TARGET ${name})
@@ -182,14 +188,6 @@ if(CATKIN_ENABLE_TESTING)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_io)
   endforeach()
-  # Shared data for tests that need it: skipped with a message where it is absent.
-  # The checkout's real path: the workspace may reach it through symlinks (scripts/build.sh).
-  get_filename_component(TOPO_EM_REAL_PACKAGE_XML "${PROJECT_SOURCE_DIR}/package.xml" REALPATH)
-  get_filename_component(TOPO_EM_REAL_SOURCE_DIR "${TOPO_EM_REAL_PACKAGE_XML}" DIRECTORY)
-  get_filename_component(TOPO_EM_DEFAULT_DATA_DIR "${TOPO_EM_REAL_SOURCE_DIR}/../shared/data" ABSOLUTE)
-  target_compile_definitions(test_real_sensor_data PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
-  target_compile_definitions(test_carmen PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
-  target_compile_definitions(test_carmen_stamps PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
 
   # ROS glue without a master.
   topo_em_add_gtest(test_palette test/core/test_palette.cpp)
@@ -216,15 +214,13 @@ if(CATKIN_ENABLE_TESTING)
   target_include_directories(test_carmen_to_bag PRIVATE include ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_carmen_to_bag topo_em_io ${catkin_LIBRARIES})
   add_dependencies(test_carmen_to_bag ${PROJECT_NAME}_generate_messages_cpp)
-  target_compile_definitions(test_carmen_to_bag PRIVATE TOPO_EM_NO_MAIN
-    TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
+  target_compile_definitions(test_carmen_to_bag PRIVATE TOPO_EM_NO_MAIN)
 
   # Offline tool.
   topo_em_add_gtest(test_metrics test/core/test_metrics.cpp)
   target_link_libraries(test_metrics topo_em_offline)
   topo_em_add_gtest(test_offline_pipeline test/core/test_offline_pipeline.cpp)
   target_link_libraries(test_offline_pipeline topo_em_offline)
-  target_compile_definitions(test_offline_pipeline PRIVATE TOPO_EM_DEFAULT_DATA_DIR="${TOPO_EM_DEFAULT_DATA_DIR}")
   # Its YAML readers against the nodelets' rosparam readers (needs a master).
   add_rostest_gtest(test_offline_params test/ros/offline_params.test test/ros/test_offline_params.cpp)
   target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})

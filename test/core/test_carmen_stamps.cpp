@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "topo_em/io/carmen_file.h"
+#include "../shared_data.h"
 
 namespace topo_em {
 namespace io {
@@ -335,20 +336,9 @@ TEST(CarmenStampsInCode, InvalidParamsLeaveTheLogAlone) {
 
 // ---------------------------------------------------------------------------------------------
 
-std::string dataDir() {
-  if (const char* env = std::getenv("TOPO_EM_DATA_DIR")) return env;
-#ifdef TOPO_EM_DEFAULT_DATA_DIR
-  return TOPO_EM_DEFAULT_DATA_DIR;
-#else
-  const std::string here = __FILE__;  // <repo>/test/core/test_carmen_stamps.cpp
-  const std::string tail = "test/core/test_carmen_stamps.cpp";
-  return here.substr(0, here.size() - tail.size()) + "../shared/data";
-#endif
-}
-
 // The 11 shared logs: which are synthesised, and that the others keep (almost) all scan stamps.
 TEST(CarmenStampsRealLogs, EveryLog) {
-  const std::string dir = dataDir() + "/carmen";
+  const std::string dir = topo_em::test::sharedDataDir() + "/carmen";
   const char* const names[] = {"acapulco", "aces",  "belgioioso", "csail",  "edmonton", "fhw",
                                "freiburg-101", "infinite-corridor", "intel", "orebro", "seattle"};
   if (!std::ifstream(dir + "/intel-corrected.log.gz")) GTEST_SKIP() << "no CARMEN logs under " << dir << " (set TOPO_EM_DATA_DIR)";

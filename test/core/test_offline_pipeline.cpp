@@ -16,6 +16,7 @@
 #include "topo_em/io/carmen_file.h"
 #include "topo_em/tools/metrics.h"
 #include "topo_em/tools/offline_pipeline.h"
+#include "../shared_data.h"
 
 using topo_em::core::FreeAreaReading;
 using topo_em::tools::ConfigSection;
@@ -29,15 +30,6 @@ std::string repoDir() {
   const std::string tail = "test/core/test_offline_pipeline.cpp";
   const std::string repo = here.substr(0, here.size() - tail.size());
   return repo.empty() ? "." : repo.substr(0, repo.size() - 1);
-}
-
-std::string dataDir() {
-  if (const char* env = std::getenv("TOPO_EM_DATA_DIR")) return env;
-#ifdef TOPO_EM_DEFAULT_DATA_DIR  // set by CMake: the checkout's real path (the workspace may use a symlink)
-  return TOPO_EM_DEFAULT_DATA_DIR;
-#else
-  return repoDir() + "/../shared/data";
-#endif
 }
 
 std::string readFile(const std::string& path) {
@@ -597,8 +589,8 @@ TEST_F(OfflineFiles, LabelsCsv) {
 // ---------------------------------------------------------------------------------------------
 
 TEST(OfflineRealData, IntelLogRunsEndToEnd) {
-  const std::string log_path = dataDir() + "/carmen/intel-corrected.log.gz";
-  const std::string labels_path = dataDir() + "/carmen/intel_scan_labels.csv";
+  const std::string log_path = topo_em::test::sharedDataDir() + "/carmen/intel-corrected.log.gz";
+  const std::string labels_path = topo_em::test::sharedDataDir() + "/carmen/intel_scan_labels.csv";
   if (!std::ifstream(log_path)) GTEST_SKIP() << log_path << " not found (set TOPO_EM_DATA_DIR)";
   topo_em::io::CarmenLog log;
   std::string error;

@@ -19,6 +19,7 @@
 #include "topo_em/core/features.h"
 #include "topo_em/core/free_area.h"
 #include "topo_em/io/carmen_file.h"
+#include "../shared_data.h"
 
 namespace topo_em {
 namespace core {
@@ -30,19 +31,6 @@ constexpr double kDeg = kPi / 180.0;
 bool exists(const std::string& path) {
   struct stat st;
   return ::stat(path.c_str(), &st) == 0;
-}
-
-// $TOPO_EM_DATA_DIR, else the build's TOPO_EM_DEFAULT_DATA_DIR (CMake: <repo>/../shared/data),
-// else the same path found from this file's location.
-std::string dataDir() {
-  if (const char* env = std::getenv("TOPO_EM_DATA_DIR")) return env;
-#ifdef TOPO_EM_DEFAULT_DATA_DIR
-  return TOPO_EM_DEFAULT_DATA_DIR;
-#endif
-  const std::string file = __FILE__;  // <repo>/test/core/test_real_sensor_data.cpp
-  const std::size_t at = file.rfind("/test/core/");
-  if (at == std::string::npos) return "../shared/data";
-  return file.substr(0, at) + "/../shared/data";
 }
 
 struct Summary {
@@ -70,7 +58,7 @@ constexpr double kRangeMax = 81.0;
 constexpr double kIndoorCap = 10.0;
 
 TEST(RealCarmenLogs, EveryScanGivesAFiniteLaserFeatureVector) {
-  const std::string dir = dataDir() + "/carmen";
+  const std::string dir = topo_em::test::sharedDataDir() + "/carmen";
   if (!exists(dir)) GTEST_SKIP() << "no CARMEN logs at " << dir << " (set TOPO_EM_DATA_DIR)";
 
   FeatureExtractor::Params fp;
@@ -146,7 +134,7 @@ TEST(RealCarmenLogs, RealStampsNeverBreakTheWindows) {
   // seconds at a time in the 1e9 s logs), constant 0 (orebro), decreasing (infinite-corridor)
   // or briefly out of order (intel). Every scan must be accounted for and every observation
   // be finite or missing, never NaN where it claims a value.
-  const std::string dir = dataDir() + "/carmen";
+  const std::string dir = topo_em::test::sharedDataDir() + "/carmen";
   if (!exists(dir)) GTEST_SKIP() << "no CARMEN logs at " << dir << " (set TOPO_EM_DATA_DIR)";
   FeatureExtractor::Params fp;
   fp.sensors = {{"laser", SensorKind::kLaser, 5.0, kRangeMax, laserMaxFreeArea(kPi, kRangeMax)}};
@@ -229,7 +217,7 @@ bool readUci(const std::string& path, std::vector<std::vector<double>>* rows, st
 }
 
 TEST(RealSonarRing, UciFreeAreasAreFiniteAndPhysical) {
-  const std::string path = dataDir() + "/sonar/uci_wall_following_sensor_readings_24.csv";
+  const std::string path = topo_em::test::sharedDataDir() + "/sonar/uci_wall_following_sensor_readings_24.csv";
   if (!exists(path)) GTEST_SKIP() << "no UCI sonar data at " << path << " (set TOPO_EM_DATA_DIR)";
   std::vector<std::vector<double>> rows;
   std::size_t malformed = 0;
@@ -294,7 +282,7 @@ TEST(RealSonarRing, UciFreeAreasAreFiniteAndPhysical) {
 TEST(RealSonarRing, UciNumberingRunsClockwise) {
   // Clockwise wall following keeps the wall on the robot's left: the transducer at +90 degrees
   // under our numbering (Sensor19) must read much shorter than the one at -90 (Sensor7).
-  const std::string path = dataDir() + "/sonar/uci_wall_following_sensor_readings_24.csv";
+  const std::string path = topo_em::test::sharedDataDir() + "/sonar/uci_wall_following_sensor_readings_24.csv";
   if (!exists(path)) GTEST_SKIP() << "no UCI sonar data at " << path << " (set TOPO_EM_DATA_DIR)";
   std::vector<std::vector<double>> rows;
   std::size_t malformed = 0;

@@ -13,6 +13,8 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "../shared_data.h"
 #include <rosbag/view.h>
 #include <unistd.h>
 
@@ -266,19 +268,8 @@ TEST_F(CarmenToBagTest, UnreadableInputs) {
   EXPECT_FALSE(error.empty());
 }
 
-std::string dataDir() {
-  if (const char* env = std::getenv("TOPO_EM_DATA_DIR")) return env;
-#ifdef TOPO_EM_DEFAULT_DATA_DIR
-  return TOPO_EM_DEFAULT_DATA_DIR;
-#else
-  const std::string here = __FILE__;  // <repo>/test/ros/test_carmen_to_bag.cpp
-  const std::string tail = "test/ros/test_carmen_to_bag.cpp";
-  return here.substr(0, here.size() - tail.size()) + "../shared/data";
-#endif
-}
-
 TEST_F(CarmenToBagTest, IntelLogWithLabels) {
-  const std::string dir = dataDir() + "/carmen";
+  const std::string dir = topo_em::test::sharedDataDir() + "/carmen";
   CarmenToBagOptions options;
   options.log_path = dir + "/intel-corrected.log.gz";
   options.labels_path = dir + "/intel_scan_labels.csv";
@@ -327,7 +318,7 @@ void expectStrictlyIncreasing(const std::string& bag_path, const std::string& to
 // Issue 8: every shared log converts; each topic is strictly increasing; one message per record;
 // each scan lies, in time, between the ODOM records around it in the file.
 TEST_F(CarmenToBagTest, EveryLogConverts) {
-  const std::string dir = dataDir() + "/carmen";
+  const std::string dir = topo_em::test::sharedDataDir() + "/carmen";
   const char* const names[] = {"acapulco", "aces",  "belgioioso", "csail",  "edmonton", "fhw",
                                "freiburg-101", "infinite-corridor", "intel", "orebro", "seattle"};
   if (!std::ifstream(dir + "/intel-corrected.log.gz")) GTEST_SKIP() << "no CARMEN logs under " << dir << " (set TOPO_EM_DATA_DIR)";

@@ -180,7 +180,7 @@ if(CATKIN_ENABLE_TESTING)
   endfunction()
 
   # Core (no ROS).
-  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features)
+  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features worker_priority)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_core)
   endforeach()

@@ -646,6 +646,8 @@ class BadInputTest(unittest.TestCase):
         self.assertEqual(int(mapper["observations rejected"]), 0)
         self.assertEqual(int(mapper["observations with unknown features"]), 0)
         self.assertGreaterEqual(int(mapper["refits"]), 1)
+        # mapper.yaml's worker_policy: idle took effect on the re-fit thread.
+        self.assertEqual(mapper["re-fit thread scheduling"], "SCHED_IDLE")
         localizer = diagnostics[LOCALIZER_STATUS]
         self.assertEqual(int(localizer["time jumps back"]), 1)
         self.assertEqual(int(localizer["observations with unknown features"]), 0)

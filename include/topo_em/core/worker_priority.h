@@ -1,12 +1,13 @@
 // Scheduling of a background thread (the mapper's re-fit thread) below the threads whose
 // callbacks make a latency (features and localizer: scan -> State). Linux only; ROS-free.
 //
-// Why SCHED_IDLE is the default: the fair scheduler need not preempt a running nice-10 thread
-// when a nice-0 callback thread wakes on its core (EEVDF, Linux >= 6.6, lets it run on towards
-// the end of its slice); a SCHED_IDLE thread is preempted at once by any waking non-idle thread. Measured with the pipeline benchmark (README): nice 10 left ~20 of 1150 States
-// over 2 ms in 120 s, SCHED_IDLE 3. SCHED_IDLE is not a hard starvation: it keeps a fair-share
-// weight of 3 (nice 19 has 15, nice 0 1024), so on cores that nice-0 work saturates a re-fit runs
-// at about 0.3 % of a core and the mapper falls behind (its diagnostics then warn).
+// Why SCHED_IDLE is the default: a SCHED_IDLE thread is preempted at once by any waking
+// non-idle thread; the fair scheduler need not preempt a running nice-10 thread when a nice-0
+// callback thread wakes on its core. Measured with the pipeline benchmark (README): at nice 10,
+// 19-20 of 1150 States over 2 ms in 120 s (p99 2.5 ms); under SCHED_IDLE 1-3 (p99 1.05 ms).
+// SCHED_IDLE does not starve outright: it keeps a fair-share weight of 3 (nice 19 has 15,
+// nice 0 1024), so where nice-0 work saturates the cores a re-fit runs at about 0.3 % of a core
+// and the mapper falls behind (its diagnostics then warn).
 #pragma once
 
 #include <pthread.h>

@@ -60,7 +60,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string error;
     FeaturesConfig config;
-    if (!readParams(pnh, &config, &error)) {
+    if (!readParams(RosParamSource(pnh), &config, &error)) {
       NODELET_FATAL("%s; the features nodelet does not start", error.c_str());
       return;
     }
@@ -81,10 +81,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_, nh);
     observation_pub_ = nh.advertise<Observation>("observation", 100);
 
-    sensors_.resize(config.inputs.size());
-    for (std::size_t k = 0; k < config.inputs.size(); ++k) {
+    sensors_.resize(config.sources.size());
+    for (std::size_t k = 0; k < config.sources.size(); ++k) {
       Sensor& s = sensors_[k];
-      s.input = config.inputs[k];
+      s.input = config.sources[k];
       s.laser = core::LaserFreeAreaCalculator(s.input.laser);
       s.sonar = core::SonarFreeAreaCalculator(s.input.sonar);
       const std::size_t n = s.input.sonar.transducers.size();

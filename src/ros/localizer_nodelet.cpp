@@ -34,15 +34,14 @@ class LocalizerNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    core::HmmParams params;
+    LocalizerNodeParams params;
     std::string error;
-    int queue_size = 100;
-    if (!readParams(pnh, &params, &error) || !readParam(pnh, "map_file", &map_file_, &error) ||
-        !readParam(pnh, "queue_size", &queue_size, &error)) {
+    if (!readParams(RosParamSource(pnh), &params, &error)) {
       NODELET_FATAL("%s; the localizer does not start", error.c_str());
       return;
     }
-    filter_ = std::make_unique<core::HmmFilter>(params);
+    map_file_ = params.map_file;
+    filter_ = std::make_unique<core::HmmFilter>(params.hmm);
 
     if (!map_file_.empty()) {
       // Localisation-only mode: the saved map is the map; the live TopoMap topic is ignored.
@@ -58,7 +57,7 @@ class LocalizerNodelet : public nodelet::Nodelet {
       map_sub_ = nh.subscribe("topo_map", 1, &LocalizerNodelet::onMap, this);
     }
     state_pub_ = nh.advertise<State>("state", 100);
-    observation_sub_ = nh.subscribe("observation", queue_size, &LocalizerNodelet::onObservation, this);
+    observation_sub_ = nh.subscribe("observation", params.queue_size, &LocalizerNodelet::onObservation, this);
 
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");

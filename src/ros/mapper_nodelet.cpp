@@ -38,9 +38,9 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     wake_.notify_all();
     if (worker_.joinable()) worker_.join();
-    if (save_on_shutdown_ && mapper_ && mapper_->hasMap()) {
+    if (node_.save_map_on_shutdown && mapper_ && mapper_->hasMap()) {
       std::string error;
-      if (!io::saveMap(mapper_->map(), map_file_, &error)) ROS_ERROR("mapper: map not saved on shutdown: %s", error.c_str());
+      if (!io::saveMap(mapper_->map(), node_.map_file, &error)) ROS_ERROR("mapper: map not saved on shutdown: %s", error.c_str());
     }
   }
 
@@ -54,33 +54,16 @@ class MapperNodelet : public nodelet::Nodelet {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string error;
-    int queue_size = 1000;
-    if (!readParams(pnh, &params_.dynamic_em, &error) || !readParams(pnh, &params_.transitions, &error) ||
-        !readParam(pnh, "max_gap", &params_.max_gap, &error) ||
-        !readParam(pnh, "refit_period_observations", &refit_period_observations_, &error) ||
-        !readParam(pnh, "refit_period", &refit_period_, &error) ||
-        !readParam(pnh, "features", &configured_features_, &error) ||
-        !readParam(pnh, "feature_lower", &lower_override_, &error) ||
-        !readParam(pnh, "feature_upper", &upper_override_, &error) ||
-        !readParam(pnh, "map_file", &map_file_, &error) ||
-        !readParam(pnh, "load_map_on_start", &load_on_start_, &error) ||
-        !readParam(pnh, "save_map_on_shutdown", &save_on_shutdown_, &error) ||
-        !readParam(pnh, "queue_size", &queue_size, &error) ||
-        !readParam(pnh, "worker_policy", &worker_priority_.policy, &error) ||
-        !readParam(pnh, "worker_nice", &worker_priority_.nice, &error)) {
+    if (!readParams(RosParamSource(pnh), &node_, &error)) {
       NODELET_FATAL("%s; the mapper does not start", error.c_str());
       return;
     }
-    if (const std::string problem = worker_priority_.validate(); !problem.empty()) {
-      NODELET_FATAL("~%s; the mapper does not start", problem.c_str());
-      return;
-    }
-    if (refit_period_observations_ < 1 || !(refit_period_ >= 0.0)) {
-      NODELET_FATAL("~refit_period_observations must be >= 1 and ~refit_period >= 0; the mapper does not start");
-      return;
-    }
+    // What dynamic_reconfigure changes at run time (node_ keeps the values read at start).
+    params_ = node_.online;
+    refit_period_observations_ = node_.refit_period_observations;
+    refit_period_ = node_.refit_period;
     map_pub_ = nh.advertise<TopoMap>("topo_map", 1, /*latch=*/true);
-    observation_sub_ = nh.subscribe("observation", queue_size, &MapperNodelet::onObservation, this);
+    observation_sub_ = nh.subscribe("observation", node_.queue_size, &MapperNodelet::onObservation, this);
     save_srv_ = pnh.advertiseService("save_map", &MapperNodelet::onSave, this);
     load_srv_ = pnh.advertiseService("load_map", &MapperNodelet::onLoad, this);
 
@@ -167,10 +150,10 @@ class MapperNodelet : public nodelet::Nodelet {
   bool initialiseFeatures(const Observation& msg, std::string* error) {
     FeatureSet incoming = featureSet(msg);
     FeatureSet set;
-    if (configured_features_.empty()) {
+    if (node_.features.empty()) {
       set = incoming;
     } else {
-      set.names = configured_features_;
+      set.names = node_.features;
       set.lower.resize(static_cast<Eigen::Index>(set.names.size()));
       set.upper.resize(static_cast<Eigen::Index>(set.names.size()));
       for (std::size_t k = 0; k < set.names.size(); ++k) {
@@ -191,12 +174,13 @@ class MapperNodelet : public nodelet::Nodelet {
       return false;
     }
     const std::size_t m = set.size();
-    if ((!lower_override_.empty() && lower_override_.size() != m) || (!upper_override_.empty() && upper_override_.size() != m)) {
+    const auto wrongSize = [m](const std::vector<double>& v) { return !v.empty() && v.size() != m; };
+    if (wrongSize(node_.feature_lower) || wrongSize(node_.feature_upper)) {
       *error = "~feature_lower/~feature_upper must have " + std::to_string(m) + " values, one per feature";
       return false;
     }
-    if (!lower_override_.empty()) set.lower = Eigen::Map<const Eigen::VectorXd>(lower_override_.data(), m);
-    if (!upper_override_.empty()) set.upper = Eigen::Map<const Eigen::VectorXd>(upper_override_.data(), m);
+    if (!node_.feature_lower.empty()) set.lower = Eigen::Map<const Eigen::VectorXd>(node_.feature_lower.data(), m);
+    if (!node_.feature_upper.empty()) set.upper = Eigen::Map<const Eigen::VectorXd>(node_.feature_upper.data(), m);
     params_.dynamic_em.feature_lower = set.lower;
     params_.dynamic_em.feature_upper = set.upper;
     const std::string problem = params_.validate();
@@ -207,9 +191,9 @@ class MapperNodelet : public nodelet::Nodelet {
     features_ = set;
     mapper_ = std::make_unique<core::OnlineMapper>(params_, set.names, set.units);
     NODELET_INFO("mapping %zu features (first: %s)", m, set.names.front().c_str());
-    if (load_on_start_ && !map_file_.empty()) {
+    if (node_.load_map_on_start && !node_.map_file.empty()) {
       std::string message;
-      if (loadLocked(map_file_, &message)) NODELET_INFO("%s", message.c_str());
+      if (loadLocked(node_.map_file, &message)) NODELET_INFO("%s", message.c_str());
       else NODELET_ERROR("~load_map_on_start: %s", message.c_str());
     }
     return true;
@@ -220,7 +204,7 @@ class MapperNodelet : public nodelet::Nodelet {
   void work() {
     // Re-fits are background work: below the manager's other threads, whose features and
     // localizer callbacks make the scan -> State latency (core/worker_priority.h says why idle).
-    const std::string problem = core::applyToThisThread(worker_priority_);
+    const std::string problem = core::applyToThisThread(node_.worker);
     if (!problem.empty()) NODELET_WARN("re-fit thread: %s", problem.c_str());
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -310,7 +294,7 @@ class MapperNodelet : public nodelet::Nodelet {
 
   bool onSave(SaveMap::Request& req, SaveMap::Response& res) {
     try {
-      const std::string filename = req.filename.empty() ? map_file_ : req.filename;
+      const std::string filename = req.filename.empty() ? node_.map_file : req.filename;
       std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
       std::lock_guard<std::mutex> lock(mutex_);
       if (filename.empty()) {
@@ -334,7 +318,7 @@ class MapperNodelet : public nodelet::Nodelet {
 
   bool onLoad(LoadMap::Request& req, LoadMap::Response& res) {
     try {
-      const std::string filename = req.filename.empty() ? map_file_ : req.filename;
+      const std::string filename = req.filename.empty() ? node_.map_file : req.filename;
       std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
       std::lock_guard<std::mutex> lock(mutex_);
       if (!mapper_) res.message = "the mapper has not seen an observation yet, so its feature set is unknown";
@@ -388,17 +372,13 @@ class MapperNodelet : public nodelet::Nodelet {
   bool params_changed_ = false;
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;
-  std::vector<std::string> configured_features_;
-  std::vector<double> lower_override_, upper_override_;
-  int refit_period_observations_ = 50;
-  core::WorkerPriority worker_priority_;  // ~worker_policy, ~worker_nice
+  MapperNodeParams node_;  // the private parameters as read at start
+  int refit_period_observations_ = 0;  // node_'s, then dynamic_reconfigure's
+  double refit_period_ = 0.0;           // likewise [s]
   std::string worker_scheduling_ = "not started";  // what the re-fit thread runs at
-  double refit_period_ = 0.0;
   int since_refit_ = 0;  // worker only
   int num_states_ = 0;
   double last_refit_stamp_ = -1.0;
-  std::string map_file_;
-  bool load_on_start_ = false, save_on_shutdown_ = false;
   std::string last_fit_message_;
   double last_refit_ms_ = 0.0;
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;

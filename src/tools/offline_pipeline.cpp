@@ -7,14 +7,13 @@
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <regex>
 #include <set>
 #include <sstream>
 #include <utility>
 
 #include <yaml-cpp/yaml.h>
-
-#include "topo_em/core/worker_priority.h"
 
 namespace topo_em {
 namespace tools {
@@ -176,350 +175,176 @@ Scalar resolve(const YAML::Node& node) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Readers with the semantics of src/ros/params.cpp: an absent key keeps the value, a key of an
-// incompatible type is an error naming it, an int is accepted for a double.
+// Converters of one YAML value to a parameter's type: false when it has another type.
+bool number(const YAML::Node& n, double* out) {
+  const Scalar s = resolve(n);
+  if (s.kind == Kind::kDouble) *out = s.d;
+  else if (s.kind == Kind::kInt) *out = static_cast<double>(s.i);
+  else return false;
+  return true;
+}
 
-class Params {
+template <class T, class M>
+bool as(const YAML::Node& n, Kind kind, M Scalar::*member, T* out) {
+  const Scalar s = resolve(n);
+  if (s.kind != kind) return false;
+  *out = static_cast<T>(s.*member);
+  return true;
+}
+
+bool text(const YAML::Node& n, std::string* out) { return as(n, Kind::kString, &Scalar::s, out); }
+
+template <class T, class As>
+auto list(As element) {
+  return [element](const YAML::Node& n, std::vector<T>* out) {
+    if (!n.IsSequence()) return false;
+    for (const YAML::Node& e : n) {
+      out->emplace_back();
+      if (!element(e, &out->back())) return false;
+    }
+    return true;
+  };
+}
+
+// One section (a YAML map) as a param_tables.h source, with the semantics of ros/params.h's
+// RosParamSource: an absent key keeps the value, a key of an incompatible type is an error
+// naming it, an int is accepted for a double. Every key a reader asks for is remembered, so
+// that unused() can list the keys no reader knows (most likely misspelt).
+class YamlSource {
  public:
-  Params(const YAML::Node& node, std::string prefix) : node_(node), prefix_(std::move(prefix)) {}
-
-  bool has(const std::string& key) const {
-    used_.insert(key);
-    return node_.IsMap() && node_[key].IsDefined();
-  }
-  YAML::Node at(const std::string& key) const {
-    used_.insert(key);
-    return node_[key];
-  }
-  std::string name(const std::string& key) const { return prefix_ + key; }
-
-  bool wrong(const std::string& key, const char* expected, Kind found, std::string* error) const {
-    if (error) *error = "parameter " + name(key) + " must be a " + expected + ", got a " + kindName(found);
-    return false;
-  }
+  YamlSource() = default;
+  /// The section `name` ("mapper"): its keys are named "mapper/<key>", nested ones "<where>.<key>".
+  YamlSource(const YAML::Node& section, const std::string& name)
+      : YamlSource(section, section, name, true, std::make_shared<std::set<std::string>>()) {}
 
   bool get(const std::string& key, double* v, std::string* error) const {
-    if (!has(key)) return true;
-    const Scalar s = resolve(at(key));
-    if (s.kind == Kind::kDouble) *v = s.d;
-    else if (s.kind == Kind::kInt) *v = static_cast<double>(s.i);
-    else return wrong(key, "number", s.kind, error);
-    return true;
+    return read(key, "number", number, v, error);
   }
   bool get(const std::string& key, int* v, std::string* error) const {
-    if (!has(key)) return true;
-    const Scalar s = resolve(at(key));
-    if (s.kind != Kind::kInt) return wrong(key, "int", s.kind, error);
-    *v = static_cast<int>(s.i);
-    return true;
+    return read(key, "int", [](const YAML::Node& n, int* out) { return as(n, Kind::kInt, &Scalar::i, out); }, v, error);
   }
   bool get(const std::string& key, bool* v, std::string* error) const {
-    if (!has(key)) return true;
-    const Scalar s = resolve(at(key));
-    if (s.kind != Kind::kBool) return wrong(key, "bool", s.kind, error);
-    *v = s.b;
-    return true;
+    return read(key, "bool", [](const YAML::Node& n, bool* out) { return as(n, Kind::kBool, &Scalar::b, out); }, v,
+                error);
   }
   bool get(const std::string& key, std::string* v, std::string* error) const {
-    if (!has(key)) return true;
-    const Scalar s = resolve(at(key));
-    if (s.kind != Kind::kString) return wrong(key, "string", s.kind, error);
-    *v = s.s;
-    return true;
+    return read(key, "string", text, v, error);
   }
   bool get(const std::string& key, std::vector<double>* v, std::string* error) const {
-    if (!has(key)) return true;
-    const YAML::Node n = at(key);
-    const Scalar s = resolve(n);
-    if (s.kind != Kind::kList) return wrong(key, "list of numbers", s.kind, error);
-    std::vector<double> out;
-    for (const YAML::Node& e : n) {
-      const Scalar x = resolve(e);
-      if (x.kind == Kind::kDouble) out.push_back(x.d);
-      else if (x.kind == Kind::kInt) out.push_back(static_cast<double>(x.i));
-      else return wrong(key, "list of numbers", Kind::kList, error);
-    }
-    *v = std::move(out);
-    return true;
+    return read(key, "list of numbers", list<double>(number), v, error);
   }
   bool get(const std::string& key, std::vector<std::string>* v, std::string* error) const {
-    if (!has(key)) return true;
-    const YAML::Node n = at(key);
-    const Scalar s = resolve(n);
-    if (s.kind != Kind::kList) return wrong(key, "list of strings", s.kind, error);
-    std::vector<std::string> out;
-    for (const YAML::Node& e : n) {
-      const Scalar x = resolve(e);
-      if (x.kind != Kind::kString) return wrong(key, "list of strings", Kind::kList, error);
-      out.push_back(x.s);
+    return read(key, "list of strings", list<std::string>(text), v, error);
+  }
+
+  bool has(const std::string& key) const {
+    used_->insert(name(key));
+    return node_.IsMap() && node_[key].IsDefined();
+  }
+  YamlSource member(const std::string& key) const {
+    return child(has(key) ? node_[key] : YAML::Node(), name(key));
+  }
+  std::size_t size() const { return node_.IsSequence() ? node_.size() : 0; }
+  YamlSource element(std::size_t k) const { return child(node_[k], where_ + "[" + std::to_string(k) + "]"); }
+  bool isDict() const { return node_.IsMap(); }
+  const std::string& where() const { return where_; }
+  /// Without a parameter server, only a parameter of the same nodelet can be named: `name` or
+  /// `~name`, a key of the section.
+  bool lookup(const std::string& key, const std::string& param, YamlSource* out, std::string* error) const {
+    const std::string local = param.substr(param.rfind('~', 0) == 0 ? 1 : 0);
+    const YamlSource root(root_, root_, top_name_, true, used_);
+    if (local.empty() || local.find('/') != std::string::npos || !root.has(local)) {
+      if (error)
+        *error = name(key) + " names " + param + ", which is not a key of " + top_name_ +
+                 " (offline, only the same nodelet's parameters can be named)";
+      return false;
     }
-    *v = std::move(out);
+    *out = root.member(local);
     return true;
   }
 
-  /// Keys of this map the readers never asked for, as warnings.
+  /// Keys no reader asked for, as warnings.
   void unused(std::vector<std::string>* warnings) const {
-    if (!warnings || !node_.IsMap()) return;
-    for (const auto& kv : node_) {
-      const std::string key = kv.first.Scalar();
-      if (!used_.count(key)) warnings->push_back("parameter " + name(key) + " is not a parameter of this nodelet: ignored");
-    }
+    if (warnings) unusedIn(root_, top_name_, true, warnings);
   }
 
  private:
-  YAML::Node node_;
-  std::string prefix_;
-  mutable std::set<std::string> used_;
+  YamlSource(const YAML::Node& node, const YAML::Node& root, std::string where, bool top,
+             std::shared_ptr<std::set<std::string>> used)
+      : node_(node), root_(root), where_(std::move(where)), top_name_(top ? where_ : std::string()), top_(top),
+        used_(std::move(used)) {}
+
+  YamlSource child(const YAML::Node& node, const std::string& where) const {
+    YamlSource c(node, root_, where, false, used_);
+    c.top_name_ = top_name_;
+    return c;
+  }
+  std::string name(const std::string& key) const { return where_ + (top_ ? "/" : ".") + key; }
+
+  template <class T, class As>
+  bool read(const std::string& key, const char* expected, As as, T* value, std::string* error) const {
+    if (!has(key)) return true;
+    const YAML::Node n = node_[key];
+    T out{};
+    if (as(n, &out)) {
+      *value = std::move(out);
+      return true;
+    }
+    if (error) *error = "parameter " + name(key) + " must be a " + expected + ", got a " + kindName(resolve(n).kind);
+    return false;
+  }
+  void unusedIn(const YAML::Node& node, const std::string& where, bool top, std::vector<std::string>* warnings) const {
+    if (node.IsSequence()) {
+      for (std::size_t k = 0; k < node.size(); ++k)
+        unusedIn(node[k], where + "[" + std::to_string(k) + "]", false, warnings);
+      return;
+    }
+    if (!node.IsMap()) return;
+    for (const auto& kv : node) {
+      const std::string n = where + (top ? "/" : ".") + kv.first.Scalar();
+      if (used_->count(n)) unusedIn(kv.second, n, false, warnings);
+      else warnings->push_back("parameter " + n + " is not a parameter of this nodelet: ignored");
+    }
+  }
+
+  YAML::Node node_, root_;
+  std::string where_;
+  std::string top_name_;  ///< the section's name
+  bool top_ = false;
+  std::shared_ptr<std::set<std::string>> used_;  ///< names of the keys read, shared by the section's sources
 };
 
-bool validated(const std::string& section, const std::string& problem, std::string* error) {
-  if (problem.empty()) return true;
-  if (error) *error = "parameters under " + section + ": " + problem;
-  return false;
-}
-
-bool readHmm(const Params& p, core::HmmParams* h, std::string* error) {
-  return p.get("default_self_transition", &h->default_self_transition, error) &&
-         p.get("transition_floor", &h->transition_floor, error) &&
-         p.get("new_state_prior", &h->new_state_prior, error) &&
-         p.get("max_log_emission_ratio", &h->max_log_emission_ratio, error) &&
-         p.get("initial_belief_from_weights", &h->initial_belief_from_weights, error) &&
-         validated("localizer", h->validate(), error);
-}
-
-bool readDynamicEm(const Params& p, core::DynamicEmParams* d, std::string* error) {
-  std::string entropy_mode = core::toString(d->entropy_mode);
-  std::string new_state_init = core::toString(d->new_state_init);
-  int store_capacity = static_cast<int>(d->store_capacity);
-  int min_observations = static_cast<int>(d->min_observations);
-  int seed = static_cast<int>(d->seed);
-  std::vector<double> resolution(d->em.feature_resolution.data(),
-                                 d->em.feature_resolution.data() + d->em.feature_resolution.size());
-  if (!(p.get("initial_states", &d->initial_states, error) && p.get("max_states", &d->max_states, error) &&
-        p.get("entropy_mode", &entropy_mode, error) && p.get("entropy_threshold", &d->entropy_threshold, error) &&
-        p.get("new_state_init", &new_state_init, error) && p.get("penalty_factor", &d->penalty_factor, error) &&
-        p.get("oscillation_interval", &d->oscillation_interval, error) &&
-        p.get("oscillation_threshold", &d->oscillation_threshold, error) &&
-        p.get("max_outer_steps", &d->max_outer_steps, error) && p.get("search_period", &d->search_period, error) &&
-        p.get("search_fraction", &d->search_fraction, error) &&
-        p.get("novelty_observations", &d->novelty_observations, error) &&
-        p.get("store_capacity", &store_capacity, error) &&
-        p.get("min_observations", &min_observations, error) && p.get("seed", &seed, error) &&
-        p.get("em_max_iterations", &d->em.max_iterations, error) &&
-        p.get("em_stability_window", &d->em.stability_window, error) &&
-        p.get("em_delta_threshold", &d->em.delta_threshold, error) &&
-        p.get("em_feature_resolution", &resolution, error) &&
-        p.get("em_resolution_fraction", &d->em.resolution_fraction, error)))
-    return false;
-  if (entropy_mode == core::toString(core::EntropyMode::Normalized)) d->entropy_mode = core::EntropyMode::Normalized;
-  else if (entropy_mode == core::toString(core::EntropyMode::Paper)) d->entropy_mode = core::EntropyMode::Paper;
-  else return validated("mapper", "entropy_mode must be \"normalized\" or \"paper\", not \"" + entropy_mode + "\"", error);
-  bool init_known = false;
-  for (core::NewStateInit init :
-       {core::NewStateInit::Combination, core::NewStateInit::Uniform, core::NewStateInit::PoorlyRepresented})
-    if (new_state_init == core::toString(init)) {
-      d->new_state_init = init;
-      init_known = true;
-    }
-  if (!init_known)
-    return validated("mapper",
-                     "new_state_init must be \"combination\", \"uniform\" or \"poorly_represented\", not \"" +
-                         new_state_init + "\"",
-                     error);
-  if (store_capacity < 1 || min_observations < 0 || seed < 0)
-    return validated("mapper", "store_capacity must be >= 1, min_observations and seed >= 0", error);
-  d->store_capacity = static_cast<std::size_t>(store_capacity);
-  d->min_observations = static_cast<std::size_t>(min_observations);
-  d->seed = static_cast<std::uint64_t>(seed);
-  d->em.feature_resolution =
-      Eigen::Map<const Eigen::VectorXd>(resolution.data(), static_cast<Eigen::Index>(resolution.size()));
-  return validated("mapper", d->em.validate(), error);
-}
-
-bool readMapper(const Params& p, MapperSection* m, std::string* error) {
-  // Read by the mapper nodelet but meaningless offline: type-checked so that a file the
-  // nodelet refuses is refused here too.
-  std::string map_file;
-  bool load_on_start = false, save_on_shutdown = false;
-  int queue_size = 0;
-  core::WorkerPriority worker;
-  if (!(readDynamicEm(p, &m->online.dynamic_em, error) &&
-        p.get("dirichlet_alpha", &m->online.transitions.dirichlet_alpha, error) &&
-        validated("mapper", m->online.transitions.validate(), error) && p.get("max_gap", &m->online.max_gap, error) &&
-        p.get("refit_period_observations", &m->refit_period_observations, error) &&
-        p.get("refit_period", &m->refit_period, error) && p.get("features", &m->features, error) &&
-        p.get("feature_lower", &m->feature_lower, error) && p.get("feature_upper", &m->feature_upper, error) &&
-        p.get("map_file", &map_file, error) && p.get("load_map_on_start", &load_on_start, error) &&
-        p.get("save_map_on_shutdown", &save_on_shutdown, error) && p.get("queue_size", &queue_size, error) &&
-        p.get("worker_policy", &worker.policy, error) && p.get("worker_nice", &worker.nice, error) &&
-        validated("mapper", worker.validate(), error)))
-    return false;
-  if (m->refit_period_observations < 1 || !(m->refit_period >= 0.0))
-    return validated("mapper", "refit_period_observations must be >= 1 and refit_period >= 0", error);
-  return true;
-}
-
-bool readLocalizer(const Params& p, core::HmmParams* h, std::string* error) {
-  std::string map_file;
-  int queue_size = 0;
-  return readHmm(p, h, error) && p.get("map_file", &map_file, error) && p.get("queue_size", &queue_size, error);
-}
-
-bool readTransducers(const YAML::Node& list, const std::string& where, SensorSource* in, std::string* error,
-                     std::vector<std::string>* warnings) {
-  if (!list.IsSequence() || list.size() == 0) {
-    if (error) *error = where + " must be a non-empty list of {frame, x, y, yaw, cone_angle, min_range, max_range}";
-    return false;
-  }
-  for (std::size_t t = 0; t < list.size(); ++t) {
-    const std::string w = where + "[" + std::to_string(t) + "]";
-    if (!list[t].IsMap()) {
-      if (error) *error = w + " must be a dictionary";
-      return false;
-    }
-    const Params e(list[t], w + ".");
-    core::SonarTransducer tr;
-    // The features nodelet's defaults (params.cpp readTransducers).
-    tr.aperture = 0.5236;  // 30 degrees: Polaroid 6500 series
-    tr.max_range = 5.0;
-    std::string frame = "sonar_" + std::to_string(t);
-    if (!(e.get("frame", &frame, error) && e.get("x", &tr.x, error) && e.get("y", &tr.y, error) &&
-          e.get("yaw", &tr.yaw, error) && e.get("cone_angle", &tr.aperture, error) &&
-          e.get("min_range", &tr.min_range, error) && e.get("max_range", &tr.max_range, error)))
-      return false;
-    e.unused(warnings);
-    in->sonar.transducers.push_back(tr);
-    in->transducer_frames.push_back(frame);
-  }
-  return true;
-}
-
-bool readFeatures(const Params& p, FeaturesSection* config, std::string* error, std::vector<std::string>* warnings) {
-  const YAML::Node sensors = p.at("sensors");
-  if (!sensors.IsDefined() || !sensors.IsSequence() || sensors.size() == 0) {
-    if (error)
-      *error = "parameter " + p.name("sensors") +
-               " must be a non-empty list of sensors {name, type, topic, ...} (see launch/config/features.yaml)";
-    return false;
-  }
-  core::FeatureExtractor::Params& ex = config->extractor;
-  ex.sensors.clear();
-  config->sources.clear();
-  for (std::size_t k = 0; k < sensors.size(); ++k) {
-    const std::string where = p.name("sensors") + "[" + std::to_string(k) + "]";
-    if (!sensors[k].IsMap()) {
-      if (error) *error = where + " must be a dictionary";
-      return false;
-    }
-    const Params v(sensors[k], where + ".");
-    SensorSource in;
-    core::SensorConfig sc;
-    std::string type = "laser";
-    double field_of_view = M_PI;
-    sc.max_range = 80.0;  // SICK LMS 2xx: the features nodelet's default (params.cpp)
-    if (!(v.get("name", &in.name, error) && v.get("type", &type, error) && v.get("topic", &in.topic, error) &&
-          v.get("timeout", &sc.timeout, error)))
-      return false;
-    if (in.name.empty()) {
-      if (error) *error = where + ".name must be set";
-      return false;
-    }
-    if (in.topic.empty()) in.topic = in.name;
-    if (type == "laser") {
-      in.type = SensorInputType::kLaserScan;
-      in.kind = core::SensorKind::kLaser;
-      if (!(v.get("max_range", &sc.max_range, error) && v.get("field_of_view", &field_of_view, error) &&
-            v.get("min_valid_beams", &in.laser.min_valid_beams, error) &&
-            v.get("min_valid_fraction", &in.laser.min_valid_fraction, error) &&
-            v.get("nan_is_no_return", &in.laser.nan_is_no_return, error)))
-        return false;
-      in.laser.max_range = sc.max_range;
-      sc.max_area = core::laserMaxFreeArea(field_of_view, sc.max_range);
-      const std::string problem = in.laser.validate();
-      if (!problem.empty()) {
-        if (error) *error = where + ": " + problem;
-        return false;
-      }
-    } else if (type == "sonar_range" || type == "sonar_pointcloud" || type == "sonar_pointcloud2") {
-      in.type = type == "sonar_range"        ? SensorInputType::kSonarRange
-                : type == "sonar_pointcloud" ? SensorInputType::kSonarPointCloud
-                                             : SensorInputType::kSonarPointCloud2;
-      in.kind = core::SensorKind::kSonar;
-      if (!v.has("transducers")) {
-        if (error) *error = where + ".transducers must list the ring's transducers";
-        return false;
-      }
-      if (!readTransducers(v.at("transducers"), where + ".transducers", &in, error, warnings)) return false;
-      const std::string problem = in.sonar.validate();
-      if (!problem.empty()) {
-        if (error) *error = where + ": " + problem;
-        return false;
-      }
-      const core::SonarFreeAreaCalculator calc(in.sonar);
-      sc.max_range = calc.maxRange();
-      sc.max_area = calc.maxArea();
-    } else {
-      if (error)
-        *error = where + ".type must be laser, sonar_range, sonar_pointcloud or sonar_pointcloud2, not \"" + type + "\"";
-      return false;
-    }
-    v.unused(warnings);
-    sc.name = in.name;
-    sc.kind = in.kind;
-    ex.sensors.push_back(sc);
-    config->sources.push_back(in);
-  }
-  if (!(p.get("features", &ex.features, error) && p.get("window", &ex.window, error) &&
-        p.get("min_count", &ex.min_count, error) && p.get("time_reset_threshold", &ex.time_reset_threshold, error) &&
-        p.get("base_frame", &config->base_frame, error) && p.get("publish_on", &config->publish_on, error) &&
-        p.get("publish_rate", &config->publish_rate, error) &&
-        p.get("min_publish_interval", &config->min_publish_interval, error)))
-    return false;
-  if (config->publish_on.empty()) config->publish_on = config->sources.front().name;
-  bool known = false;
-  for (const SensorSource& in : config->sources) known = known || in.name == config->publish_on;
-  if (!known) return validated("features", "publish_on names no configured sensor: " + config->publish_on, error);
-  if (!(config->publish_rate >= 0.0)) return validated("features", "publish_rate must be >= 0", error);
-  if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
-    return validated("features", "min_publish_interval must be finite and >= 0", error);
-  // ex.validate() (feature names against sensors, window, min_count) is left to the pipeline,
-  // which runs it after the command line has had its say (--features, the CARMEN window).
-  return true;
-}
-
-bool parseSectionNode(ConfigSection section, const YAML::Node& node, const std::string& prefix, PipelineConfig* out,
-                      std::string* error, std::vector<std::string>* warnings) {
+bool parseSectionNode(ConfigSection section, const YAML::Node& node, PipelineConfig* out, std::string* error,
+                      std::vector<std::string>* warnings) {
+  const std::string name = toString(section);
   if (node.IsDefined() && !node.IsNull() && !node.IsMap()) {
-    if (error) *error = "parameters " + prefix + " must be a dictionary of parameters";
+    if (error) *error = "parameters " + name + "/ must be a dictionary of parameters";
     return false;
   }
   // Null (an empty file or an empty section) reads as "nothing set".
-  const YAML::Node map = node.IsMap() ? node : YAML::Node(YAML::NodeType::Map);
-  const Params p(map, prefix);
-  std::vector<std::string> local;
+  const YamlSource p(node.IsMap() ? node : YAML::Node(YAML::NodeType::Map), name);
   switch (section) {
     case ConfigSection::kFeatures: {
       FeaturesSection f;
-      if (!readFeatures(p, &f, error, &local)) return false;
+      if (!readParams(p, &f, error)) return false;
       out->features = std::move(f);
       out->has_features_section = true;
       break;
     }
     case ConfigSection::kMapper: {
       MapperSection m;
-      if (!readMapper(p, &m, error)) return false;
+      if (!readParams(p, &m, error)) return false;
       out->mapper = std::move(m);
       break;
     }
     case ConfigSection::kLocalizer: {
-      core::HmmParams h;
-      if (!readLocalizer(p, &h, error)) return false;
-      out->localizer = h;
+      LocalizerNodeParams l;
+      if (!readParams(p, &l, error)) return false;
+      out->localizer = l.hmm;
       break;
     }
   }
-  p.unused(&local);
-  if (warnings) warnings->insert(warnings->end(), local.begin(), local.end());
+  p.unused(warnings);
   return true;
 }
 
@@ -534,16 +359,6 @@ bool loadYaml(const std::string& text, YAML::Node* node, std::string* error) {
 }
 
 }  // namespace
-
-const char* toString(SensorInputType type) {
-  switch (type) {
-    case SensorInputType::kLaserScan: return "laser";
-    case SensorInputType::kSonarRange: return "sonar_range";
-    case SensorInputType::kSonarPointCloud: return "sonar_pointcloud";
-    case SensorInputType::kSonarPointCloud2: return "sonar_pointcloud2";
-  }
-  return "?";
-}
 
 const char* toString(ConfigSection section) {
   switch (section) {
@@ -577,7 +392,7 @@ bool parsePipelineConfig(const std::string& yaml_text, PipelineConfig* config, s
     for (ConfigSection s : {ConfigSection::kFeatures, ConfigSection::kMapper, ConfigSection::kLocalizer}) {
       const YAML::Node node = root[toString(s)];
       if (!node.IsDefined()) continue;
-      if (!parseSectionNode(s, node, std::string(toString(s)) + "/", &out, error, warnings)) return false;
+      if (!parseSectionNode(s, node, &out, error, warnings)) return false;
     }
   }
   *config = std::move(out);
@@ -589,7 +404,7 @@ bool parseConfigSection(ConfigSection section, const std::string& yaml_text, Pip
   YAML::Node root;
   if (!loadYaml(yaml_text, &root, error)) return false;
   PipelineConfig out = *config;
-  if (!parseSectionNode(section, root, std::string(toString(section)) + "/", &out, error, warnings)) return false;
+  if (!parseSectionNode(section, root, &out, error, warnings)) return false;
   *config = std::move(out);
   return true;
 }
@@ -686,9 +501,8 @@ std::string OfflinePipeline::setUp() {
   config_.mapper.online.dynamic_em.feature_lower = lower_;
   config_.mapper.online.dynamic_em.feature_upper = upper_;
   std::string problem = config_.mapper.online.validate();
+  if (problem.empty()) problem = config_.mapper.validate();
   if (!problem.empty()) return ("mapper: " + problem);
-  if (config_.mapper.refit_period_observations < 1 || !(config_.mapper.refit_period >= 0.0))
-    return ("mapper: refit_period_observations must be >= 1 and refit_period >= 0");
   problem = config_.localizer.validate();
   if (!problem.empty()) return ("localizer: " + problem);
   mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, names_, units_);

@@ -1,12 +1,13 @@
-// The offline tool reads the nodelets' parameters from YAML without a master
-// (tools/offline_pipeline.h); the nodelets read them from the parameter server
-// (ros/params.h). This rostest loads the same YAML text both ways -- through `rosparam load`
-// (PyYAML's typing, as roslaunch does) into the server and read back by params.cpp, and
-// through the offline parser -- and checks that both accept or refuse it alike and, when they
-// accept, produce the same core Params, field by field.
+// The nodelets and the offline tool read their parameters with the same readers
+// (param_tables.h) over two sources: the parameter server (ros/params.h) and YAML files
+// typed without a master (tools/offline_pipeline.h). This rostest loads the same YAML text both
+// ways -- through `rosparam load` (PyYAML's typing, as roslaunch does) into the server, and
+// through the offline parser -- and checks that both accept or refuse it alike (with the same
+// message, for the sensor list) and, when they accept, produce the same Params, field by field.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -14,7 +15,6 @@
 #include <ros/ros.h>
 #include <unistd.h>
 
-#include "topo_em/core/worker_priority.h"
 #include "topo_em/ros/params.h"
 #include "topo_em/tools/offline_pipeline.h"
 
@@ -49,53 +49,37 @@ void rosparamLoad(const std::string& yaml, const std::string& ns) {
   ASSERT_EQ(rc, 0) << cmd;
 }
 
-// What the three nodelets read, through params.cpp (the mapper's and localizer's extra keys
-// through readParam, as their onInit() does).
+// What the three nodelets read: their readers of param_tables.h over the parameter server.
 struct NodeletParams {
   bool features_ok = false, mapper_ok = false, localizer_ok = false;
   std::string error;
   topo_em::FeaturesConfig features;
-  topo_em::core::DynamicEmParams dynamic_em;
-  topo_em::core::TransitionParams transitions;
-  double max_gap = topo_em::core::OnlineMapperParams().max_gap;
-  int refit_period_observations = 50;
-  double refit_period = 0.0;
-  std::vector<std::string> mapper_features;
-  std::vector<double> feature_lower, feature_upper;
-  topo_em::core::HmmParams hmm;
-  topo_em::core::WorkerPriority worker;
+  topo_em::MapperNodeParams mapper;
+  topo_em::LocalizerNodeParams localizer;
 };
 
 NodeletParams readNodelets(const std::string& ns, bool with_features) {
+  using topo_em::RosParamSource;
   NodeletParams p;
   std::string e;
-  if (with_features) p.features_ok = topo_em::readParams(ros::NodeHandle(ns + "/features"), &p.features, &e);
-  const ros::NodeHandle m(ns + "/mapper");
-  p.mapper_ok = topo_em::readParams(m, &p.dynamic_em, &e) && topo_em::readParams(m, &p.transitions, &e) &&
-                topo_em::readParam(m, "max_gap", &p.max_gap, &e) &&
-                topo_em::readParam(m, "refit_period_observations", &p.refit_period_observations, &e) &&
-                topo_em::readParam(m, "refit_period", &p.refit_period, &e) &&
-                topo_em::readParam(m, "features", &p.mapper_features, &e) &&
-                topo_em::readParam(m, "feature_lower", &p.feature_lower, &e) &&
-                topo_em::readParam(m, "feature_upper", &p.feature_upper, &e) &&
-                topo_em::readParam(m, "worker_policy", &p.worker.policy, &e) &&
-                topo_em::readParam(m, "worker_nice", &p.worker.nice, &e) && p.worker.validate().empty() &&
-                p.refit_period_observations >= 1 && p.refit_period >= 0.0;
-  p.localizer_ok = topo_em::readParams(ros::NodeHandle(ns + "/localizer"), &p.hmm, &e);
+  if (with_features)
+    p.features_ok = topo_em::readParams(RosParamSource(ros::NodeHandle(ns + "/features")), &p.features, &e);
+  p.mapper_ok = topo_em::readParams(RosParamSource(ros::NodeHandle(ns + "/mapper")), &p.mapper, &e);
+  p.localizer_ok = topo_em::readParams(RosParamSource(ros::NodeHandle(ns + "/localizer")), &p.localizer, &e);
   p.error = e;
   return p;
 }
 
 void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::FeaturesSection& b) {
-  ASSERT_EQ(a.inputs.size(), b.sources.size());
+  ASSERT_EQ(a.sources.size(), b.sources.size());
   ASSERT_EQ(a.extractor.sensors.size(), b.extractor.sensors.size());
-  for (std::size_t k = 0; k < a.inputs.size(); ++k) {
+  for (std::size_t k = 0; k < a.sources.size(); ++k) {
     SCOPED_TRACE("sensor " + std::to_string(k));
-    const auto& x = a.inputs[k];
+    const auto& x = a.sources[k];
     const auto& y = b.sources[k];
     EXPECT_EQ(x.name, y.name);
     EXPECT_EQ(x.topic, y.topic);
-    EXPECT_EQ(std::string(topo_em::toString(x.type)), std::string(topo_em::tools::toString(y.type)));
+    EXPECT_EQ(x.type, y.type);
     EXPECT_EQ(x.kind, y.kind);
     EXPECT_DOUBLE_EQ(x.laser.max_range, y.laser.max_range);
     EXPECT_EQ(x.laser.min_valid_beams, y.laser.min_valid_beams);
@@ -132,7 +116,7 @@ void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::
 }
 
 void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& b) {
-  const auto& x = a.dynamic_em;
+  const auto& x = a.mapper.online.dynamic_em;
   const auto& y = b.mapper.online.dynamic_em;
   EXPECT_EQ(x.initial_states, y.initial_states);
   EXPECT_EQ(x.max_states, y.max_states);
@@ -154,18 +138,24 @@ void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& 
   EXPECT_DOUBLE_EQ(x.em.delta_threshold, y.em.delta_threshold);
   EXPECT_EQ(x.em.feature_resolution, y.em.feature_resolution);
   EXPECT_DOUBLE_EQ(x.em.resolution_fraction, y.em.resolution_fraction);
-  EXPECT_DOUBLE_EQ(a.transitions.dirichlet_alpha, b.mapper.online.transitions.dirichlet_alpha);
-  EXPECT_DOUBLE_EQ(a.max_gap, b.mapper.online.max_gap);
-  EXPECT_EQ(a.refit_period_observations, b.mapper.refit_period_observations);
-  EXPECT_DOUBLE_EQ(a.refit_period, b.mapper.refit_period);
-  EXPECT_EQ(a.mapper_features, b.mapper.features);
-  EXPECT_EQ(a.feature_lower, b.mapper.feature_lower);
-  EXPECT_EQ(a.feature_upper, b.mapper.feature_upper);
-  EXPECT_DOUBLE_EQ(a.hmm.default_self_transition, b.localizer.default_self_transition);
-  EXPECT_DOUBLE_EQ(a.hmm.transition_floor, b.localizer.transition_floor);
-  EXPECT_DOUBLE_EQ(a.hmm.new_state_prior, b.localizer.new_state_prior);
-  EXPECT_DOUBLE_EQ(a.hmm.max_log_emission_ratio, b.localizer.max_log_emission_ratio);
-  EXPECT_EQ(a.hmm.initial_belief_from_weights, b.localizer.initial_belief_from_weights);
+  EXPECT_DOUBLE_EQ(a.mapper.online.transitions.dirichlet_alpha, b.mapper.online.transitions.dirichlet_alpha);
+  EXPECT_DOUBLE_EQ(a.mapper.online.max_gap, b.mapper.online.max_gap);
+  EXPECT_EQ(a.mapper.refit_period_observations, b.mapper.refit_period_observations);
+  EXPECT_DOUBLE_EQ(a.mapper.refit_period, b.mapper.refit_period);
+  EXPECT_EQ(a.mapper.features, b.mapper.features);
+  EXPECT_EQ(a.mapper.feature_lower, b.mapper.feature_lower);
+  EXPECT_EQ(a.mapper.feature_upper, b.mapper.feature_upper);
+  EXPECT_EQ(a.mapper.map_file, b.mapper.map_file);
+  EXPECT_EQ(a.mapper.load_map_on_start, b.mapper.load_map_on_start);
+  EXPECT_EQ(a.mapper.save_map_on_shutdown, b.mapper.save_map_on_shutdown);
+  EXPECT_EQ(a.mapper.queue_size, b.mapper.queue_size);
+  EXPECT_EQ(a.mapper.worker.policy, b.mapper.worker.policy);
+  EXPECT_EQ(a.mapper.worker.nice, b.mapper.worker.nice);
+  EXPECT_DOUBLE_EQ(a.localizer.hmm.default_self_transition, b.localizer.default_self_transition);
+  EXPECT_DOUBLE_EQ(a.localizer.hmm.transition_floor, b.localizer.transition_floor);
+  EXPECT_DOUBLE_EQ(a.localizer.hmm.new_state_prior, b.localizer.new_state_prior);
+  EXPECT_DOUBLE_EQ(a.localizer.hmm.max_log_emission_ratio, b.localizer.max_log_emission_ratio);
+  EXPECT_EQ(a.localizer.hmm.initial_belief_from_weights, b.localizer.initial_belief_from_weights);
 }
 
 TEST(OfflineParamsAgree, ShippedNodeletFiles) {
@@ -281,6 +271,15 @@ TEST(OfflineParamsAgree, ScalarTyping) {
       {"mapper: {worker_policy: fifo}", false},        // core::WorkerPriority::validate()
       {"mapper: {worker_nice: 20}", false},
       {"mapper: {worker_policy: 1}", false},           // an int, not a string
+      {"mapper: {queue_size: 1.5}", false},            // the node-level keys are typed alike too
+      {"mapper: {map_file: 3}", false},
+      {"mapper: {save_map_on_shutdown: 'yes'}", false},
+      {"mapper: {refit_period_observations: 0}", false},
+      {"mapper: {entropy_mode: paperish}", false},     // the string -> enum conversions
+      {"mapper: {new_state_init: uniform}", true},
+      {"mapper: {new_state_init: random}", false},
+      {"localizer: {queue_size: '7'}", false},
+      {"localizer: {map_file: [a]}", false},
       {"localizer: {initial_belief_from_weights: on}", true},
       {"localizer: {initial_belief_from_weights: NO}", true},
       {"localizer: {initial_belief_from_weights: 1}", false},
@@ -308,6 +307,78 @@ TEST(OfflineParamsAgree, ScalarTyping) {
   std::string error;
   ASSERT_TRUE(topo_em::tools::parsePipelineConfig(cases[5].first, &octal, &error)) << error;
   EXPECT_EQ(octal.mapper.online.dynamic_em.initial_states, 8);
+}
+
+// The sensor list: nested dictionaries and lists, typed and checked by the one reader of
+// param_tables.h over both sources, which must agree on the message too (up to the
+// namespace the server puts in front of the names).
+TEST(OfflineParamsAgree, SensorEntries) {
+  const std::string laser = "{name: l, type: laser, topic: scan}";
+  const std::string ring = "[{frame: f0, x: 0.1, y: 0, yaw: 0}, {x: -0.1, y: 0, yaw: 3.1}]";
+  const std::vector<std::pair<std::string, bool>> cases = {  // (features section, accepted)
+      {"sensors: [" + laser + "]", true},
+      {"sensors: []", false},
+      {"sensors: {name: l}", false},                        // a dictionary, not a list
+      {"sensors: [laser]", false},                          // an entry that is not a dictionary
+      {"sensors: [{type: laser}]", false},                  // no name
+      {"sensors: [{name: 3}]", false},                      // a wrong type inside an entry
+      {"sensors: [{name: l, timeout: fast}]", false},
+      {"sensors: [{name: l, max_range: 1e2}]", false},      // a string in YAML 1.1
+      {"sensors: [{name: l, nan_is_no_return: 1}]", false},
+      {"sensors: [{name: l, min_valid_beams: 2.0}]", false},
+      {"sensors: [{name: l, min_valid_fraction: 1.5}]", false},  // LaserFreeAreaCalculator::Params::validate()
+      {"sensors: [{name: l, type: lidar}]", false},         // sensor type -> enum
+      {"sensors: [{name: s, type: sonar_range}]", false},   // no transducers
+      {"sensors: [{name: s, type: sonar_range, transducers: []}]", false},
+      {"sensors: [{name: s, type: sonar_range, transducers: [1, 2]}]", false},
+      {"sensors: [{name: s, type: sonar_pointcloud2, transducers: " + ring + "}]", true},
+      {"sensors: [{name: s, type: sonar_range, transducers: [{x: near}]}]", false},
+      {"sensors: [{name: s, type: sonar_range, transducers: [{frame: 0}]}]", false},
+      {"sensors: [{name: s, type: sonar_range, transducers: [{max_range: -1.0}]}]", false},  // Sonar...::validate()
+      {"sensors: [{name: s, type: sonar_pointcloud, transducers_param: ring}]\nring: " + ring, true},
+      {"sensors: [{name: s, type: sonar_pointcloud, transducers_param: ring}]\nring: [{x: 1, yaw: up}]", false},
+      {"sensors: [" + laser + "]\npublish_on: sonar", false},
+      {"sensors: [" + laser + "]\nmin_publish_interval: .inf", false},
+      {"sensors: [" + laser + "]\nfeatures: l_area_mean", false},  // a string, not a list
+  };
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    const auto& [section, accepted] = cases[k];
+    const std::string text = "features:\n  " + std::regex_replace(section, std::regex("\n"), "\n  ") + "\n";
+    SCOPED_TRACE(text);
+    const std::string ns = "/sensors" + std::to_string(k);
+    rosparamLoad(text, ns);
+    PipelineConfig mine;
+    std::string error;
+    const bool mine_ok = topo_em::tools::parsePipelineConfig(text, &mine, &error);
+    const NodeletParams theirs = readNodelets(ns, true);
+    EXPECT_EQ(theirs.features_ok, accepted) << theirs.error;
+    EXPECT_EQ(mine_ok, theirs.features_ok) << "offline: " << (mine_ok ? "accepted" : error)
+                                           << "; nodelets: " << (theirs.features_ok ? "accepted" : theirs.error);
+    if (mine_ok && theirs.features_ok) expectSameFeatures(theirs.features, mine.features);
+    if (!mine_ok && !theirs.features_ok) {
+      EXPECT_EQ(std::regex_replace(theirs.error, std::regex(ns + "/"), ""), error);
+    }
+  }
+}
+
+// Offline, keys no reader asks for are warned about, at any depth; the keys a reader reached
+// (also through transducers_param) are not.
+TEST(OfflineParamsAgree, UnusedKeysAreWarnedAbout) {
+  PipelineConfig config;
+  std::string error;
+  std::vector<std::string> warnings;
+  ASSERT_TRUE(topo_em::tools::parseConfigSection(ConfigSection::kFeatures, R"(
+sensors:
+  - {name: l, timout: 1.0}
+  - {name: s, type: sonar_range, max_range: 3.0, transducers_param: ring}
+ring: [{x: 0.1, y: 0, yaw: 0, aperture: 0.4}]
+)", &config, &error, &warnings)) << error;
+  EXPECT_EQ(warnings, (std::vector<std::string>{
+                          "parameter features/sensors[0].timout is not a parameter of this nodelet: ignored",
+                          "parameter features/sensors[1].max_range is not a parameter of this nodelet: ignored",
+                          "parameter features/ring[0].aperture is not a parameter of this nodelet: ignored"}));
+  ASSERT_EQ(config.features.sources.size(), 2u);
+  EXPECT_EQ(config.features.sources[1].sonar.transducers.size(), 1u);
 }
 
 }  // namespace

@@ -8,8 +8,8 @@
 // holding exactly the private parameters of that nodelet (the keys of launch/config/*.yaml),
 // typed as rosparam types them (PyYAML's YAML 1.1 rules: `1` is an int, `1.0` a double,
 // `1e-3` a string, `on` a bool), so a file the nodelet would refuse is refused here with the
-// same kind of message. Each section is parsed into a default-constructed core Params struct,
-// so a key that is not set keeps the core's default. One check moves: the consistency of the
+// same message: each section is read by the nodelet's own reader (param_tables.h) into a
+// default-constructed struct, so a key that is not set keeps its default. One check moves: the consistency of the
 // features section's extractor parameters (feature names against sensors, window, min_count:
 // FeatureExtractor::Params::validate()) is made when the OfflinePipeline is built, after the
 // command line may have replaced the feature list or the window.
@@ -30,6 +30,7 @@
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/hmm.h"
 #include "topo_em/core/online_mapper.h"
+#include "topo_em/param_tables.h"
 #include "topo_em/core/topo_map.h"
 #include "topo_em/io/carmen_file.h"
 
@@ -39,44 +40,11 @@ namespace tools {
 // ---------------------------------------------------------------------------------------------
 // Parameters
 
-/// Message type of a sensor input (features/sensors[k].type).
-enum class SensorInputType { kLaserScan, kSonarRange, kSonarPointCloud, kSonarPointCloud2 };
-/// "laser", "sonar_range", "sonar_pointcloud", "sonar_pointcloud2" (the YAML spelling).
-const char* toString(SensorInputType type);
-
-/// One entry of features/sensors (what topo_em::SensorInput of ros/params.h holds, ROS-free).
-struct SensorSource {
-  std::string name;   ///< feature prefix, e.g. "laser"
-  std::string topic;  ///< relative topic, e.g. "scan"
-  SensorInputType type = SensorInputType::kLaserScan;
-  core::SensorKind kind = core::SensorKind::kLaser;
-  core::LaserFreeAreaCalculator::Params laser;
-  core::SonarFreeAreaCalculator::Params sonar;  ///< transducers in base_frame
-  std::vector<std::string> transducer_frames;   ///< frame_id of each transducer (Range input)
-};
-
-/// The features nodelet's parameters.
-struct FeaturesSection {
-  core::FeatureExtractor::Params extractor;  ///< sensors aligned with `sources`
-  std::vector<SensorSource> sources;
-  std::string base_frame = "base_link";  ///< as the nodelet's default (FeaturesConfig)
-  std::string publish_on;                ///< resolved to the first sensor when not set
-  double publish_rate = 0.0;             ///< > 0: observations on a timer instead [Hz]
-  double min_publish_interval = 0.0;     ///< as FeaturesConfig [s]
-};
-
-/// The mapper nodelet's parameters that change the map (map_file, load_map_on_start,
-/// save_map_on_shutdown and queue_size are type-checked and otherwise unused offline).
-struct MapperSection {
-  core::OnlineMapperParams online;  ///< the feature bounds are filled in by the pipeline
-  /// Refit after this many observations [observations] and/or this much stamp time [s] (0 =
-  /// off). The mapper nodelet's defaults; they live in the nodelet, not in a core struct.
-  int refit_period_observations = 50;
-  double refit_period = 0.0;
-  std::vector<std::string> features;  ///< features to map, in order; empty = all
-  std::vector<double> feature_lower;  ///< bound overrides [feature units], empty or one per feature
-  std::vector<double> feature_upper;
-};
+// The nodelets' own parameter structs (param_tables.h), under the offline tool's names.
+using SensorInputType = SensorInput::Type;
+using SensorSource = SensorInput;         ///< one entry of features/sensors
+using FeaturesSection = FeaturesConfig;   ///< the features nodelet's parameters
+using MapperSection = MapperNodeParams;   ///< the mapper nodelet's; map_file, queue_size etc. are unused offline
 
 struct PipelineConfig {
   /// Without a features section there are no sensor inputs (bags then cannot be read) and the

@@ -1,0 +1,340 @@
+// The nodelets' parameters, once: every key, its type, the string -> enum conversions and every
+// check, read from any "source". The nodelets read the ROS parameter server through
+// ros/params.h's RosParamSource; the offline tool reads YAML files without a master through its
+// own YAML-1.1-typed source (tools/offline_pipeline.cpp). Defaults stay in the structs'
+// in-class initialisers: a key that is not set keeps them. ROS-free, header-only.
+//
+// A Source provides, for T in {double, int, bool, std::string, std::vector<double>,
+// std::vector<std::string>}:
+//   bool get(const std::string& key, T* value, std::string* error) const;
+//       absent key: true, *value untouched; wrong type: false, *error names the key. An int is
+//       accepted for a double.
+//   bool has(const std::string& key) const;
+//   Source member(const std::string& key) const;  // nested value (absent: an empty Source)
+//   std::size_t size() const;                     // elements when a list, else 0
+//   Source element(std::size_t k) const;          // k < size()
+//   bool isDict() const;
+//   std::string where() const;                    // this value's name in messages
+//   /// The parameter named `param` (as the node resolves names), which this dictionary's `key`
+//   /// names; false with *error when it cannot be read.
+//   bool lookup(const std::string& key, const std::string& param, Source* out, std::string* error) const;
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "topo_em/core/dynamic_em.h"
+#include "topo_em/core/features.h"
+#include "topo_em/core/free_area.h"
+#include "topo_em/core/hmm.h"
+#include "topo_em/core/online_mapper.h"
+#include "topo_em/core/transitions.h"
+#include "topo_em/core/worker_priority.h"
+
+namespace topo_em {
+
+/// One sensor input of the features nodelet (an entry of `sensors`).
+struct SensorInput {
+  enum Type { kLaserScan, kSonarRange, kSonarPointCloud, kSonarPointCloud2 };
+  std::string name;   ///< feature prefix, e.g. "laser"
+  std::string topic;  ///< relative topic name, e.g. "scan"
+  Type type = kLaserScan;
+  core::SensorKind kind = core::SensorKind::kLaser;
+  core::LaserFreeAreaCalculator::Params laser;
+  core::SonarFreeAreaCalculator::Params sonar;  ///< transducers in base_frame
+  std::vector<std::string> transducer_frames;   ///< frame_id of each transducer (Range input)
+};
+
+/// "laser", "sonar_range", "sonar_pointcloud", "sonar_pointcloud2" (the parameter spelling).
+inline const char* toString(SensorInput::Type type) {
+  switch (type) {
+    case SensorInput::kLaserScan: return "laser";
+    case SensorInput::kSonarRange: return "sonar_range";
+    case SensorInput::kSonarPointCloud: return "sonar_pointcloud";
+    case SensorInput::kSonarPointCloud2: return "sonar_pointcloud2";
+  }
+  return "?";
+}
+
+/// Everything the features nodelet reads.
+struct FeaturesConfig {
+  core::FeatureExtractor::Params extractor;  ///< sensors (aligned with `sources`), features, window, ...
+  std::vector<SensorInput> sources;
+  std::string base_frame = "base_link";  ///< frame of the sonar geometry and the Observation
+  std::string publish_on;                ///< publish one observation per message of this sensor ("" = the first)
+  double publish_rate = 0.0;             ///< > 0: publish at this rate instead [Hz]
+  /// publish_on messages closer than this to the last published one are not published on
+  /// (core::StampDecimator) [s]; 0 = every message.
+  double min_publish_interval = 0.0;
+};
+
+/// Everything the mapper nodelet reads. The feature bounds of online.dynamic_em are not read:
+/// they come with the observations (Feature.lower/upper), overridden by feature_lower/upper.
+struct MapperNodeParams {
+  core::OnlineMapperParams online;
+  /// Refit after this many observations [observations] and/or this much stamp time [s] (0 = off).
+  int refit_period_observations = 50;
+  double refit_period = 0.0;
+  std::vector<std::string> features;  ///< features to map, in order; empty = all
+  std::vector<double> feature_lower;  ///< bound overrides [feature units], empty or one per feature
+  std::vector<double> feature_upper;
+  std::string map_file;  ///< save_map/load_map default, and the map of load/save_map_on_*
+  bool load_map_on_start = false;
+  bool save_map_on_shutdown = false;
+  int queue_size = 1000;       ///< observation subscriber queue [messages]
+  core::WorkerPriority worker;  ///< worker_policy, worker_nice
+
+  /// The node-level checks ("" or what is wrong); online.validate() needs the feature bounds.
+  std::string validate() const {
+    if (std::string problem = worker.validate(); !problem.empty()) return problem;
+    if (refit_period_observations < 1 || !(refit_period >= 0.0))
+      return "refit_period_observations must be >= 1 and refit_period >= 0";
+    return "";
+  }
+};
+
+/// Everything the localizer nodelet reads.
+struct LocalizerNodeParams {
+  core::HmmParams hmm;
+  std::string map_file;  ///< non-empty: localisation-only mode with this saved map
+  int queue_size = 100;  ///< observation subscriber queue [messages]
+};
+
+namespace param_tables {
+
+inline bool fail(const std::string& message, std::string* error) {
+  if (error) *error = message;
+  return false;
+}
+
+template <class Source>
+bool validated(const Source& src, const std::string& problem, std::string* error) {
+  return problem.empty() || fail("parameters under " + src.where() + ": " + problem, error);
+}
+
+/// Sets *out to the value of `values` whose toString() is `text`; else "" -> a message listing them.
+template <class Enum, std::size_t N>
+std::string fromString(const std::string& key, const std::string& text, const Enum (&values)[N], bool quoted,
+                       Enum* out) {
+  std::string list;
+  for (std::size_t k = 0; k < N; ++k) {
+    if (text == toString(values[k])) {
+      *out = values[k];
+      return "";
+    }
+    const std::string q = quoted ? "\"" : "";
+    list += (k == 0 ? "" : k + 1 == N ? " or " : ", ") + q + toString(values[k]) + q;
+  }
+  return key + " must be " + list + ", not \"" + text + "\"";
+}
+
+template <class Source>
+bool readTransducers(const Source& list, SensorInput* in, std::string* error) {
+  if (list.size() == 0)
+    return fail(list.where() + " must be a non-empty list of {frame, x, y, yaw, cone_angle, min_range, max_range}",
+                error);
+  for (std::size_t t = 0; t < list.size(); ++t) {
+    const Source e = list.element(t);
+    if (!e.isDict()) return fail(e.where() + " must be a dictionary", error);
+    core::SonarTransducer tr;
+    tr.aperture = 0.5236;  // 30 degrees: Polaroid 6500 series
+    tr.max_range = 5.0;
+    std::string frame = "sonar_" + std::to_string(t);
+    if (!(e.get("frame", &frame, error) && e.get("x", &tr.x, error) && e.get("y", &tr.y, error) &&
+          e.get("yaw", &tr.yaw, error) && e.get("cone_angle", &tr.aperture, error) &&
+          e.get("min_range", &tr.min_range, error) && e.get("max_range", &tr.max_range, error)))
+      return false;
+    in->sonar.transducers.push_back(tr);
+    in->transducer_frames.push_back(frame);
+  }
+  return true;
+}
+
+/// One entry of `sensors`: the input and what the extractor needs to know of it.
+template <class Source>
+bool readSensor(const Source& v, SensorInput* in, core::SensorConfig* sc, std::string* error) {
+  std::string type = toString(in->type);
+  double field_of_view = M_PI;
+  sc->max_range = 80.0;  // SICK LMS 2xx
+  if (!(v.get("name", &in->name, error) && v.get("type", &type, error) && v.get("topic", &in->topic, error) &&
+        v.get("timeout", &sc->timeout, error)))
+    return false;
+  if (in->name.empty()) return fail(v.where() + ".name must be set", error);
+  if (in->topic.empty()) in->topic = in->name;
+  static constexpr SensorInput::Type kTypes[] = {SensorInput::kLaserScan, SensorInput::kSonarRange,
+                                                 SensorInput::kSonarPointCloud, SensorInput::kSonarPointCloud2};
+  if (const std::string problem = fromString(v.where() + ".type", type, kTypes, false, &in->type); !problem.empty())
+    return fail(problem, error);
+  in->kind = in->type == SensorInput::kLaserScan ? core::SensorKind::kLaser : core::SensorKind::kSonar;
+  std::string problem;
+  if (in->kind == core::SensorKind::kLaser) {
+    if (!(v.get("max_range", &sc->max_range, error) && v.get("field_of_view", &field_of_view, error) &&
+          v.get("min_valid_beams", &in->laser.min_valid_beams, error) &&
+          v.get("min_valid_fraction", &in->laser.min_valid_fraction, error) &&
+          v.get("nan_is_no_return", &in->laser.nan_is_no_return, error)))
+      return false;
+    in->laser.max_range = sc->max_range;
+    sc->max_area = core::laserMaxFreeArea(field_of_view, sc->max_range);
+    problem = in->laser.validate();
+  } else {
+    // transducers_param names a parameter holding the list (e.g. one the simulator wrote); it
+    // wins over an inline `transducers`.
+    std::string transducers_param;
+    if (!v.get("transducers_param", &transducers_param, error)) return false;
+    Source list;
+    if (!transducers_param.empty()) {
+      if (!v.lookup("transducers_param", transducers_param, &list, error)) return false;
+    } else if (v.has("transducers")) {
+      list = v.member("transducers");
+    } else {
+      return fail(v.where() + ".transducers must list the ring's transducers (or transducers_param name a "
+                              "parameter holding the list)",
+                  error);
+    }
+    if (!readTransducers(list, in, error)) return false;
+    problem = in->sonar.validate();
+    if (problem.empty()) {
+      const core::SonarFreeAreaCalculator calc(in->sonar);
+      sc->max_range = calc.maxRange();
+      sc->max_area = calc.maxArea();
+    }
+  }
+  if (!problem.empty()) return fail(v.where() + ": " + problem, error);
+  sc->name = in->name;
+  sc->kind = in->kind;
+  return true;
+}
+
+}  // namespace param_tables
+
+/// HMM localizer parameters (see core::HmmParams), validated.
+template <class Source>
+bool readParams(const Source& src, core::HmmParams* p, std::string* error) {
+  return src.get("default_self_transition", &p->default_self_transition, error) &&
+         src.get("transition_floor", &p->transition_floor, error) &&
+         src.get("new_state_prior", &p->new_state_prior, error) &&
+         src.get("max_log_emission_ratio", &p->max_log_emission_ratio, error) &&
+         src.get("initial_belief_from_weights", &p->initial_belief_from_weights, error) &&
+         param_tables::validated(src, p->validate(), error);
+}
+
+/// Transition estimation parameters (see core::TransitionParams), validated.
+template <class Source>
+bool readParams(const Source& src, core::TransitionParams* p, std::string* error) {
+  return src.get("dirichlet_alpha", &p->dirichlet_alpha, error) && param_tables::validated(src, p->validate(), error);
+}
+
+/// Dynamic EM parameters (see core::DynamicEmParams; EM ones under em_*). Only p->em is
+/// validated: the rest needs the feature bounds, which are not parameters.
+template <class Source>
+bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error) {
+  std::string entropy_mode = core::toString(p->entropy_mode);
+  std::string new_state_init = core::toString(p->new_state_init);
+  int store_capacity = static_cast<int>(p->store_capacity);
+  int min_observations = static_cast<int>(p->min_observations);
+  int seed = static_cast<int>(p->seed);
+  std::vector<double> resolution(p->em.feature_resolution.data(),
+                                 p->em.feature_resolution.data() + p->em.feature_resolution.size());
+  if (!(src.get("initial_states", &p->initial_states, error) && src.get("max_states", &p->max_states, error) &&
+        src.get("entropy_mode", &entropy_mode, error) && src.get("entropy_threshold", &p->entropy_threshold, error) &&
+        src.get("new_state_init", &new_state_init, error) && src.get("penalty_factor", &p->penalty_factor, error) &&
+        src.get("oscillation_interval", &p->oscillation_interval, error) &&
+        src.get("oscillation_threshold", &p->oscillation_threshold, error) &&
+        src.get("max_outer_steps", &p->max_outer_steps, error) && src.get("search_period", &p->search_period, error) &&
+        src.get("search_fraction", &p->search_fraction, error) &&
+        src.get("novelty_observations", &p->novelty_observations, error) &&
+        src.get("store_capacity", &store_capacity, error) && src.get("min_observations", &min_observations, error) &&
+        src.get("seed", &seed, error) && src.get("em_max_iterations", &p->em.max_iterations, error) &&
+        src.get("em_stability_window", &p->em.stability_window, error) &&
+        src.get("em_delta_threshold", &p->em.delta_threshold, error) &&
+        src.get("em_feature_resolution", &resolution, error) &&
+        src.get("em_resolution_fraction", &p->em.resolution_fraction, error)))
+    return false;
+  static constexpr core::EntropyMode kModes[] = {core::EntropyMode::Normalized, core::EntropyMode::Paper};
+  static constexpr core::NewStateInit kInits[] = {core::NewStateInit::Combination, core::NewStateInit::Uniform,
+                                                  core::NewStateInit::PoorlyRepresented};
+  std::string problem = param_tables::fromString("entropy_mode", entropy_mode, kModes, true, &p->entropy_mode);
+  if (problem.empty())
+    problem = param_tables::fromString("new_state_init", new_state_init, kInits, true, &p->new_state_init);
+  if (problem.empty() && (store_capacity < 1 || min_observations < 0 || seed < 0))
+    problem = "store_capacity must be >= 1, min_observations and seed >= 0";
+  if (!problem.empty()) return param_tables::validated(src, problem, error);
+  p->store_capacity = static_cast<std::size_t>(store_capacity);
+  p->min_observations = static_cast<std::size_t>(min_observations);
+  p->seed = static_cast<std::uint64_t>(seed);
+  p->em.feature_resolution =
+      Eigen::Map<const Eigen::VectorXd>(resolution.data(), static_cast<Eigen::Index>(resolution.size()));
+  return param_tables::validated(src, p->em.validate(), error);
+}
+
+/// The mapper nodelet's parameters, with MapperNodeParams::validate().
+template <class Source>
+bool readParams(const Source& src, MapperNodeParams* p, std::string* error) {
+  return readParams(src, &p->online.dynamic_em, error) && readParams(src, &p->online.transitions, error) &&
+         src.get("max_gap", &p->online.max_gap, error) &&
+         src.get("refit_period_observations", &p->refit_period_observations, error) &&
+         src.get("refit_period", &p->refit_period, error) && src.get("features", &p->features, error) &&
+         src.get("feature_lower", &p->feature_lower, error) && src.get("feature_upper", &p->feature_upper, error) &&
+         src.get("map_file", &p->map_file, error) && src.get("load_map_on_start", &p->load_map_on_start, error) &&
+         src.get("save_map_on_shutdown", &p->save_map_on_shutdown, error) &&
+         src.get("queue_size", &p->queue_size, error) && src.get("worker_policy", &p->worker.policy, error) &&
+         src.get("worker_nice", &p->worker.nice, error) && param_tables::validated(src, p->validate(), error);
+}
+
+/// The localizer nodelet's parameters (HmmParams validated).
+template <class Source>
+bool readParams(const Source& src, LocalizerNodeParams* p, std::string* error) {
+  return readParams(src, &p->hmm, error) && src.get("map_file", &p->map_file, error) &&
+         src.get("queue_size", &p->queue_size, error);
+}
+
+/// The features nodelet's parameters: `sensors` (required: a non-empty list of {name, type,
+/// topic, timeout, ...}, see launch/config/features.yaml), features, window, min_count,
+/// time_reset_threshold, base_frame, publish_on (resolved to the first sensor when not set),
+/// publish_rate, min_publish_interval. config->extractor.validate() (feature names against
+/// sensors, window, min_count) is left to the caller: the FeatureExtractor makes it, and the
+/// offline tool makes it after its command line has had its say.
+template <class Source>
+bool readParams(const Source& src, FeaturesConfig* config, std::string* error) {
+  const Source sensors = src.member("sensors");
+  if (sensors.size() == 0)
+    return param_tables::fail("parameter " + sensors.where() +
+                                  " must be a non-empty list of sensors {name, type, topic, ...} (see "
+                                  "launch/config/features.yaml)",
+                              error);
+  core::FeatureExtractor::Params& ex = config->extractor;
+  ex.sensors.clear();
+  config->sources.clear();
+  for (std::size_t k = 0; k < sensors.size(); ++k) {
+    const Source v = sensors.element(k);
+    if (!v.isDict()) return param_tables::fail(v.where() + " must be a dictionary", error);
+    SensorInput in;
+    core::SensorConfig sc;
+    if (!param_tables::readSensor(v, &in, &sc, error)) return false;
+    ex.sensors.push_back(sc);
+    config->sources.push_back(in);
+  }
+  if (!(src.get("features", &ex.features, error) && src.get("window", &ex.window, error) &&
+        src.get("min_count", &ex.min_count, error) &&
+        src.get("time_reset_threshold", &ex.time_reset_threshold, error) &&
+        src.get("base_frame", &config->base_frame, error) && src.get("publish_on", &config->publish_on, error) &&
+        src.get("publish_rate", &config->publish_rate, error) &&
+        src.get("min_publish_interval", &config->min_publish_interval, error)))
+    return false;
+  if (config->publish_on.empty()) config->publish_on = config->sources.front().name;
+  bool known = false;
+  for (const SensorInput& in : config->sources) known = known || in.name == config->publish_on;
+  std::string problem;
+  if (!known) problem = "publish_on names no configured sensor: " + config->publish_on;
+  else if (!(config->publish_rate >= 0.0)) problem = "publish_rate must be >= 0";
+  else if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
+    problem = "min_publish_interval must be finite and >= 0";
+  return param_tables::validated(src, problem, error);
+}
+
+}  // namespace topo_em

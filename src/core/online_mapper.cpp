@@ -89,5 +89,14 @@ std::string OnlineMapper::setMap(const TopoMap& map) {
   return "";
 }
 
+bool RefitSchedule::observe(double stamp, int period_observations, double period_seconds) {
+  ++since_;
+  if (last_ < 0.0 || stamp < last_) last_ = stamp;
+  if (since_ < period_observations && !(period_seconds > 0.0 && stamp - last_ >= period_seconds)) return false;
+  since_ = 0;
+  last_ = stamp;
+  return true;
+}
+
 }  // namespace core
 }  // namespace topo_em

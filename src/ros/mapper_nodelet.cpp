@@ -241,20 +241,16 @@ class MapperNodelet : public nodelet::Nodelet {
       // every scheduled re-fit (the tool adds one searched re-fit at the end of a recording).
       for (const Queued& q : batch) {
         mapper_->addObservation(q.values, q.stamp);
-        ++since_refit_;
-        if (last_refit_stamp_ < 0.0 || q.stamp < last_refit_stamp_) last_refit_stamp_ = q.stamp;
-        if (since_refit_ >= period || (period_s > 0.0 && q.stamp - last_refit_stamp_ >= period_s)) refit(q.stamp);
+        if (schedule_.observe(q.stamp, period, period_s)) refit();
       }
     }
   }
 
   // Caller holds mapper_mutex_.
-  void refit(double stamp) {
+  void refit() {
     const ros::WallTime start = ros::WallTime::now();
     const core::FitResult result = mapper_->refit();
     const double ms = (ros::WallTime::now() - start).toSec() * 1e3;
-    since_refit_ = 0;
-    last_refit_stamp_ = stamp;
     std::lock_guard<std::mutex> lock(mutex_);
     ++refits_;
     last_refit_ms_ = ms;
@@ -376,9 +372,8 @@ class MapperNodelet : public nodelet::Nodelet {
   int refit_period_observations_ = 0;  // node_'s, then dynamic_reconfigure's
   double refit_period_ = 0.0;           // likewise [s]
   std::string worker_scheduling_ = "not started";  // what the re-fit thread runs at
-  int since_refit_ = 0;  // worker only
+  core::RefitSchedule schedule_;  // worker only
   int num_states_ = 0;
-  double last_refit_stamp_ = -1.0;
   std::string last_fit_message_;
   double last_refit_ms_ = 0.0;
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;

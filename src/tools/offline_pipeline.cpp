@@ -586,14 +586,7 @@ void OfflinePipeline::emit(double stamp) {
   observations_.push_back(std::move(rec));
 
   // The mapper nodelet's worker loop, one observation per batch.
-  ++since_refit_;
-  if (last_refit_stamp_ < 0.0 || stamp < last_refit_stamp_) last_refit_stamp_ = stamp;
-  const bool due = since_refit_ >= config_.mapper.refit_period_observations ||
-                   (config_.mapper.refit_period > 0.0 && stamp - last_refit_stamp_ >= config_.mapper.refit_period);
-  if (due) {
-    refit();
-    last_refit_stamp_ = stamp;
-  }
+  if (schedule_.observe(stamp, config_.mapper.refit_period_observations, config_.mapper.refit_period)) refit();
 }
 
 void OfflinePipeline::refit() {
@@ -601,7 +594,6 @@ void OfflinePipeline::refit() {
   const core::FitResult r = mapper_->refit();
   counters_.refit_wall_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  since_refit_ = 0;
   ++counters_.refits;
   if (!r.fitted) ++counters_.refits_not_fitted;
   else if (r.hit_outer_cap || !r.report.converged) ++counters_.refits_unconverged;

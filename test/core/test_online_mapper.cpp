@@ -1,5 +1,6 @@
 // The mapper as one object: dynamic EM + transitions (core/online_mapper.h).
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -31,6 +32,45 @@ int stateNear(const TopoMap& map, double x, double y) {
   for (int j = 0; j < map.numStates(); ++j)
     if ((map.states[j].mean - Eigen::Vector2d(x, y)).norm() < 3.0) return j;
   return -1;
+}
+
+// The indices (from 0) of the observations at which a re-fit is due.
+std::vector<int> dueAt(const std::vector<double>& stamps, int period_observations, double period_seconds) {
+  RefitSchedule schedule;
+  std::vector<int> due;
+  for (std::size_t k = 0; k < stamps.size(); ++k)
+    if (schedule.observe(stamps[k], period_observations, period_seconds)) due.push_back(static_cast<int>(k));
+  return due;
+}
+
+TEST(RefitSchedule, EveryNObservations) {
+  const std::vector<double> stamps(10, 0.0);  // the stamps do not matter with the clock off
+  EXPECT_EQ(dueAt(stamps, 3, 0.0), (std::vector<int>{2, 5, 8}));
+  EXPECT_EQ(dueAt(stamps, 1, 0.0), (std::vector<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9}));
+}
+
+TEST(RefitSchedule, EverySecondsOfStampTimeAndTheCountRestartsWithIt) {
+  // 1 s of stamp time from the first observation (0.0): due at 1.0, then >= 1 s later at 2.1.
+  const std::vector<double> stamps = {0.0, 0.4, 0.8, 1.0, 1.5, 1.9, 2.1, 2.2};
+  EXPECT_EQ(dueAt(stamps, 100, 1.0), (std::vector<int>{3, 6}));
+  // 3 observations or 0.5 s: the count fires at index 2 (0.8, restarting the clock), the clock
+  // at index 4 (1.5) and index 6 (2.1); had the clock's re-fit not restarted the count, index 5
+  // would be the third observation since index 2.
+  EXPECT_EQ(dueAt(stamps, 3, 0.5), (std::vector<int>{2, 4, 6}));
+}
+
+TEST(RefitSchedule, StampGoingBackRestartsTheClock) {
+  // A bag loop: 10.0 -> 5.0 restarts the clock at 5.0, so 5.9 is not due, 6.0 is.
+  EXPECT_EQ(dueAt({10.0, 10.5, 5.0, 5.9, 6.0}, 100, 1.0), (std::vector<int>{4}));
+}
+
+TEST(RefitSchedule, PeriodsMayChangeBetweenObservations) {
+  RefitSchedule s;
+  EXPECT_FALSE(s.observe(0.0, 5, 0.0));
+  EXPECT_FALSE(s.observe(0.1, 5, 0.0));
+  EXPECT_TRUE(s.observe(0.2, 2, 0.0));  // lowered to 2 (dynamic_reconfigure): 3 seen, due now
+  EXPECT_FALSE(s.observe(0.3, 2, 0.0));
+  EXPECT_TRUE(s.observe(0.4, 2, 0.0));
 }
 
 TEST(OnlineMapper, SegmentBreaksAtGapsAndTimeJumpsBack) {

@@ -28,6 +28,22 @@ struct OnlineMapperParams {
   std::string validate() const;
 };
 
+/// When to re-fit: after `period_observations` observations (>= 1) and/or `period_seconds` of
+/// stamp time (0 = off) since the last re-fit; a stamp going back restarts the clock there. The
+/// mapper nodelet and the offline tool both count with it, whatever batches the nodelet's worker
+/// gets, so their maps agree at every re-fit. The periods are arguments of each call because
+/// dynamic_reconfigure may change them between observations.
+class RefitSchedule {
+ public:
+  /// Counts one observation at `stamp` [s]; true when a re-fit is due at it (the count and the
+  /// clock then restart at this observation).
+  bool observe(double stamp, int period_observations, double period_seconds);
+
+ private:
+  int since_ = 0;      // observations since the last re-fit
+  double last_ = -1.0;  // stamp of the last re-fit, or of the first observation [s]; < 0: none yet
+};
+
 class OnlineMapper {
  public:
   /// params.validate() must be "" (else every refit() reports the problem and fits nothing).

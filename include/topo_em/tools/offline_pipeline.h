@@ -204,8 +204,7 @@ class OfflinePipeline {
   bool have_newest_ = false;
   double next_tick_ = 0.0;
   bool clock_started_ = false;
-  int since_refit_ = 0;
-  double last_refit_stamp_ = -1.0;
+  core::RefitSchedule schedule_;
   std::vector<ObservationRecord> observations_;
   PipelineCounters counters_;
 };

@@ -284,6 +284,38 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> FeatureExtractor::featureBounds() co
   return {lo, hi};
 }
 
+FeatureSet FeatureExtractor::featureSet() const {
+  const auto bounds = featureBounds();
+  return FeatureSet{featureNames(), featureUnits(), bounds.first, bounds.second};
+}
+
+std::string selectFeatures(const FeatureSet& available, const std::vector<std::string>& wanted,
+                           const std::vector<double>& lower, const std::vector<double>& upper,
+                           FeatureSet* selected, std::vector<int>* indices) {
+  const std::vector<std::string>& names = wanted.empty() ? available.names : wanted;
+  const auto m = static_cast<Eigen::Index>(names.size());
+  if (m == 0) return "the observations carry no features";
+  if ((!lower.empty() && lower.size() != names.size()) || (!upper.empty() && upper.size() != names.size()))
+    return "feature_lower/feature_upper must have " + std::to_string(m) + " values, one per feature";
+  FeatureSet out;
+  out.lower.resize(m);
+  out.upper.resize(m);
+  if (indices) indices->clear();
+  for (Eigen::Index k = 0; k < m; ++k) {
+    const std::string& name = names[static_cast<std::size_t>(k)];
+    const auto it = std::find(available.names.begin(), available.names.end(), name);
+    if (it == available.names.end()) return "configured feature '" + name + "' is not in the observations";
+    const auto i = static_cast<Eigen::Index>(it - available.names.begin());
+    out.names.push_back(name);
+    out.units.push_back(available.units[static_cast<std::size_t>(i)]);
+    out.lower[k] = lower.empty() ? available.lower[i] : lower[static_cast<std::size_t>(k)];
+    out.upper[k] = upper.empty() ? available.upper[i] : upper[static_cast<std::size_t>(k)];
+    if (indices) indices->push_back(static_cast<int>(i));
+  }
+  *selected = std::move(out);
+  return "";
+}
+
 int FeatureExtractor::sensorIndex(const std::string& name) const {
   for (std::size_t i = 0; i < params_.sensors.size(); ++i) {
     if (params_.sensors[i].name == name) return static_cast<int>(i);

@@ -148,39 +148,9 @@ class MapperNodelet : public nodelet::Nodelet {
 
   // Caller holds mutex_. The first observation fixes the feature set (or ~features does).
   bool initialiseFeatures(const Observation& msg, std::string* error) {
-    FeatureSet incoming = featureSet(msg);
     FeatureSet set;
-    if (node_.features.empty()) {
-      set = incoming;
-    } else {
-      set.names = node_.features;
-      set.lower.resize(static_cast<Eigen::Index>(set.names.size()));
-      set.upper.resize(static_cast<Eigen::Index>(set.names.size()));
-      for (std::size_t k = 0; k < set.names.size(); ++k) {
-        std::size_t found = incoming.size();
-        for (std::size_t i = 0; i < incoming.size(); ++i)
-          if (incoming.names[i] == set.names[k]) found = i;
-        if (found == incoming.size()) {
-          *error = "configured feature '" + set.names[k] + "' is not in the observations";
-          return false;
-        }
-        set.units.push_back(incoming.units[found]);
-        set.lower[static_cast<Eigen::Index>(k)] = incoming.lower[static_cast<Eigen::Index>(found)];
-        set.upper[static_cast<Eigen::Index>(k)] = incoming.upper[static_cast<Eigen::Index>(found)];
-      }
-    }
-    if (set.size() == 0) {
-      *error = "observation has no features";
-      return false;
-    }
-    const std::size_t m = set.size();
-    const auto wrongSize = [m](const std::vector<double>& v) { return !v.empty() && v.size() != m; };
-    if (wrongSize(node_.feature_lower) || wrongSize(node_.feature_upper)) {
-      *error = "~feature_lower/~feature_upper must have " + std::to_string(m) + " values, one per feature";
-      return false;
-    }
-    if (!node_.feature_lower.empty()) set.lower = Eigen::Map<const Eigen::VectorXd>(node_.feature_lower.data(), m);
-    if (!node_.feature_upper.empty()) set.upper = Eigen::Map<const Eigen::VectorXd>(node_.feature_upper.data(), m);
+    *error = core::selectFeatures(featureSet(msg), node_.features, node_.feature_lower, node_.feature_upper, &set);
+    if (!error->empty()) return false;
     params_.dynamic_em.feature_lower = set.lower;
     params_.dynamic_em.feature_upper = set.upper;
     const std::string problem = params_.validate();
@@ -190,7 +160,7 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     features_ = set;
     mapper_ = std::make_unique<core::OnlineMapper>(params_, set.names, set.units);
-    NODELET_INFO("mapping %zu features (first: %s)", m, set.names.front().c_str());
+    NODELET_INFO("mapping %zu features (first: %s)", set.size(), set.names.front().c_str());
     if (node_.load_map_on_start && !node_.map_file.empty()) {
       std::string message;
       if (loadLocked(node_.map_file, &message)) NODELET_INFO("%s", message.c_str());

@@ -454,7 +454,7 @@ OfflinePipeline::OfflinePipeline(PipelineConfig config) : config_(std::move(conf
   extractor_ = std::make_unique<core::FeatureExtractor>(config_.features.extractor);
   error_ = setUp();
   // An invalid pipeline still has a mapper (it ignores readings), so the accessors stay valid.
-  if (!mapper_) mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, names_, units_);
+  if (!mapper_) mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, mapped_.names, mapped_.units);
 }
 
 std::string OfflinePipeline::setUp() {
@@ -474,38 +474,18 @@ std::string OfflinePipeline::setUp() {
 
   // The mapper nodelet's initialiseFeatures(): its ~features (or all), bounds from the
   // observations unless overridden.
-  const std::vector<std::string> all = extractor_->featureNames();
-  const std::vector<std::string> all_units = extractor_->featureUnits();
-  const auto bounds = extractor_->featureBounds();
-  const std::vector<std::string>& wanted = config_.mapper.features.empty() ? all : config_.mapper.features;
-  for (const std::string& name : wanted) {
-    const auto it = std::find(all.begin(), all.end(), name);
-    if (it == all.end()) return ("mapper: configured feature '" + name + "' is not in the observations");
-    selection_.push_back(static_cast<int>(it - all.begin()));
-  }
-  const std::size_t m = selection_.size();
-  lower_.resize(static_cast<Eigen::Index>(m));
-  upper_.resize(static_cast<Eigen::Index>(m));
-  for (std::size_t k = 0; k < m; ++k) {
-    names_.push_back(all[static_cast<std::size_t>(selection_[k])]);
-    units_.push_back(all_units[static_cast<std::size_t>(selection_[k])]);
-    lower_[static_cast<Eigen::Index>(k)] = bounds.first[selection_[k]];
-    upper_[static_cast<Eigen::Index>(k)] = bounds.second[selection_[k]];
-  }
-  const auto& lo = config_.mapper.feature_lower;
-  const auto& up = config_.mapper.feature_upper;
-  if ((!lo.empty() && lo.size() != m) || (!up.empty() && up.size() != m))
-    return ("mapper: feature_lower/feature_upper must have " + std::to_string(m) + " values, one per feature");
-  if (!lo.empty()) lower_ = Eigen::Map<const Eigen::VectorXd>(lo.data(), static_cast<Eigen::Index>(m));
-  if (!up.empty()) upper_ = Eigen::Map<const Eigen::VectorXd>(up.data(), static_cast<Eigen::Index>(m));
-  config_.mapper.online.dynamic_em.feature_lower = lower_;
-  config_.mapper.online.dynamic_em.feature_upper = upper_;
+  const std::string selection_problem =
+      core::selectFeatures(extractor_->featureSet(), config_.mapper.features, config_.mapper.feature_lower,
+                           config_.mapper.feature_upper, &mapped_, &selection_);
+  if (!selection_problem.empty()) return "mapper: " + selection_problem;
+  config_.mapper.online.dynamic_em.feature_lower = mapped_.lower;
+  config_.mapper.online.dynamic_em.feature_upper = mapped_.upper;
   std::string problem = config_.mapper.online.validate();
   if (problem.empty()) problem = config_.mapper.validate();
   if (!problem.empty()) return ("mapper: " + problem);
   problem = config_.localizer.validate();
   if (!problem.empty()) return ("localizer: " + problem);
-  mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, names_, units_);
+  mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, mapped_.names, mapped_.units);
   return "";
 }
 
@@ -624,7 +604,7 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
   result.states.resize(t_count);
 
   if (viterbi) {
-    Eigen::MatrixXd o(static_cast<Eigen::Index>(t_count), static_cast<Eigen::Index>(names_.size()));
+    Eigen::MatrixXd o(static_cast<Eigen::Index>(t_count), static_cast<Eigen::Index>(mapped_.size()));
     for (std::size_t t = 0; t < t_count; ++t) o.row(static_cast<Eigen::Index>(t)) = observations_[t].values.transpose();
     const core::ViterbiResult path = core::viterbi(result.map, o, config_.localizer);
     if (!path.error.empty()) {

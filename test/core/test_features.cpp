@@ -311,6 +311,44 @@ TEST(StampDecimator, AboutOnePerInterval) {
   EXPECT_TRUE(all.pass(1.0));
 }
 
+FeatureSet threeFeatures() {
+  return FeatureSet{{"laser_area_mean", "laser_area_variance", "sonar_area_mean"},
+                    {"m^2", "m^4", "m^2"},
+                    Eigen::Vector3d(0.0, 0.0, 0.0),
+                    Eigen::Vector3d(100.0, 2500.0, 25.0)};
+}
+
+TEST(SelectFeatures, AllWhenNoneNamed) {
+  FeatureSet out;
+  std::vector<int> idx;
+  ASSERT_EQ(selectFeatures(threeFeatures(), {}, {}, {}, &out, &idx), "");
+  EXPECT_EQ(out.names, threeFeatures().names);
+  EXPECT_EQ(out.units, threeFeatures().units);
+  EXPECT_EQ(out.upper, Eigen::Vector3d(100.0, 2500.0, 25.0));
+  EXPECT_EQ(idx, (std::vector<int>{0, 1, 2}));
+}
+
+TEST(SelectFeatures, NamedInTheirOrderWithOverriddenBounds) {
+  FeatureSet out;
+  std::vector<int> idx;
+  ASSERT_EQ(selectFeatures(threeFeatures(), {"sonar_area_mean", "laser_area_mean"}, {}, {30.0, 90.0}, &out, &idx),
+            "");
+  EXPECT_EQ(out.names, (std::vector<std::string>{"sonar_area_mean", "laser_area_mean"}));
+  EXPECT_EQ(out.units, (std::vector<std::string>{"m^2", "m^2"}));
+  EXPECT_EQ(out.lower, Eigen::Vector2d(0.0, 0.0));    // the observations' bounds
+  EXPECT_EQ(out.upper, Eigen::Vector2d(30.0, 90.0));  // the overrides, one per mapped feature
+  EXPECT_EQ(idx, (std::vector<int>{2, 0}));
+}
+
+TEST(SelectFeatures, Refused) {
+  FeatureSet out;
+  EXPECT_NE(selectFeatures(threeFeatures(), {"laser_range_mean"}, {}, {}, &out).find("'laser_range_mean' is not"),
+            std::string::npos);
+  // Three features mapped, two bounds given.
+  EXPECT_NE(selectFeatures(threeFeatures(), {}, {0.0, 1.0}, {}, &out).find("must have 3 values"), std::string::npos);
+  EXPECT_NE(selectFeatures(FeatureSet{}, {}, {}, {}, &out).find("no features"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace core
 }  // namespace topo_em

@@ -142,6 +142,23 @@ struct Observation {
   bool allMissing() const;
 };
 
+/// Named features with their units and physical bounds, in observation order.
+struct FeatureSet {
+  std::vector<std::string> names;
+  std::vector<std::string> units;
+  Eigen::VectorXd lower;  ///< [unit], size M
+  Eigen::VectorXd upper;  ///< [unit], size M
+  std::size_t size() const { return names.size(); }
+};
+
+/// The features a mapper maps, from those the observations carry (`available`): `wanted` in
+/// its order (all of `available` when empty) with their units and bounds, the bounds replaced by
+/// `lower` / `upper` where given (one value per mapped feature). indices (may be null): the
+/// position of each in `available`. "" or what is wrong (*selected is then unspecified).
+std::string selectFeatures(const FeatureSet& available, const std::vector<std::string>& wanted,
+                           const std::vector<double>& lower, const std::vector<double>& upper,
+                           FeatureSet* selected, std::vector<int>* indices = nullptr);
+
 /// Registry + windows: turns per-reading free areas into observations.
 ///
 /// Registry keys (feature name = "<sensor>_<key>"), each the window statistic of a per-reading
@@ -192,6 +209,8 @@ class FeatureExtractor {
   std::vector<std::string> featureUnits() const;
   /// (lower, upper) per feature, in featureNames() order.
   std::pair<Eigen::VectorXd, Eigen::VectorXd> featureBounds() const;
+  /// Names, units and bounds together.
+  FeatureSet featureSet() const;
   int numFeatures() const { return static_cast<int>(features_.size()); }
   /// Index of a sensor in params().sensors, or -1.
   int sensorIndex(const std::string& name) const;

@@ -16,6 +16,7 @@
 #include <topo_em/State.h>
 #include <topo_em/TopoMap.h>
 
+#include "topo_em/core/features.h"
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/hmm.h"
 #include "topo_em/core/topo_map.h"
@@ -50,13 +51,7 @@ TopoMap toMsg(const core::TopoMap& map);
 bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error);
 
 /// What each dimension of an observation is: names, units and physical bounds of the M features.
-struct FeatureSet {
-  std::vector<std::string> names;
-  std::vector<std::string> units;
-  Eigen::VectorXd lower;  ///< [unit], size M
-  Eigen::VectorXd upper;  ///< [unit], size M
-  std::size_t size() const { return names.size(); }
-};
+using core::FeatureSet;
 
 /// An observation vector (NaN = missing) -> message. Missing features carry value 0 and
 /// missing = true, so no NaN is ever published; non-finite bounds are published as 0.

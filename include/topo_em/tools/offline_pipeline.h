@@ -155,10 +155,10 @@ class OfflinePipeline {
   const PipelineConfig& config() const { return config_; }
 
   /// The mapped features, in map order, with units and bounds.
-  const std::vector<std::string>& featureNames() const { return names_; }
-  const std::vector<std::string>& featureUnits() const { return units_; }
-  const Eigen::VectorXd& featureLower() const { return lower_; }
-  const Eigen::VectorXd& featureUpper() const { return upper_; }
+  const std::vector<std::string>& featureNames() const { return mapped_.names; }
+  const std::vector<std::string>& featureUnits() const { return mapped_.units; }
+  const Eigen::VectorXd& featureLower() const { return mapped_.lower; }
+  const Eigen::VectorXd& featureUpper() const { return mapped_.upper; }
   /// Index of a sensor source by name, or -1.
   int sourceIndex(const std::string& name) const;
 
@@ -195,8 +195,7 @@ class OfflinePipeline {
   std::string error_;
   std::unique_ptr<core::FeatureExtractor> extractor_;
   std::unique_ptr<core::OnlineMapper> mapper_;
-  std::vector<std::string> names_, units_;
-  Eigen::VectorXd lower_, upper_;
+  core::FeatureSet mapped_;  // the mapper's features (selection_ picks them from the extractor's)
   std::vector<int> selection_;  ///< extractor feature index of each mapped feature
   std::size_t publish_on_ = 0;
   core::StampDecimator decimator_;  // features.min_publish_interval

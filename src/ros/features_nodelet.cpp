@@ -47,9 +47,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     core::LaserFreeAreaCalculator laser;
     core::SonarFreeAreaCalculator sonar;
     std::map<std::string, std::size_t> transducer_by_frame;  // Range: frame_id -> transducer
-    std::vector<double> sweep;        // Range: latest range per transducer in the current sweep
-    std::vector<bool> sweep_seen;
-    double sweep_stamp = 0.0;
+    core::RangeSweepAssembler sweeps{0};  // Range: messages -> ring readings
     ros::Subscriber sub;
     std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, malformed_clouds = 0, tf_failures = 0;
     std::size_t non_finite_points = 0, points_outside_cones = 0;
@@ -89,8 +87,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       s.sonar = core::SonarFreeAreaCalculator(s.input.sonar);
       const std::size_t n = s.input.sonar.transducers.size();
       for (std::size_t t = 0; t < n; ++t) s.transducer_by_frame[s.input.transducer_frames[t]] = t;
-      s.sweep.assign(n, -std::numeric_limits<double>::infinity());
-      s.sweep_seen.assign(n, false);
+      s.sweeps = core::RangeSweepAssembler(n);
       const std::string& topic = s.input.topic;
       switch (s.input.type) {
         case SensorInput::kLaserScan:
@@ -152,31 +149,12 @@ class FeaturesNodelet : public nodelet::Nodelet {
                               s.input.name.c_str(), msg.header.frame_id.c_str(), s.unknown_frames);
         return;
       }
-      // A ring reading is one sweep: complete when every transducer reported, or when one
-      // reports again (a transducer that stayed silent then adds no free area).
-      if (s.sweep_seen[it->second]) flushSweep(k);
-      double r = msg.range;
-      if (std::isfinite(r) && r >= msg.max_range) r = std::numeric_limits<double>::infinity();  // no echo
-      s.sweep[it->second] = r;
-      s.sweep_seen[it->second] = true;
-      s.sweep_stamp = std::max(s.sweep_stamp, msg.header.stamp.toSec());
-      bool complete = true;
-      for (bool seen : s.sweep_seen) complete = complete && seen;
-      if (complete) flushSweep(k);
+      sweeps_done_.clear();  // a ring reading is one sweep of the transducers' Range messages
+      s.sweeps.add(it->second, msg.header.stamp.toSec(), msg.range, msg.max_range, &sweeps_done_);
+      for (const core::RangeSweep& sweep : sweeps_done_) add(k, toRosTime(sweep.stamp), s.sonar.compute(sweep.ranges));
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "Range callback: %s", e.what());
     }
-  }
-
-  // Caller holds mutex_.
-  void flushSweep(std::size_t k) {
-    Sensor& s = sensors_[k];
-    const core::SonarFreeArea reading = s.sonar.compute(s.sweep);
-    const double stamp = s.sweep_stamp;
-    std::fill(s.sweep.begin(), s.sweep.end(), -std::numeric_limits<double>::infinity());
-    std::fill(s.sweep_seen.begin(), s.sweep_seen.end(), false);
-    s.sweep_stamp = 0.0;
-    add(k, toRosTime(stamp), reading);
   }
 
   // Points of a cloud in the base frame; false (counted) when tf has no transform yet.
@@ -323,6 +301,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   std::mutex mutex_;
   std::unique_ptr<core::FeatureExtractor> extractor_;
   std::vector<Sensor> sensors_;
+  std::vector<core::RangeSweep> sweeps_done_;  // onRange's scratch (caller holds mutex_)
   FeatureSet features_;
   std::string base_frame_, publish_on_;
   bool publish_on_timer_ = false;

@@ -427,29 +427,6 @@ bool readTextFile(const std::string& path, std::string* text, std::string* error
 
 // ---------------------------------------------------------------------------------------------
 
-RangeSweepAssembler::RangeSweepAssembler(std::size_t transducers)
-    : sweep_(transducers, -std::numeric_limits<double>::infinity()), seen_(transducers, false) {}
-
-void RangeSweepAssembler::flush(std::vector<RangeSweep>* done) {
-  done->push_back({sweep_, stamp_});
-  std::fill(sweep_.begin(), sweep_.end(), -std::numeric_limits<double>::infinity());
-  std::fill(seen_.begin(), seen_.end(), false);
-  stamp_ = 0.0;
-}
-
-void RangeSweepAssembler::add(std::size_t index, double stamp, double range, double max_range,
-                              std::vector<RangeSweep>* done) {
-  if (index >= sweep_.size()) return;
-  if (seen_[index]) flush(done);
-  if (std::isfinite(range) && range >= max_range) range = std::numeric_limits<double>::infinity();  // no echo
-  sweep_[index] = range;
-  seen_[index] = true;
-  stamp_ = std::max(stamp_, stamp);
-  if (std::all_of(seen_.begin(), seen_.end(), [](bool s) { return s; })) flush(done);
-}
-
-// ---------------------------------------------------------------------------------------------
-
 OfflinePipeline::OfflinePipeline(PipelineConfig config) : config_(std::move(config)) {
   extractor_ = std::make_unique<core::FeatureExtractor>(config_.features.extractor);
   error_ = setUp();

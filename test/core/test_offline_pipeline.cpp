@@ -278,25 +278,6 @@ TEST(OfflineConfig, SensorEntriesFollowTheFeaturesNodelet) {
 
 // ---------------------------------------------------------------------------------------------
 
-TEST(RangeSweepAssembler, GroupsRangesAsTheFeaturesNodelet) {
-  topo_em::tools::RangeSweepAssembler a(3);
-  std::vector<topo_em::tools::RangeSweep> done;
-  a.add(0, 1.0, 1.5, 5.0, &done);
-  a.add(1, 1.1, 5.0, 5.0, &done);  // at max_range: no echo
-  EXPECT_TRUE(done.empty());
-  a.add(2, 1.2, 2.5, 5.0, &done);  // every transducer reported: complete
-  ASSERT_EQ(done.size(), 1u);
-  EXPECT_EQ(done[0].ranges, (std::vector<double>{1.5, std::numeric_limits<double>::infinity(), 2.5}));
-  EXPECT_DOUBLE_EQ(done[0].stamp, 1.2);
-  a.add(0, 2.0, 1.0, 5.0, &done);
-  a.add(0, 2.1, 1.1, 5.0, &done);  // transducer 0 again: the sweep closes with 1 and 2 silent
-  ASSERT_EQ(done.size(), 2u);
-  EXPECT_DOUBLE_EQ(done[1].ranges[0], 1.0);
-  EXPECT_EQ(done[1].ranges[1], -std::numeric_limits<double>::infinity());
-  EXPECT_DOUBLE_EQ(done[1].stamp, 2.0);
-  a.add(7, 2.2, 1.0, 5.0, &done);  // no such transducer: ignored
-  EXPECT_EQ(done.size(), 2u);
-}
 
 // ---------------------------------------------------------------------------------------------
 

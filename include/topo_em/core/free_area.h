@@ -226,5 +226,28 @@ struct SectorUnion {
 };
 SectorUnion sectorUnion(const std::vector<SonarTransducer>& cones, const std::vector<double>& radii);
 
+/// One ring reading assembled from Range messages.
+struct RangeSweep {
+  std::vector<double> ranges;  ///< one per transducer [m]; -Inf = did not report (adds no area)
+  double stamp = 0.0;          ///< newest stamp of the sweep [s]
+};
+
+/// Groups Range messages into ring readings for the features nodelet and the offline tool alike: a sweep is
+/// complete when every transducer reported, or closed early when a transducer reports twice
+/// (the transducers that stayed silent then add no free area).
+class RangeSweepAssembler {
+ public:
+  explicit RangeSweepAssembler(std::size_t transducers);
+  /// One Range of transducer `index` (< transducers): range [m] (>= max_range = no echo), stamp [s].
+  /// Appends the sweeps this completes (0, 1 or 2) to *done.
+  void add(std::size_t index, double stamp, double range, double max_range, std::vector<RangeSweep>* done);
+
+ private:
+  void flush(std::vector<RangeSweep>* done);
+  std::vector<double> sweep_;
+  std::vector<bool> seen_;
+  double stamp_ = 0.0;
+};
+
 }  // namespace core
 }  // namespace topo_em

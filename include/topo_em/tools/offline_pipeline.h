@@ -76,28 +76,9 @@ bool readTextFile(const std::string& path, std::string* text, std::string* error
 // ---------------------------------------------------------------------------------------------
 // Sonar rings published as one sensor_msgs/Range per transducer
 
-/// One ring reading assembled from Range messages.
-struct RangeSweep {
-  std::vector<double> ranges;  ///< one per transducer [m]; -Inf = did not report (adds no area)
-  double stamp = 0.0;          ///< newest stamp of the sweep [s]
-};
-
-/// Groups Range messages into ring readings exactly as the features nodelet does: a sweep is
-/// complete when every transducer reported, or closed early when a transducer reports twice
-/// (the transducers that stayed silent then add no free area).
-class RangeSweepAssembler {
- public:
-  explicit RangeSweepAssembler(std::size_t transducers);
-  /// One Range of transducer `index` (< transducers): range [m] (>= max_range = no echo), stamp [s].
-  /// Appends the sweeps this completes (0, 1 or 2) to *done.
-  void add(std::size_t index, double stamp, double range, double max_range, std::vector<RangeSweep>* done);
-
- private:
-  void flush(std::vector<RangeSweep>* done);
-  std::vector<double> sweep_;
-  std::vector<bool> seen_;
-  double stamp_ = 0.0;
-};
+// core::RangeSweepAssembler (core/free_area.h), as the features nodelet groups them.
+using core::RangeSweep;
+using core::RangeSweepAssembler;
 
 // ---------------------------------------------------------------------------------------------
 // The pipeline

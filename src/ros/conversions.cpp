@@ -31,6 +31,14 @@ core::LaserScanView toScanView(const sensor_msgs::LaserScan& msg, core::ScanGeom
   return view;
 }
 
+core::LaserFreeArea laserReading(const core::LaserFreeAreaCalculator& calc, const sensor_msgs::LaserScan& msg,
+                                 core::ScanGeometryStatus* geometry) {
+  const core::LaserFreeArea reading = calc.compute(toScanView(msg, geometry));
+  if (*geometry == core::ScanGeometryStatus::kOk || *geometry == core::ScanGeometryStatus::kNegativeIncrement)
+    *geometry = reading.geometry;
+  return reading;
+}
+
 std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud& msg) {
   std::vector<core::Point2> points;
   points.reserve(msg.points.size());

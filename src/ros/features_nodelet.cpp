@@ -120,12 +120,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       std::lock_guard<std::mutex> lock(mutex_);
       Sensor& s = sensors_[k];
       core::ScanGeometryStatus geometry;
-      const core::LaserScanView view = toScanView(msg, &geometry);
-      const core::LaserFreeArea reading = s.laser.compute(view);
-      // compute() also rejects range limits (NaN range_max, range_min > range_max), which the
-      // angle check does not look at.
-      if (geometry == core::ScanGeometryStatus::kOk || geometry == core::ScanGeometryStatus::kNegativeIncrement)
-        geometry = reading.geometry;
+      const core::LaserFreeArea reading = laserReading(s.laser, msg, &geometry);
       if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement) {
         ++s.geometry_errors;
         NODELET_WARN_THROTTLE(5.0, "%s: scan rejected (%s: %zu beams, angles %.4f..%.4f step %.6f) [%zu so far]",

@@ -359,10 +359,10 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
           break;
         }
         core::ScanGeometryStatus geometry;
-        const core::LaserScanView v = toScanView(*msg, &geometry);
+        const core::LaserFreeArea reading = laserReading(s.laser, *msg, &geometry);
         if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement)
           ++s.geometry_errors;
-        pipeline->addReading(k, msg->header.stamp.toSec(), s.laser.compute(v));
+        pipeline->addReading(k, msg->header.stamp.toSec(), reading);
         break;
       }
       case SensorInputType::kSonarRange: {

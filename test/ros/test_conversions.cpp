@@ -172,6 +172,32 @@ TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
   EXPECT_EQ(v.size, 0u);
 }
 
+TEST(Conversions, LaserReadingReportsTheFirstGeometryProblem) {
+  sensor_msgs::LaserScan scan;
+  scan.angle_min = -M_PI / 2;
+  scan.angle_max = M_PI / 2;
+  scan.angle_increment = M_PI / 180;
+  scan.range_min = 0.1f;
+  scan.range_max = 30.0f;
+  scan.ranges.assign(181, 2.0f);
+  const core::LaserFreeAreaCalculator calc{core::LaserFreeAreaCalculator::Params()};
+  core::ScanGeometryStatus geometry;
+  // A half disc of radius 2 m, polygon of 181 beams: 180 triangles of 2 * 2 * sin(1 deg) / 2.
+  core::LaserFreeArea r = laserReading(calc, scan, &geometry);
+  EXPECT_EQ(geometry, core::ScanGeometryStatus::kOk);
+  ASSERT_TRUE(r.usable);
+  EXPECT_NEAR(r.area, 180 * 2.0 * std::sin(M_PI / 180), 1e-4);
+  // Range limits: not seen by the angle check, found by compute().
+  scan.range_min = 40.0f;
+  r = laserReading(calc, scan, &geometry);
+  EXPECT_EQ(geometry, core::ScanGeometryStatus::kBadRangeLimits);
+  EXPECT_FALSE(r.usable);
+  // Both wrong: the angle check's finding is the one reported.
+  scan.ranges.resize(90);
+  laserReading(calc, scan, &geometry);
+  EXPECT_EQ(geometry, core::ScanGeometryStatus::kInconsistentSize);
+}
+
 TEST(Conversions, CloudPointsAndPlanarTransform) {
   sensor_msgs::PointCloud cloud;
   geometry_msgs::Point32 p;

@@ -32,6 +32,12 @@ ros::Time toRosTime(double seconds);
 /// its angles gets size 0, so the core reports it unusable; a negative increment is processed.
 core::LaserScanView toScanView(const sensor_msgs::LaserScan& msg, core::ScanGeometryStatus* geometry);
 
+/// The free area of a LaserScan by `calc`, as the features nodelet and the offline tool read
+/// scans. *geometry: the angle check of toScanView(), else compute()'s range-limit check; kOk and
+/// kNegativeIncrement are usable scans, anything else is counted as bad scan geometry.
+core::LaserFreeArea laserReading(const core::LaserFreeAreaCalculator& calc, const sensor_msgs::LaserScan& msg,
+                                 core::ScanGeometryStatus* geometry);
+
 /// The (x, y) of a sonar cloud's echo points, in the cloud's frame. For a PointCloud2, x and y
 /// must be FLOAT32 or FLOAT64 fields inside point_step, and data must hold exactly
 /// row_step * height bytes with row_step >= point_step * width; either byte order. A cloud

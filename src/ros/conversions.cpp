@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include <tf2/LinearMath/Transform.h>
+#include <tf2/exceptions.h>
 
 namespace topo_em {
 
@@ -114,6 +115,18 @@ void transformPoints(const geometry_msgs::Transform& transform, std::vector<core
     p.x = q.x();
     p.y = q.y();
   }
+}
+
+bool cloudToBase(const tf2::BufferCore& tf, const std::string& base_frame, const std_msgs::Header& header,
+                 std::vector<core::Point2>* points, std::string* error) {
+  if (header.frame_id.empty() || header.frame_id == base_frame) return true;
+  try {
+    transformPoints(tf.lookupTransform(base_frame, header.frame_id, header.stamp).transform, points);
+  } catch (const tf2::TransformException& e) {
+    if (error) *error = e.what();
+    return false;
+  }
+  return true;
 }
 
 TopoMap toMsg(const core::TopoMap& map) {

@@ -154,18 +154,13 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   // Points of a cloud in the base frame; false (counted) when tf has no transform yet.
   bool toBase(Sensor& s, const std_msgs::Header& header, std::vector<core::Point2>* points) {
-    if (header.frame_id.empty() || header.frame_id == base_frame_) return true;
-    geometry_msgs::TransformStamped t;
-    try {
-      t = tf_buffer_->lookupTransform(base_frame_, header.frame_id, header.stamp, ros::Duration(0));
-    } catch (const tf2::TransformException& e) {
-      ++s.tf_failures;
-      NODELET_WARN_THROTTLE(5.0, "%s: no transform %s <- %s at %.3f (%s): reading dropped [%zu]", s.input.name.c_str(),
-                            base_frame_.c_str(), header.frame_id.c_str(), header.stamp.toSec(), e.what(), s.tf_failures);
-      return false;
-    }
-    transformPoints(t.transform, points);
-    return true;
+    std::string error;
+    if (cloudToBase(*tf_buffer_, base_frame_, header, points, &error)) return true;
+    ++s.tf_failures;
+    NODELET_WARN_THROTTLE(5.0, "%s: no transform %s <- %s at %.3f (%s): reading dropped [%zu]", s.input.name.c_str(),
+                          base_frame_.c_str(), header.frame_id.c_str(), header.stamp.toSec(), error.c_str(),
+                          s.tf_failures);
+    return false;
   }
 
   void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {

@@ -28,7 +28,6 @@
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/Range.h>
 #include <tf2/buffer_core.h>
-#include <tf2/exceptions.h>
 #include <tf2_msgs/TFMessage.h>
 
 #include <topo_em/PlaceLabel.h>
@@ -403,15 +402,9 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
           points = toPoints(*msg);
         }
         if (points.empty()) ++s.empty_clouds;
-        if (!header.frame_id.empty() && header.frame_id != config.features.base_frame) {
-          try {
-            const geometry_msgs::TransformStamped t =
-                tf.lookupTransform(config.features.base_frame, header.frame_id, header.stamp);
-            transformPoints(t.transform, &points);
-          } catch (const tf2::TransformException&) {
-            ++s.tf_failures;  // the nodelet drops the reading too
-            break;
-          }
+        if (!cloudToBase(tf, config.features.base_frame, header, &points, nullptr)) {
+          ++s.tf_failures;  // the nodelet drops the reading too
+          break;
         }
         const core::SonarAssignment echoes = s.sonar.assignEchoes(points);
         pipeline->addReading(k, header.stamp.toSec(), s.sonar.compute(echoes.ranges));

@@ -269,6 +269,33 @@ sensor_msgs::PointCloud2 twoPointCloud(std::uint8_t type, std::uint32_t size) {
 
 // Layouts real drivers send are read; broken ones give no points and say so, never a read
 // past the data (the iterator this replaced ran off the end on some of these).
+TEST(Conversions, CloudToBaseByTfOrRefused) {
+  tf2::BufferCore tf;
+  geometry_msgs::TransformStamped t;  // base_link <- sonar: 1 m ahead, turned 90 deg left
+  t.header.frame_id = "base_link";
+  t.header.stamp = ros::Time(10.0);
+  t.child_frame_id = "sonar";
+  t.transform.translation.x = 1.0;
+  t.transform.rotation.z = std::sin(M_PI / 4);
+  t.transform.rotation.w = std::cos(M_PI / 4);
+  ASSERT_TRUE(tf.setTransform(t, "test", /*is_static=*/true));
+  std_msgs::Header header;
+  header.stamp = ros::Time(12.0);
+  header.frame_id = "sonar";
+  std::vector<core::Point2> points{{2.0, 0.0}};  // 2 m along the sonar's x: 2 m left of it
+  std::string error;
+  ASSERT_TRUE(cloudToBase(tf, "base_link", header, &points, &error)) << error;
+  EXPECT_NEAR(points[0].x, 1.0, 1e-12);
+  EXPECT_NEAR(points[0].y, 2.0, 1e-12);
+  header.frame_id = "base_link";  // already in the base frame: untouched
+  ASSERT_TRUE(cloudToBase(tf, "base_link", header, &points, &error));
+  EXPECT_NEAR(points[0].x, 1.0, 1e-12);
+  header.frame_id = "rear_sonar";  // no transform: refused, points kept
+  EXPECT_FALSE(cloudToBase(tf, "base_link", header, &points, &error));
+  EXPECT_NE(error.find("rear_sonar"), std::string::npos) << error;
+  EXPECT_NEAR(points[0].y, 2.0, 1e-12);
+}
+
 TEST(Conversions, PointCloud2LayoutsReadOrRefused) {
   using PF = sensor_msgs::PointField;
   auto expectPoints = [](const sensor_msgs::PointCloud2& c, const char* what) {

@@ -11,6 +11,8 @@
 #include <sensor_msgs/LaserScan.h>
 #include <sensor_msgs/PointCloud.h>
 #include <sensor_msgs/PointCloud2.h>
+#include <std_msgs/Header.h>
+#include <tf2/buffer_core.h>
 
 #include <topo_em/Observation.h>
 #include <topo_em/State.h>
@@ -48,6 +50,12 @@ std::vector<core::Point2> toPoints(const sensor_msgs::PointCloud2& msg, bool* ma
 
 /// Applies `transform` (target <- cloud frame) to points in the plane z = 0.
 void transformPoints(const geometry_msgs::Transform& transform, std::vector<core::Point2>* points);
+
+/// Brings a cloud's points (in header.frame_id at header.stamp) into base_frame by tf, without
+/// waiting; an empty frame_id or base_frame itself: already there. False with *error when tf has
+/// no transform: the reading is dropped (the features nodelet and the offline tool count it).
+bool cloudToBase(const tf2::BufferCore& tf, const std::string& base_frame, const std_msgs::Header& header,
+                 std::vector<core::Point2>* points, std::string* error);
 
 /// Core map -> message. header.stamp = map.stamp.
 TopoMap toMsg(const core::TopoMap& map);

@@ -4,7 +4,7 @@
 // Why SCHED_IDLE is the default: a SCHED_IDLE thread is preempted at once by any waking
 // non-idle thread; the fair scheduler need not preempt a running nice-10 thread when a nice-0
 // callback thread wakes on its core. Measured with the pipeline benchmark (README): at nice 10,
-// 19-20 of 1150 States over 2 ms in 120 s (p99 2.5 ms); under SCHED_IDLE 1-3 (p99 1.05 ms).
+// 19-20 of 1150 States over 2 ms in 120 s (p99 2.5 ms); under SCHED_IDLE 1-5 (p99 0.89-1.05 ms).
 // SCHED_IDLE does not starve outright: it keeps a fair-share weight of 3 (nice 19 has 15,
 // nice 0 1024), so where nice-0 work saturates the cores a re-fit runs at about 0.3 % of a core
 // and the mapper falls behind (its diagnostics then warn).

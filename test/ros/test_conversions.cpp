@@ -152,7 +152,8 @@ TEST(Conversions, StateMessageFromFilterUpdate) {
   EXPECT_TRUE(empty.belief.empty());
 }
 
-TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
+// 181 beams of 2 m over the front half plane, 1 degree apart.
+sensor_msgs::LaserScan halfDiscScan() {
   sensor_msgs::LaserScan scan;
   scan.angle_min = -M_PI / 2;
   scan.angle_max = M_PI / 2;
@@ -160,6 +161,11 @@ TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
   scan.range_min = 0.1f;
   scan.range_max = 30.0f;
   scan.ranges.assign(181, 2.0f);
+  return scan;
+}
+
+TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
+  sensor_msgs::LaserScan scan = halfDiscScan();
   core::ScanGeometryStatus geometry;
   core::LaserScanView v = toScanView(scan, &geometry);
   EXPECT_EQ(geometry, core::ScanGeometryStatus::kOk);
@@ -173,13 +179,7 @@ TEST(Conversions, ScanViewPointsIntoTheMessageAndRefusesContradictions) {
 }
 
 TEST(Conversions, LaserReadingReportsTheFirstGeometryProblem) {
-  sensor_msgs::LaserScan scan;
-  scan.angle_min = -M_PI / 2;
-  scan.angle_max = M_PI / 2;
-  scan.angle_increment = M_PI / 180;
-  scan.range_min = 0.1f;
-  scan.range_max = 30.0f;
-  scan.ranges.assign(181, 2.0f);
+  sensor_msgs::LaserScan scan = halfDiscScan();
   const core::LaserFreeAreaCalculator calc{core::LaserFreeAreaCalculator::Params()};
   core::ScanGeometryStatus geometry;
   // A half disc of radius 2 m, polygon of 181 beams: 180 triangles of 2 * 2 * sin(1 deg) / 2.

@@ -238,6 +238,23 @@ localizer:
   queue_size: 7
 )";
 
+// The same YAML text through both readers: the offline parser's verdict, config and message,
+// and the nodelets' (the text loaded into namespace ns).
+struct BothReaders {
+  bool mine_ok = false;
+  PipelineConfig mine;
+  std::string error;
+  NodeletParams theirs;
+};
+
+BothReaders readBoth(const std::string& text, const std::string& ns, bool with_features) {
+  BothReaders r;
+  rosparamLoad(text, ns);
+  r.mine_ok = topo_em::tools::parsePipelineConfig(text, &r.mine, &r.error);
+  r.theirs = readNodelets(ns, with_features);
+  return r;
+}
+
 TEST(OfflineParamsAgree, EveryKeyChanged) {
   rosparamLoad(kNonDefault, "/nondefault");
   PipelineConfig mine;
@@ -290,12 +307,7 @@ TEST(OfflineParamsAgree, ScalarTyping) {
   for (std::size_t k = 0; k < cases.size(); ++k) {
     const auto& [text, accepted] = cases[k];
     SCOPED_TRACE(text);
-    const std::string ns = "/typing" + std::to_string(k);
-    rosparamLoad(text, ns);
-    PipelineConfig mine;
-    std::string error;
-    const bool mine_ok = topo_em::tools::parsePipelineConfig(text, &mine, &error);
-    const NodeletParams theirs = readNodelets(ns, false);
+    const auto [mine_ok, mine, error, theirs] = readBoth(text, "/typing" + std::to_string(k), false);
     const bool theirs_ok = theirs.mapper_ok && theirs.localizer_ok;
     EXPECT_EQ(theirs_ok, accepted) << theirs.error;
     EXPECT_EQ(mine_ok, theirs_ok) << "offline: " << (mine_ok ? "accepted" : error)
@@ -346,11 +358,7 @@ TEST(OfflineParamsAgree, SensorEntries) {
     const std::string text = "features:\n  " + std::regex_replace(section, std::regex("\n"), "\n  ") + "\n";
     SCOPED_TRACE(text);
     const std::string ns = "/sensors" + std::to_string(k);
-    rosparamLoad(text, ns);
-    PipelineConfig mine;
-    std::string error;
-    const bool mine_ok = topo_em::tools::parsePipelineConfig(text, &mine, &error);
-    const NodeletParams theirs = readNodelets(ns, true);
+    const auto [mine_ok, mine, error, theirs] = readBoth(text, ns, true);
     EXPECT_EQ(theirs.features_ok, accepted) << theirs.error;
     EXPECT_EQ(mine_ok, theirs.features_ok) << "offline: " << (mine_ok ? "accepted" : error)
                                            << "; nodelets: " << (theirs.features_ok ? "accepted" : theirs.error);

@@ -20,6 +20,8 @@ Topics (frames):
   /clock              rosgraph_msgs/Clock        at clock_rate.
   /place_label        topo_em/PlaceLabel         "base_link" at every scan's stamp: the true place.
   /ground_truth_pose  geometry_msgs/PoseStamped  "map" at every scan's stamp: the true base_link pose.
+A robot preset (SimConfig.robot, robots.py) renames the laser, sonar and odometry topics and the
+laser frame, leaves out a sensor it lacks, and writes RosAria's sonar clouds (_rosaria_clouds).
 """
 
 import math
@@ -102,11 +104,25 @@ def write_bag(rec, path, compression="none"):
     sp = rec.sonar.params
     transducers = rec.sonar.transducers
     sonar_topic = TOPIC_SONAR[cfg.sonar_format]
+    # A robot preset (robots.py) renames topics and frames and may lack a sensor; None = as ever.
+    robot = cfg.robot
+    laser_spec = robot.laser if robot is not None else None
+    sonar_spec = robot.sonar if robot is not None else None
+    scan_topic = laser_spec.topic if laser_spec is not None else TOPIC_SCAN
+    laser_frame = laser_spec.frame if laser_spec is not None else LASER_FRAME
+    odom_topic = robot.odom_topic if robot is not None else TOPIC_ODOM
+    has_laser = robot is None or laser_spec is not None
+    has_sonar = robot is None or sonar_spec is not None
+    rosaria = sonar_spec is not None and sonar_spec.style == "rosaria"
+    if sonar_spec is not None and not rosaria:
+        sonar_topic = sonar_spec.topic
 
     events = [(rec.start_ns, _ORDER["tf_static"], "tf_static", 0)]
     for kind, stamps in (("clock", rec.clock_ns), ("tf", rec.odom_ns), ("odom", rec.odom_ns),
                          ("truth", rec.laser_ns), ("label", rec.laser_ns), ("scan", rec.laser_ns),
                          ("sonar", rec.sonar_ns)):
+        if (kind == "scan" and not has_laser) or (kind == "sonar" and not has_sonar):
+            continue
         order = _ORDER[kind]
         events.extend((int(ns), order, kind, i) for i, ns in enumerate(stamps))
     events.sort()
@@ -126,8 +142,9 @@ def write_bag(rec, path, compression="none"):
             if kind == "clock":
                 put(TOPIC_CLOCK, Clock(stamp), stamp)
             elif kind == "tf_static":
-                tfs = [_static_transform(stamp, LASER_FRAME, lp.x, lp.y, lp.z, lp.yaw)]
-                tfs += [_static_transform(stamp, t.frame, t.x, t.y, sp.z, t.yaw) for t in transducers]
+                tfs = [_static_transform(stamp, laser_frame, lp.x, lp.y, lp.z, lp.yaw)] if has_laser else []
+                if has_sonar and (robot is None or robot.sonar_tf):
+                    tfs += [_static_transform(stamp, t.frame, t.x, t.y, sp.z, t.yaw) for t in transducers]
                 msg = TFMessage(tfs)
                 put(TOPIC_TF_STATIC, msg, stamp, _latched(msg, TOPIC_TF_STATIC))
             elif kind in ("tf", "odom"):
@@ -151,7 +168,7 @@ def write_bag(rec, path, compression="none"):
                     msg.twist.twist.linear.x = v
                     msg.twist.twist.angular.z = w
                     msg.twist.covariance = _diag6(_TWIST_COVARIANCE_DIAG)
-                    put(TOPIC_ODOM, msg, stamp)
+                    put(odom_topic, msg, stamp)
             elif kind == "truth":
                 x, y, yaw = (float(a) for a in rec.truth[i])
                 msg = PoseStamped()
@@ -164,7 +181,7 @@ def write_bag(rec, path, compression="none"):
                 put(TOPIC_LABEL, PlaceLabel(Header(i, stamp, BASE_FRAME), rec.labels[i]), stamp)
             elif kind == "scan":
                 msg = LaserScan()
-                msg.header = Header(i, stamp, LASER_FRAME)
+                msg.header = Header(i, stamp, laser_frame)
                 msg.angle_min = lp.angle_min
                 msg.angle_max = lp.angle_min + lp.angle_increment * (lp.beams - 1)
                 msg.angle_increment = lp.angle_increment
@@ -174,9 +191,14 @@ def write_bag(rec, path, compression="none"):
                 msg.range_min = lp.range_min
                 msg.range_max = lp.range_max
                 msg.ranges = rec.scans[i].tolist()
-                put(TOPIC_SCAN, msg, stamp)
+                put(scan_topic, msg, stamp)
             else:
                 ranges = rec.sonar_ranges[i]
+                if rosaria:
+                    for topic, msg in _rosaria_clouds(sonar_spec, Header(i, stamp, sonar_spec.frame),
+                                                      ranges, tx, ty, heading):
+                        put(topic, msg, stamp)
+                    continue
                 if cfg.sonar_format == "range":
                     for k, t in enumerate(transducers):
                         r = ranges[k]
@@ -202,6 +224,24 @@ def write_bag(rec, path, compression="none"):
                     msg.is_dense = True
                 put(sonar_topic, msg, stamp)
     return counts
+
+
+def _rosaria_clouds(spec, header, ranges, tx, ty, heading):
+    """RosAria's sonar messages for one firing: [(topic, msg)]. One point per transducer, in
+    transducer order, at the echo in the robot-centre frame (ARIA's local coordinates: the
+    transducer's position plus the range along its heading), z = 0; a silent transducer reads
+    range_max (5000 mm); ranges in whole millimetres as ARIA reports them. The PointCloud2 is
+    sensor_msgs::convertPointCloudToPointCloud2's layout for a cloud without channels: x y z
+    float32, 12-byte points."""
+    r = np.where(np.isfinite(ranges), ranges, spec.range_max)
+    r = np.round(r * 1000.0) / 1000.0
+    px = tx + r * np.cos(heading)
+    py = ty + r * np.sin(heading)
+    out = [(spec.topic, PointCloud(header, [Point32(float(a), float(b), 0.0) for a, b in zip(px, py)], []))]
+    if spec.cloud2_topic:
+        cloud2 = point_cloud2.create_cloud_xyz32(header, [(float(a), float(b), 0.0) for a, b in zip(px, py)])
+        out.append((spec.cloud2_topic, cloud2))
+    return out
 
 
 def write_sonar_yaml(sonar, path):

@@ -144,9 +144,11 @@ def ring_geometry(params):
 
 
 class SonarRing:
-    def __init__(self, params):
+    def __init__(self, params, transducers=None):
+        """transducers: the ring's Transducers (a robot preset's, params.count of them); None =
+        ring_geometry(params)."""
         self.params = params
-        self.transducers = ring_geometry(params)
+        self.transducers = ring_geometry(params) if transducers is None else list(transducers)
         self._pos = np.array([[t.x, t.y] for t in self.transducers])
         self._heading = np.array([t.yaw for t in self.transducers])
         if params.rays_per_cone == 1:

@@ -37,6 +37,7 @@ class SimConfig:
     sonar: SonarParams = field(default_factory=SonarParams)
     odometry: OdometryParams = field(default_factory=OdometryParams)
     people_params: PeopleParams = field(default_factory=PeopleParams)
+    robot: object = None            # a robots.Robot (topics, frames, ring geometry); None = the simulator's own
 
     def validate(self):
         if self.world not in WORLDS:
@@ -61,6 +62,9 @@ class SimConfig:
             return "sonar_format must be one of %s" % ", ".join(SONAR_FORMATS)
         if not (0.0 <= self.start_time <= 2.0 ** 31):
             return "start_time must be in [0, 2^31) s"
+        ring = self.robot.sonar.transducers if self.robot is not None and self.robot.sonar is not None else None
+        if ring is not None and len(ring) != self.sonar.count:
+            return "the robot's ring has %d transducers, sonar count is %d" % (len(ring), self.sonar.count)
         for part in (DriveParams(speed=self.speed), self.laser, self.sonar, self.odometry):
             problem = part.validate()
             if problem:
@@ -117,7 +121,8 @@ def simulate(config):
 
     start_ns = int(round(config.start_time * 1e9))
     laser = Laser(laser_params)
-    sonar = SonarRing(sonar_params)
+    robot = config.robot
+    sonar = SonarRing(sonar_params, robot.sonar.transducers if robot is not None and robot.sonar is not None else None)
     laser_segments = world.segments_for(LASER)
     sonar_segments = world.segments_for(SONAR)
 

@@ -1,0 +1,32 @@
+# Written by src/topo_em_sim/robots.py --write-configs from launch/config/features.yaml
+# and the sources below; edit those, not this file (test_simulator compares them).
+# topo_em/features: one LaserScan, no sonar (launch/robots/laser_only.launch): TurtleBot-,
+# Husky-class robots. The shipped laser entry on `scan`; the paper's laser features.
+# Mapper and localizer: the shipped mapper.yaml / localizer.yaml.
+
+features: [laser_area_mean, laser_area_variance]
+               # other keys per sensor: range_mean, range_std, max_range_ratio,
+               # compactness, discontinuity_ratio (laser only), as <sensor name>_<key>
+window: 2.0    # statistics window [s]
+min_count: 3   # usable readings a window needs before its features are present
+time_reset_threshold: 0.5  # time going back by more than this resets every window (rosbag loop) [s]
+base_frame: base_link      # frame of the sonar geometry; sonar clouds are transformed into it (tf)
+publish_on: laser          # one Observation per message of this sensor ...
+publish_rate: 0.0          # ... or, when > 0, at this rate [Hz] (ROS time: works with use_sim_time)
+# With publish_on: skip its messages less than 0.9 x this after the last published one [s]; the
+# code's default is 0 (every message). 0.1 here: the mapper's parameters (penalty_factor 20 =
+# window x 10 Hz, a 20,000-observation store = 33 min, a re-fit per 50 = 5 s) assume ~10 Hz
+# observations, whatever the laser's rate (a 40 Hz one publishes on every 4th scan; every scan
+# still feeds the windows). A 10 Hz laser's jittered stamps all pass.
+min_publish_interval: 0.1
+
+sensors:
+  - name: laser            # feature prefix
+    type: laser            # sensor_msgs/LaserScan
+    topic: scan            # relative: remap it in the launch file
+    timeout: 1.0           # no scan for this long: laser features missing [s]
+    max_range: 30.0        # beams without return count at this range; also the feature bound [m] (SICK LMS: 8, 30 or 80)
+    field_of_view: 3.141592653589793  # for the feature bound [rad]
+    min_valid_beams: 10
+    min_valid_fraction: 0.5
+    nan_is_no_return: true

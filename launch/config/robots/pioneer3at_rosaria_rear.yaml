@@ -1,0 +1,62 @@
+# Written by src/topo_em_sim/robots.py --write-configs from launch/config/features.yaml
+# and the sources below; edit those, not this file (test_simulator compares them).
+# topo_em/features: Pioneer 3-AT with RosAria and a SICK LMS200/291 (launch/robots/pioneer3at_rosaria.launch),
+# front and rear sonars 0-15, RosAria's sonar (PointCloud).
+# Sources: RosAria (amor-ros-pkg/rosaria, src/RosAria.cpp): RosAria/sonar and
+#   RosAria/sonar_pointcloud2 in frame sonar_frame (no tf: the launch file publishes
+#   base_link -> sonar_frame, identity), one point per transducer at its echo in the
+#   robot-centre frame (ARIA local coordinates), range 0..5 m, 5 m = no echo, ~10 Hz.
+#   Transducers: ARIA params/p3at.p (x, y mm; heading deg), = Stage's pioneer.inc.
+#   Cone 30 deg (Polaroid/SensComp 600 series, as Stage); min_range 0.15 m (sources say
+#   0.10-0.15 m; not pinned down). Laser: sicktoolbox_wrapper's sicklms, topic scan, frame
+#   laser, 180 deg, 75 Hz; 8.1 m in mm mode (81.9 m in cm mode: set max_range 30 or 80).
+# Mapper and localizer: the shipped mapper.yaml / localizer.yaml, untuned for this robot.
+
+features: [laser_area_mean, laser_area_variance, sonar_area_mean, sonar_area_variance]
+               # other keys per sensor: range_mean, range_std, max_range_ratio,
+               # compactness, discontinuity_ratio (laser only), as <sensor name>_<key>
+window: 2.0    # statistics window [s]
+min_count: 3   # usable readings a window needs before its features are present
+time_reset_threshold: 0.5  # time going back by more than this resets every window (rosbag loop) [s]
+base_frame: base_link      # frame of the sonar geometry; sonar clouds are transformed into it (tf)
+publish_on: laser          # one Observation per message of this sensor ...
+publish_rate: 0.0          # ... or, when > 0, at this rate [Hz] (ROS time: works with use_sim_time)
+# With publish_on: skip its messages less than 0.9 x this after the last published one [s]; the
+# code's default is 0 (every message). 0.1 here: the mapper's parameters (penalty_factor 20 =
+# window x 10 Hz, a 20,000-observation store = 33 min, a re-fit per 50 = 5 s) assume ~10 Hz
+# observations, whatever the laser's rate (a 40 Hz one publishes on every 4th scan; every scan
+# still feeds the windows). A 10 Hz laser's jittered stamps all pass.
+min_publish_interval: 0.1
+
+sensors:
+  - name: laser            # feature prefix
+    type: laser            # sensor_msgs/LaserScan
+    topic: scan            # sicklms's scan (frame laser); relative: remap it
+    timeout: 1.0           # no scan for this long: laser features missing [s]
+    max_range: 8.0         # LMS200 in mm mode (8.1 m): no return counts at 8 m [m]
+    field_of_view: 3.141592653589793  # for the feature bound [rad]
+    min_valid_beams: 10
+    min_valid_fraction: 0.5
+    nan_is_no_return: true
+  - name: sonar
+    type: sonar_pointcloud
+    topic: RosAria/sonar   # RosAria's private topic (relative: remap it in the launch file)
+    timeout: 1.0
+    # ARIA's 16 sonars, transducer order = RosAria's point order (position [m], heading [rad]).
+    transducers:
+      - {frame: sonar_0, x: 0.147, y: 0.136, yaw: 1.570796, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_1, x: 0.193, y: 0.119, yaw: 0.872665, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_2, x: 0.227, y: 0.079, yaw: 0.523599, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_3, x: 0.245, y: 0.027, yaw: 0.174533, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_4, x: 0.245, y: -0.027, yaw: -0.174533, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_5, x: 0.227, y: -0.079, yaw: -0.523599, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_6, x: 0.193, y: -0.119, yaw: -0.872665, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_7, x: 0.147, y: -0.136, yaw: -1.570796, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_8, x: -0.144, y: -0.136, yaw: -1.570796, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_9, x: -0.189, y: -0.119, yaw: -2.268928, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_10, x: -0.223, y: -0.079, yaw: -2.617994, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_11, x: -0.241, y: -0.027, yaw: -2.967060, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_12, x: -0.241, y: 0.027, yaw: 2.967060, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_13, x: -0.223, y: 0.079, yaw: 2.617994, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_14, x: -0.189, y: 0.119, yaw: 2.268928, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_15, x: -0.144, y: 0.136, yaw: 1.570796, cone_angle: 0.523599, min_range: 0.150, max_range: 5.000}

@@ -1,0 +1,50 @@
+# Written by src/topo_em_sim/robots.py --write-configs from launch/config/features.yaml
+# and the sources below; edit those, not this file (test_simulator compares them).
+# topo_em/features: a sonar ring, no laser (launch/robots/sonar_only.launch): the shipped
+# ring (the simulator's 16 sonars at 0.25 m, PointCloud `sonar` in base_link); put your
+# robot's transducers here. Observations on every ring firing (publish_on: sonar).
+# Mapper and localizer: the shipped mapper.yaml / localizer.yaml.
+
+features: [sonar_area_mean, sonar_area_variance]
+               # other keys per sensor: range_mean, range_std, max_range_ratio,
+               # compactness, discontinuity_ratio (laser only), as <sensor name>_<key>
+window: 2.0    # statistics window [s]
+min_count: 3   # usable readings a window needs before its features are present
+time_reset_threshold: 0.5  # time going back by more than this resets every window (rosbag loop) [s]
+base_frame: base_link      # frame of the sonar geometry; sonar clouds are transformed into it (tf)
+publish_on: sonar          # one Observation per message of this sensor ...
+publish_rate: 0.0          # ... or, when > 0, at this rate [Hz] (ROS time: works with use_sim_time)
+# With publish_on: skip its messages less than 0.9 x this after the last published one [s]; the
+# code's default is 0 (every message). 0.1 here: the mapper's parameters (penalty_factor 20 =
+# window x 10 Hz, a 20,000-observation store = 33 min, a re-fit per 50 = 5 s) assume ~10 Hz
+# observations, whatever the laser's rate (a 40 Hz one publishes on every 4th scan; every scan
+# still feeds the windows). A 10 Hz laser's jittered stamps all pass.
+min_publish_interval: 0.1
+
+sensors:
+  - name: sonar
+    type: sonar_pointcloud # sonar_range (sensor_msgs/Range, one per transducer, by frame_id) |
+                           # sonar_pointcloud (sensor_msgs/PointCloud) | sonar_pointcloud2
+    topic: sonar
+    timeout: 1.0
+    # The ring in base_frame: position [m], heading [rad], full cone angle [rad], echo limits [m].
+    # Either inline (this is the simulator's 16-sonar ring) or, with transducers_param: NAME,
+    # read from the private parameter NAME (e.g. the sonar_transducers list the simulator's
+    # --sonar-yaml writes, loaded with rosparam).
+    transducers:
+      - {frame: sonar_0, x: 0.250000, y: 0.000000, yaw: 0.000000, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_1, x: 0.230970, y: 0.095671, yaw: 0.392699, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_2, x: 0.176777, y: 0.176777, yaw: 0.785398, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_3, x: 0.095671, y: 0.230970, yaw: 1.178097, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_4, x: 0.000000, y: 0.250000, yaw: 1.570796, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_5, x: -0.095671, y: 0.230970, yaw: 1.963495, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_6, x: -0.176777, y: 0.176777, yaw: 2.356194, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_7, x: -0.230970, y: 0.095671, yaw: 2.748894, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_8, x: -0.250000, y: 0.000000, yaw: 3.141593, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_9, x: -0.230970, y: -0.095671, yaw: -2.748894, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_10, x: -0.176777, y: -0.176777, yaw: -2.356194, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_11, x: -0.095671, y: -0.230970, yaw: -1.963495, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_12, x: -0.000000, y: -0.250000, yaw: -1.570796, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_13, x: 0.095671, y: -0.230970, yaw: -1.178097, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_14, x: 0.176777, y: -0.176777, yaw: -0.785398, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}
+      - {frame: sonar_15, x: 0.230970, y: -0.095671, yaw: -0.392699, cone_angle: 0.436332, min_range: 0.150, max_range: 5.000}

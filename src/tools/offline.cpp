@@ -80,7 +80,8 @@ outputs:
                            (runs plot_states.py with /usr/bin/python3)
   --no-progress            no progress bar (it is drawn on stderr only when that is a terminal)
   -h, --help
-exit status: 0 done, 1 the run failed (message on stderr), 2 bad command line or parameters.
+exit status: 0 done, 1 the run failed (message on stderr), 2 bad command line or parameters,
+             3 --bag is unindexed or cut off (a .bag.active, a crash): run `rosbag reindex FILE`.
 )";
 
 struct Options {
@@ -227,6 +228,7 @@ struct RunData {
   std::vector<std::string> labels;  // "" = unlabelled
   double map_stamp = 0.0;
   bool map_stamp_set = false;
+  bool bag_needs_reindex = false;   // the bag could not be opened for want of an index (exit 3)
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -240,6 +242,39 @@ std::string resolveTopic(const std::string& topic, const std::map<std::string, s
   const auto abs = remap.find(t);
   if (abs != remap.end()) t = abs->second[0] == '/' ? abs->second : "/" + abs->second;
   return t;
+}
+
+// Opens `path` for reading. rosbag's C++ API cannot rebuild a missing index in memory (only
+// `rosbag reindex`, which rewrites the file, can), so a bag whose recording never closed (a crash
+// or power-off: unindexed, often still named .bag.active) or that was cut short (its index at the
+// end is gone) is refused with a one-line message naming the command that recovers it, and
+// *needs_reindex set.
+bool openBag(const std::string& path, rosbag::Bag* bag, bool* needs_reindex, std::string* error) {
+  *needs_reindex = false;
+  std::string rosbag_error;
+  try {
+    bag->open(path, rosbag::bagmode::Read);
+    return true;
+  } catch (const std::exception& e) {  // rosbag::BagUnindexedException ("Bag unindexed"), BagIOException, ...
+    rosbag_error = e.what();
+  }
+  // Only a file that starts like a bag is worth reindexing; anything else keeps rosbag's reason.
+  static const std::string kMagic = "#ROSBAG V2.0\n";
+  std::ifstream in(path, std::ios::binary);
+  std::string head(kMagic.size(), '\0');
+  if (!in || !in.read(&head[0], static_cast<std::streamsize>(head.size())) || head != kMagic) {
+    *error = "cannot open bag " + path + ": " + rosbag_error;
+    return false;
+  }
+  *needs_reindex = true;
+  const std::string active = ".active";
+  const bool is_active = path.size() > active.size() && path.compare(path.size() - active.size(), active.size(), active) == 0;
+  const std::string then = is_active ? ", then give " + path + " again (or rename it to " +
+                                           path.substr(0, path.size() - active.size()) + ")"
+                                     : " and run again";
+  *error = "bag " + path + " has no usable index (" + rosbag_error + "): a recording cut off by a crash or power-off? " +
+           "Run `rosbag reindex " + path + "` (it rewrites the file in place and keeps a .orig copy)" + then;
+  return false;
 }
 
 struct BagSensor {
@@ -258,12 +293,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
     return false;
   }
   rosbag::Bag bag;
-  try {
-    bag.open(opt.bag, rosbag::bagmode::Read);
-  } catch (const std::exception& e) {
-    *error = "cannot open bag " + opt.bag + ": " + e.what();
-    return false;
-  }
+  if (!openBag(opt.bag, &bag, &data->bag_needs_reindex, error)) return false;
   std::vector<BagSensor> sensors(config.features.sources.size());
   std::map<std::string, std::size_t> sensor_by_topic;
   std::vector<std::string> topics;
@@ -621,7 +651,7 @@ int run(int argc, char** argv) {
                                        : runCarmen(opt, &pipeline, &data, &bar, &error);
   if (!read) {
     std::cerr << "offline: " << error << "\n";
-    return 1;
+    return data.bag_needs_reindex ? 3 : 1;
   }
   const auto read_done = std::chrono::steady_clock::now();
   const PipelineResult result = pipeline.finish(opt.viterbi);

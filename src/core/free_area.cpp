@@ -627,6 +627,15 @@ SonarFreeArea SonarFreeAreaCalculator::compute(const std::vector<double>& ranges
   return out;
 }
 
+namespace {
+// A point's distance from its transducer within kNoEchoTolerance below max_range is max_range (no
+// echo). RosAria publishes a silent transducer as the point max_range along its axis, in float32
+// robot-centre coordinates: its distance comes back as max_range +- ~1e-6 m.
+double atMaxRange(double range, double max_range) {
+  return range < max_range && range >= max_range - SonarFreeAreaCalculator::kNoEchoTolerance ? max_range : range;
+}
+}  // namespace
+
 SonarAssignment SonarFreeAreaCalculator::assignEchoes(const std::vector<Point2>& points) const {
   const std::vector<SonarTransducer>& ring = params_.transducers;
   SonarAssignment out;
@@ -659,7 +668,7 @@ SonarAssignment SonarFreeAreaCalculator::assignEchoes(const std::vector<Point2>&
         continue;
       }
       const double dx = p.x - t.x, dy = p.y - t.y;
-      out.ranges[i] = std::hypot(dx, dy);
+      out.ranges[i] = atMaxRange(std::hypot(dx, dy), t.max_range);
       ++out.assigned;
       // A zero-length echo has no bearing; anything else should lie in its own cone, else the
       // configured geometry (order, direction, frame) is probably wrong.
@@ -684,7 +693,7 @@ SonarAssignment SonarFreeAreaCalculator::assignEchoes(const std::vector<Point2>&
       if (off > 0.5 * t.aperture + 1e-6 || off >= best_offset) continue;
       best = static_cast<int>(i);
       best_offset = off;
-      best_range = std::hypot(dx, dy);
+      best_range = atMaxRange(std::hypot(dx, dy), t.max_range);
     }
     if (best < 0) {
       ++out.outside_cones;

@@ -531,6 +531,38 @@ TEST(SonarAssignment, ByIndexAndByBearing) {
   EXPECT_EQ(nf.assigned, 1u);
 }
 
+// RosAria's sonar cloud: one point per transducer in the robot-centre frame, float32, a silent
+// transducer as the point 5 m along its axis. The P3-DX front ring (ARIA params/p3dx.p: x, y mm,
+// heading deg); transducers 0 and 3 heard echoes at 2 m and 4.999 m (1 mm short of the maximum).
+TEST(SonarAssignment, RosAriaMaxRangePointsAreNoEcho) {
+  const double ring[8][3] = {{69, 136, 90},  {114, 119, 50},  {148, 78, 30},   {166, 27, 10},
+                             {166, -27, -10}, {148, -78, -30}, {114, -119, -50}, {69, -136, -90}};
+  const double range[8] = {2.0, 5.0, 5.0, 4.999, 5.0, 5.0, 5.0, 5.0};
+  SonarFreeAreaCalculator::Params p;
+  std::vector<Point2> cloud;
+  int raw_below_max = 0;  // float32 rounding puts some silent points just inside 5 m
+  for (int k = 0; k < 8; ++k) {
+    const double x = ring[k][0] / 1000.0, y = ring[k][1] / 1000.0, h = ring[k][2] * kDeg;
+    p.transducers.push_back(cone(x, y, h, 30.0 * kDeg, 5.0));
+    const float px = static_cast<float>(x + range[k] * std::cos(h)), py = static_cast<float>(y + range[k] * std::sin(h));
+    cloud.push_back({px, py});
+    if (range[k] == 5.0 && std::hypot(px - x, py - y) < 5.0) ++raw_below_max;
+  }
+  ASSERT_GT(raw_below_max, 0) << "the float32 points should exercise the tolerance";
+  const SonarFreeAreaCalculator calc(p);
+  const SonarAssignment a = calc.assignEchoes(cloud);
+  ASSERT_TRUE(a.by_index);
+  EXPECT_EQ(a.outside_cones, 0u);
+  EXPECT_NEAR(a.ranges[0], 2.0, 1e-5);
+  EXPECT_NEAR(a.ranges[3], 4.999, 1e-5);  // a real echo 1 mm short stays an echo
+  for (int k : {1, 2, 4, 5, 6, 7}) EXPECT_EQ(a.ranges[k], 5.0) << k;
+  const SonarFreeArea s = calc.compute(a.ranges);
+  ASSERT_TRUE(s.usable);
+  EXPECT_EQ(s.counts.returns, 2u);
+  EXPECT_EQ(s.counts.no_return, 6u);
+  EXPECT_DOUBLE_EQ(s.max_range_ratio, 0.75);
+}
+
 TEST(RangeSweepAssembler, ClosesASweepWhenCompleteOrWhenATransducerRepeats) {
   RangeSweepAssembler a(3);
   std::vector<RangeSweep> done;

@@ -179,6 +179,11 @@ struct SonarAssignment {
 /// analytic sectors and a seeded Monte Carlo estimate).
 class SonarFreeAreaCalculator {
  public:
+  /// assignEchoes(): a point this close below its transducer's max_range counts as at max_range
+  /// (no echo) [m]. Far above float32 rounding at 5 m (~1e-6 m), far below a real echo's 1 mm
+  /// resolution (ARIA reports whole millimetres).
+  static constexpr double kNoEchoTolerance = 1e-4;
+
   struct Params {
     std::vector<SonarTransducer> transducers;  ///< the ring, in reading order
     int min_valid_transducers = 1;    ///< fewer used readings: not usable
@@ -205,7 +210,8 @@ class SonarFreeAreaCalculator {
   /// Turns echo points (PointCloud / PointCloud2 in the base frame) into per-transducer ranges
   /// (the distance from the transducer to its point). When the point count equals the
   /// transducer count, point i is transducer i's echo (how RosAria and similar drivers publish,
-  /// silent transducers as max-range points; NaN/Inf coordinates give a NaN/+Inf range).
+  /// silent transducers as max-range points; NaN/Inf coordinates give a NaN/+Inf range; a
+  /// distance within kNoEchoTolerance below max_range gives max_range, i.e. no echo).
   /// Otherwise each point goes to the transducer whose cone contains it with the smallest
   /// bearing offset |bearing from the transducer - yaw|, a transducer keeps its closest point,
   /// and a transducer with no point is silent (+Inf: drivers that omit silent transducers).

@@ -20,6 +20,7 @@
 
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <geometry_msgs/TransformStamped.h>
 #include <nav_msgs/Odometry.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
@@ -67,6 +68,9 @@ parameters:
   --label-topic TOPIC      --bag: topo_em/PlaceLabel topic (default place_label)
   --pose-topic TOPIC       --bag: nav_msgs/Odometry, geometry_msgs/PoseStamped or
                            PoseWithCovarianceStamped poses for --trajectory-out / --plot
+  --static-tf P,C[,X,Y,Z,YAW]  --bag: a static transform parent P -> child C (m, rad; default
+                           identity), repeatable: for a bag recorded without one, e.g. RosAria's
+                           --static-tf base_link,sonar_frame (launch/robots/pioneer3*_rosaria.launch)
   --viterbi                states from the Viterbi path (default: the localizer's forward filter)
 outputs:
   --map-out FILE           the final TopoMap (the map file format of the mapper and localizer)
@@ -93,6 +97,7 @@ struct Options {
   std::string label_topic = "place_label";
   std::string pose_topic;
   bool viterbi = false;
+  std::vector<geometry_msgs::TransformStamped> static_tfs;  // --static-tf
   std::string map_out, states_out, features_out, trajectory_out, labels, plot;
   bool progress = true;
 };
@@ -159,6 +164,32 @@ bool parseCommandLine(int argc, char** argv, Options* o, std::string* error) {
       if (!value(i, &o->label_topic)) return false;
     } else if (a == "--pose-topic") {
       if (!value(i, &o->pose_topic)) return false;
+    } else if (a == "--static-tf") {
+      if (!value(i, &v)) return false;
+      const std::vector<std::string> f = splitList(v);
+      std::vector<double> x;
+      for (std::size_t k = 2; k < f.size(); ++k) {
+        char* end = nullptr;
+        x.push_back(std::strtod(f[k].c_str(), &end));
+        if (end == f[k].c_str() || *end != '\0' || !std::isfinite(x.back())) x.back() = std::nan("");
+      }
+      if ((f.size() != 2 && f.size() != 6) || f[0] == f[1] || std::any_of(x.begin(), x.end(), [](double d) { return std::isnan(d); })) {
+        *error = "--static-tf needs PARENT,CHILD or PARENT,CHILD,X,Y,Z,YAW (finite numbers), not " + v;
+        return false;
+      }
+      geometry_msgs::TransformStamped t;
+      t.header.frame_id = f[0];
+      t.child_frame_id = f[1];
+      if (x.size() == 4) {
+        t.transform.translation.x = x[0];
+        t.transform.translation.y = x[1];
+        t.transform.translation.z = x[2];
+        t.transform.rotation.z = std::sin(0.5 * x[3]);
+        t.transform.rotation.w = std::cos(0.5 * x[3]);
+      } else {
+        t.transform.rotation.w = 1.0;
+      }
+      o->static_tfs.push_back(t);
     } else if (a == "--viterbi") {
       o->viterbi = true;
     } else if (a == "--map-out") {
@@ -323,6 +354,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   // Only the transforms of sonar clouds outside base_frame are looked up; the bag's whole
   // history is kept, so a lookup at a cloud's stamp finds what tf2_ros would have buffered.
   tf2::BufferCore tf(ros::Duration(std::numeric_limits<int>::max() / 2));
+  for (const geometry_msgs::TransformStamped& t : opt.static_tfs) tf.setTransform(t, "--static-tf", true);
   std::vector<std::pair<double, std::string>> labels;
   std::vector<std::pair<double, Pose2>> poses;
   std::size_t label_type_errors = 0, pose_type_errors = 0;

@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
-"""The offline tool on cut-off bags (README "Cut-off bags"): a bag truncated after its header
-(its index at the end gone) and a `.bag.active` (a recording that never closed: unindexed) are
-refused with exit status 3 and one line naming `rosbag reindex FILE`; after that command the
-tool reads them. A file that is not a bag, or is missing, stays exit status 1 with no such advice.
+"""The offline tool on awkward bags.
 
-Run: /usr/bin/python3 test/ros/test_cutoff_bags.py --offline ws/devel/lib/topo_em/offline
+Cut-off bags (README "Cut-off bags"): a bag truncated after its header (its index at the end
+gone) and a `.bag.active` (a recording that never closed: unindexed) are refused with exit
+status 3 and one line naming `rosbag reindex FILE`; after that command the tool reads them. A
+file that is not a bag, or is missing, stays exit status 1 with no such advice.
+
+A RosAria bag without the sonar_frame transform (RosAria publishes none): every sonar cloud is a
+tf failure until --static-tf base_link,sonar_frame supplies it, as the Pioneer launch presets do.
+
+Run: /usr/bin/python3 test/ros/test_offline_bags.py --offline ws/devel/lib/topo_em/offline
      (workspace sourced; catkin's run_tests passes both).
 """
 import os
@@ -41,9 +46,9 @@ def header_field(data, name):
     raise KeyError(name)
 
 
-def run_offline(bag):
-    p = subprocess.run([OFFLINE, "--bag", bag, "--no-progress", "--features-params", FEATURES,
-                        "--mapper-params", MAPPER, "--localizer-params", LOCALIZER],
+def run_offline(bag, features=FEATURES, extra=()):
+    p = subprocess.run([OFFLINE, "--bag", bag, "--no-progress", "--features-params", features,
+                        "--mapper-params", MAPPER, "--localizer-params", LOCALIZER] + list(extra),
                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, universal_newlines=True)
     return p.returncode, p.stdout, p.stderr
 
@@ -134,11 +139,34 @@ class CutOffBagTest(unittest.TestCase):
             self.assertNotIn("reindex", err)
 
 
+class RosAriaStaticTfTest(unittest.TestCase):
+    def test_static_tf_option(self):
+        with tempfile.TemporaryDirectory(prefix="topo_em_rosaria_") as tmp:
+            bag = os.path.join(tmp, "p3dx.bag")
+            subprocess.check_call(["/usr/bin/python3", SIMULATE, "--robot", "pioneer3dx_rosaria", "--duration", "6",
+                                   "--clock-rate", "10", "--out", bag], stdout=subprocess.DEVNULL)
+            preset = os.path.join(REPO, "launch", "config", "robots", "pioneer3dx_rosaria.yaml")
+            rc, out, err = run_offline(bag, preset)
+            self.assertEqual(rc, 0, err)
+            self.assertIn("sensor sonar: bad scan geometry 0, unknown frames 0, empty clouds 0, tf failures 60,", out)
+            self.assertRegex(out, r"complete features: 0 = 0\.0%")
+            rc, out, err = run_offline(bag, preset, ["--static-tf", "base_link,sonar_frame"])
+            self.assertEqual(rc, 0, err)
+            self.assertNotIn("tf failures", out)  # the counters line appears only when one is non-zero
+            m = re.search(r"^observations: (\d+) \(complete features: (\d+)", out, re.M)
+            # Complete once both 2 s windows hold 3 readings: all but the first ~0.3 s.
+            self.assertGreater(int(m.group(2)), 0.9 * int(m.group(1)), out)
+            for bad in ("base_link", "base_link,base_link", "a,b,1,2,3", "a,b,1,2,3,x"):
+                rc, out, err = run_offline(bag, preset, ["--static-tf", bad])
+                self.assertEqual(rc, 2, bad)
+                self.assertIn("--static-tf needs PARENT,CHILD", err)
+
+
 def main(argv):
     """Plain unittest, or JUnit XML for catkin's run_tests with --gtest_output=xml:FILE."""
     global OFFLINE
     if "--offline" not in argv:
-        sys.exit("usage: test_cutoff_bags.py --offline PATH/TO/offline [--gtest_output=xml:FILE]")
+        sys.exit("usage: test_offline_bags.py --offline PATH/TO/offline [--gtest_output=xml:FILE]")
     i = argv.index("--offline")
     OFFLINE = argv[i + 1]
     argv = argv[:i] + argv[i + 2:]
@@ -149,7 +177,7 @@ def main(argv):
         return 0
     import rosunit
     suite = unittest.defaultTestLoader.loadTestsFromModule(sys.modules[__name__])
-    result = rosunit.create_xml_runner("topo_em", "test_cutoff_bags", results_file=xml[0]).run(suite)
+    result = rosunit.create_xml_runner("topo_em", "test_offline_bags", results_file=xml[0]).run(suite)
     return 0 if result.wasSuccessful() else 1
 
 

@@ -87,7 +87,7 @@ set_target_properties(topo_em_carmen_to_bag PROPERTIES OUTPUT_NAME carmen_to_bag
 target_include_directories(topo_em_carmen_to_bag PRIVATE include ${catkin_INCLUDE_DIRS})
 target_link_libraries(topo_em_carmen_to_bag topo_em_io ${catkin_LIBRARIES})
 add_dependencies(topo_em_carmen_to_bag ${PROJECT_NAME}_generate_messages_cpp)
-catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py
+catkin_install_python(PROGRAMS src/tools/simulate src/tools/plot_states.py src/tools/static_tf
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 # --- Benchmarks (not tests): cmake -DTOPO_EM_BENCHMARKS=ON, or bench/run_all.sh.
@@ -208,6 +208,17 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/demo.test)
   # Malformed scans and sonar, bursts, time going back, a sensor vanishing: the manager survives.
   add_rostest(test/ros/bad_input.test)
+  # Robot presets (launch/robots/): every one and every Pioneer variant parses; each runs end to
+  # end on the simulator's bag of that robot (simulate --robot NAME), ~15 s each.
+  foreach(robot pioneer3dx_rosaria pioneer3at_rosaria laser_only sonar_only stage)
+    roslaunch_add_file_check(launch/robots/${robot}.launch)
+    add_rostest(test/ros/robot.test ARGS robot:=${robot})
+  endforeach()
+  foreach(robot pioneer3dx_rosaria pioneer3at_rosaria)
+    roslaunch_add_file_check(launch/robots/${robot}.launch rear_sonar:=true)
+    roslaunch_add_file_check(launch/robots/${robot}.launch sonar_format:=pointcloud2)
+    roslaunch_add_file_check(launch/robots/${robot}.launch rear_sonar:=true sonar_format:=pointcloud2)
+  endforeach()
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)
@@ -226,6 +237,15 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})
   add_dependencies(tests test_offline_params)
 
+  # The offline tool on cut-off bags (unindexed, truncated, .bag.active: message and exit code)
+  # and on a RosAria bag without its sonar_frame tf (--static-tf).
+  catkin_run_tests_target(pyunit test_offline_bags pyunit-test_offline_bags.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/ros/test_offline_bags.py --offline ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/offline --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_offline_bags.xml"
+    DEPENDENCIES topo_em_offline_tool ${PROJECT_NAME}_generate_messages_py)
+  # Simulator robot presets and the launch presets' features configs.
+  catkin_run_tests_target(pyunit test_robots pyunit-test_robots.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_robots.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_robots.xml"
+    DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
   # Simulator (Python unittest, JUnit XML through rosunit).
   catkin_run_tests_target(pyunit test_simulator pyunit-test_simulator.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_simulator.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_simulator.xml"

@@ -113,9 +113,7 @@ def write_bag(rec, path, compression="none"):
     odom_topic = robot.odom_topic if robot is not None else TOPIC_ODOM
     has_laser = robot is None or laser_spec is not None
     has_sonar = robot is None or sonar_spec is not None
-    rosaria = sonar_spec is not None and sonar_spec.style == "rosaria"
-    if sonar_spec is not None and not rosaria:
-        sonar_topic = sonar_spec.topic
+    rosaria = sonar_spec is not None and sonar_spec.style == "rosaria"  # else --sonar-format's topic
 
     events = [(rec.start_ns, _ORDER["tf_static"], "tf_static", 0)]
     for kind, stamps in (("clock", rec.clock_ns), ("tf", rec.odom_ns), ("odom", rec.odom_ns),

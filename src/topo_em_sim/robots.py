@@ -58,7 +58,8 @@ class SonarSpec:
     """style "rosaria": one point per transducer at its echo in the robot-centre frame (`frame`),
     a silent transducer as its max-range point, ranges in whole millimetres, z = 0, written on
     `topic` (PointCloud) and `cloud2_topic` (PointCloud2). style "simulator": the simulator's
-    --sonar-format output (PointCloud on `topic` in base_link, one point per echo)."""
+    --sonar-format output (by default /sonar, PointCloud in base_link, one point per echo: what
+    `topic` and `frame` record; the bag writer follows --sonar-format)."""
     style: str
     topic: str
     frame: str

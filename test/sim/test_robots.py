@@ -216,6 +216,16 @@ class RobotBagTest(unittest.TestCase):
         cloud = self.msgs["sonar_only"]["/sonar"][0][0]
         self.assertEqual(cloud.header.frame_id, "base_link")
         self.assertEqual([c.name for c in cloud.channels], ["transducer", "range"])
+        # --sonar-format still chooses the ring's messages.
+        config = apply_robot(SimConfig(duration=1.0, sonar_format="range"), ROBOTS["sonar_only"])
+        path = os.path.join(self.tmp.name, "sonar_only_range.bag")
+        write_bag(simulate(config), path)
+        with rosbag.Bag(path) as bag:
+            topics = bag.get_type_and_topic_info().topics
+        self.assertEqual(topics["/sonar_ranges"].msg_type, "sensor_msgs/Range")
+        self.assertEqual(topics["/sonar_ranges"].message_count, 16 * 10)
+        self.assertNotIn("/sonar", topics)
+        self.assertNotIn("/scan", topics)
 
 
 def main(argv):

@@ -42,6 +42,7 @@ add_library(topo_em_core
   src/core/hmm.cpp
   src/core/free_area.cpp
   src/core/features.cpp
+  src/core/stamp_sync.cpp
   src/core/carmen.cpp)
 target_include_directories(topo_em_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> ${EIGEN3_INCLUDE_DIR})
@@ -180,7 +181,7 @@ if(CATKIN_ENABLE_TESTING)
   endfunction()
 
   # Core (no ROS).
-  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features worker_priority)
+  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features stamp_sync worker_priority)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_core)
   endforeach()
@@ -208,6 +209,8 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/demo.test)
   # Malformed scans and sonar, bursts, time going back, a sensor vanishing: the manager survives.
   add_rostest(test/ros/bad_input.test)
+  # Live runs repeat: one bag played twice (1x, then 2x under CPU load), identical maps.
+  add_rostest(test/ros/repeat.test)
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)

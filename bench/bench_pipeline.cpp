@@ -14,6 +14,10 @@
 // Both: CPU time of the process per observation (getrusage: all threads, this publisher
 // included) and latency = scan publication -> receipt of the State with that scan's stamp
 // (p50/p90/p99/max), and per-thread CPU so the mapper's re-fit thread can be told apart.
+// The features nodelet holds a scan until the other sensors' readings of its stamp can no longer
+// come (core/stamp_sync.h: a sonar reading stamped at or after it, or any message ~sync_slop
+// newer): the part of the latency after the publication of the message that completed the
+// scan's stamp is reported as the processing latency, the part before as the sync wait.
 //
 // The nodelets' parameters must already be on the parameter server under /topo_features,
 // /topo_mapper and /topo_localizer (bench/run_pipeline_bench.sh loads launch/config/*.yaml there
@@ -405,7 +409,9 @@ int main(int argc, char** argv) {
   const auto stuck = std::chrono::milliseconds(live ? 2000 : 500);
   ros::Time last_clock = t0;
   bool timed_out = false;
-  for (const Item& it : items) {
+  std::vector<Clock::time_point> published_at(items.size());
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const Item& it = items[i];
     if (Clock::now() > deadline) {
       timed_out = true;
       break;
@@ -420,8 +426,9 @@ int main(int argc, char** argv) {
       publishClock(it.time);
       last_clock = it.time;
     }
+    published_at[i] = Clock::now();
     if (it.scan) {
-      tracker.published(it.scan->header.stamp, Clock::now(), it.observed);
+      tracker.published(it.scan->header.stamp, published_at[i], it.observed);
       scan_pub.publish(it.scan);
     } else {
       sonar_pub.publish(it.sonar);
@@ -485,6 +492,46 @@ int main(int argc, char** argv) {
   std::printf("latency scan -> State [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, max %.3f; %td over 2 ms\n",
               lat.size(), percentile(lat, 0.5), percentile(lat, 0.9), percentile(lat, 0.99),
               lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()), over_2ms);
+  // The sync wait of each timed scan: from its publication to that of the first message after
+  // which the features nodelet may release it (StampSync::due: the sonar has delivered a stamp at
+  // or after the scan's, or any message is sync_slop newer).
+  double slop = 0.05;
+  ros::param::get("/topo_features/sync_slop", slop);
+  std::map<ros::Time, double> wait_ms;
+  {
+    ros::Time newest_sonar, newest;
+    std::vector<std::size_t> waiting;  // observed scans not yet due, by item index
+    for (std::size_t i = 0; i < items.size() && published_at[i] != Clock::time_point(); ++i) {
+      const ros::Time stamp = items[i].scan ? items[i].scan->header.stamp : items[i].sonar->header.stamp;
+      newest = std::max(newest, stamp);
+      if (items[i].sonar) newest_sonar = std::max(newest_sonar, stamp);
+      if (items[i].observed) waiting.push_back(i);
+      std::vector<std::size_t> still;
+      for (std::size_t s : waiting) {
+        const ros::Time t = items[s].scan->header.stamp;
+        if (newest_sonar >= t || (newest - t).toSec() >= slop)
+          wait_ms[t] = std::chrono::duration<double, std::milli>(published_at[i] - published_at[s]).count();
+        else
+          still.push_back(s);
+      }
+      waiting.swap(still);
+    }
+  }
+  std::vector<double> processing, waits;
+  for (const auto& r : tracker.latencyRows()) {
+    const auto w = wait_ms.find(r.first);
+    if (w == wait_ms.end()) continue;  // released by the wall timeout (the end): not timed here
+    waits.push_back(w->second);
+    processing.push_back(r.second - w->second);
+  }
+  const auto proc_over_2ms = std::count_if(processing.begin(), processing.end(), [](double ms) { return ms > 2.0; });
+  std::printf("sync wait (scan published -> the message completing its stamp published) [ms], sync_slop %.3f s: "
+              "p50 %.3f, p99 %.3f, max %.3f\n", slop, percentile(waits, 0.5), percentile(waits, 0.99),
+              waits.empty() ? 0.0 : *std::max_element(waits.begin(), waits.end()));
+  std::printf("processing latency (that message -> State) [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, "
+              "max %.3f; %td over 2 ms\n", processing.size(), percentile(processing, 0.5), percentile(processing, 0.9),
+              percentile(processing, 0.99),
+              processing.empty() ? 0.0 : *std::max_element(processing.begin(), processing.end()), proc_over_2ms);
   // Per-thread CPU during the run, largest first (the mapper's re-fit worker is its own thread).
   std::vector<std::pair<double, long>> per_thread;
   for (const auto& t : threads_after) {

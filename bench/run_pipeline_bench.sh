@@ -71,7 +71,12 @@ run_pipeline() {
   # CAP_SYS_NICE; skipped otherwise.
   # The shipped features.yaml: min_publish_interval 0.1, an Observation on every 4th scan (the
   # ~10 Hz the mapper's parameters assume); *_every_scan: 0, an Observation per scan.
-  local modes="offline offline_every_scan live live_every_scan"
+  # live_unaligned: a bag whose 13 Hz sonar stamps never equal a scan's, so the features
+  # nodelet's sync (~sync_slop) really waits for the sonar before it computes a scan's Observation.
+  local bag13="$out/pipeline_40hz_sonar13.bag"
+  [ -f "$bag13" ] || rosrun topo_em simulate --world paper --seed 1 --duration 120 --laser-rate 40 \
+    --laser-beams 361 --sonar-count 16 --sonar-rate 13 --out "$bag13" >/dev/null
+  local modes="offline offline_every_scan live live_every_scan live_unaligned"
   chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
   for run in $modes; do
     local mode=${run%%_*} prefix=()
@@ -87,7 +92,9 @@ run_pipeline() {
     rosparam set /topo_localizer/map_file ""
     [[ "$run" == *_every_scan ]] && rosparam set /topo_features/min_publish_interval 0.0
     # The nodelets' ROS_INFO lines go to stdout too: keep the benchmark's own lines.
-    "${prefix[@]}" "$out/bench_pipeline" --bag "$bag" --mode "$mode" --window "${PIPELINE_WINDOW:-32}" \
+    local run_bag="$bag"
+    [ "$run" = live_unaligned ] && run_bag="$bag13"
+    "${prefix[@]}" "$out/bench_pipeline" --bag "$run_bag" --mode "$mode" --window "${PIPELINE_WINDOW:-32}" \
       --latency-csv "$out/latency_$run.csv" 2>"$out/pipeline_$run.log" | grep -v 'INFO\]' >"$out/pipeline_$run.txt" || true
     echo "-- $run"
     cat "$out/pipeline_$run.txt"
@@ -118,7 +125,7 @@ if [ -f "$out/soak.txt" ] && [ "$what" != pipeline ]; then
   printf '%-48s %-56s %s\n' "soak: us/obs at full store (cpu, median)" "$cpu" ""
 fi
 if [ "$what" != soak ]; then
-  for mode in offline offline_every_scan live live_every_scan live_rt; do
+  for mode in offline offline_every_scan live live_every_scan live_unaligned live_rt; do
     f="$out/pipeline_$mode.txt"
     [ -s "$f" ] || continue
     rtf=$(grep '^real-time factor' "$f" | sed 's/^real-time factor: \([0-9.]*x\).*/\1/')
@@ -134,5 +141,9 @@ if [ "$what" != soak ]; then
     fi
     printf '%-48s %-56s %s\n' "$mode CPU per observation [us]" "$cpu" ""
     printf '%-48s %-56s %s\n' "$mode latency p50 / p99 [ms]" "$p50 / $p99" "$([ "${mode%%_*}" = live ] && echo 'p99 <= 2 ms')"
+    wait=$(grep '^sync wait' "$f" | sed 's/.*p50 \([0-9.]*\), p99 \([0-9.]*\),.*/\1 \/ \2/')
+    proc=$(grep '^processing latency' "$f" | sed 's/.*p50 \([0-9.]*\), p90 [0-9.]*, p99 \([0-9.]*\),.*/\1 \/ \2/')
+    printf '%-48s %-56s %s\n' "$mode   of which sync wait p50 / p99 [ms]" "$wait" ""
+    printf '%-48s %-56s %s\n' "$mode   processing p50 / p99 [ms]" "$proc" ""
   done
 fi

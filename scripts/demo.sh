@@ -4,8 +4,11 @@
 # on the bag (the offline tool: the nodelets' code and parameter files, no master), and leaves
 # in out/demo/: paper.bag, map.yaml, states.csv, plot.png, summary.txt. Prints a short summary.
 # To watch it live in rviz instead: roslaunch topo_em demo.launch bag:=out/demo/paper.bag rviz:=true
+# Progress: one line per phase on stderr (packages, build, simulation, mapping and scoring).
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# shellcheck disable=SC1091
+source "$repo/scripts/progress.sh"
 seed=${TOPO_EM_DEMO_SEED:-1}
 duration=${TOPO_EM_DEMO_DURATION:-300}
 out="$repo/out/demo"
@@ -17,8 +20,11 @@ export PATH=/usr/bin:$PATH
 source "$repo/ws/devel/setup.bash"
 mkdir -p "$out"
 
+# The simulator takes ~3 s of CPU per 120 s of robot time; the offline pipeline ~1-3 s per 300 s.
+progress "simulating the paper world (seed $seed, $duration s of robot time, about $(( (duration + 39) / 40 )) s; log: $out/simulate.txt)"
 rosrun topo_em simulate --world paper --seed "$seed" --duration "$duration" --out "$out/paper.bag" \
   --sonar-yaml "$out/sonar.yaml" >"$out/simulate.txt"
+progress "mapping and scoring (offline pipeline: features, dynamic EM, HMM filter, scores against the labels, plot; log: $out/offline.log)"
 if ! rosrun topo_em offline --bag "$out/paper.bag" \
     --features-params "$repo/launch/config/features.yaml" \
     --mapper-params "$repo/launch/config/mapper.yaml" \

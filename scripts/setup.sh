@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages topo_em needs to build, test and run its demo.
-# Idempotent and quiet: does nothing when everything is present; prints apt's log on failure.
+# Idempotent: one progress line (stderr) and nothing else when everything is present; prints
+# apt's log on failure.
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/progress.sh"
 
 packages=(
   build-essential cmake catkin ros-core-dev libnodeletlib-dev libnodeletlib-tools
@@ -23,11 +26,15 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-[ ${#missing[@]} -eq 0 ] && exit 0
+if [ ${#missing[@]} -eq 0 ]; then
+  progress "packages: all ${#packages[@]} installed"
+  exit 0
+fi
 
 sudo=""
 [ "$(id -u)" -eq 0 ] || sudo="sudo"
 log=$(mktemp /tmp/topo_em_apt.XXXXXX.log)
+progress "installing packages: ${#missing[@]} of ${#packages[@]} missing (apt-get, a few minutes on a bare machine; log: $log)"
 if ! { $sudo apt-get update -qq && \
        DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"; } >"$log" 2>&1; then
   echo "setup.sh: apt-get failed installing: ${missing[*]}" >&2

@@ -5,8 +5,11 @@
 # Prints one closing line "N passed, N failed[, N skipped]" counted from the result XML (both
 # runs) and exits non-zero when any test failed or errored, or when no test ran.
 # (catkin_make run_tests alone exits 0 on failures: ROS_ON_DEBIAN.md #3.)
+# Progress: one line per phase on stderr; stdout keeps the counts, the closing line last.
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# shellcheck disable=SC1091
+source "$repo/scripts/progress.sh"
 ws="$repo/ws"
 export PATH=/usr/bin:$PATH
 export ROSCONSOLE_STDOUT_LINE_BUFFERED=1
@@ -18,14 +21,17 @@ bash "$repo/scripts/build.sh" tests
 results="$ws/build/test_results"
 rm -rf "$results"
 log="$ws/test.log"
+progress "running tests (gtests, rostests, launch checks: about 6 minutes; log: $log)"
 # run_tests' own exit status is meaningless; the XML below is the verdict.
 # -k: a test target that errors must not stop the others.
 catkin_make -C "$ws" -j1 run_tests -k >"$log" 2>&1 || true
 # Fuzz smoke: each libFuzzer target ~10 s on its corpus; one JUnit case per target (a build
 # failure, clang missing included, writes failing cases).
 mkdir -p "$results/topo_em"
+progress "fuzz smoke run (4 targets, about 2 minutes)"
 bash "$repo/scripts/fuzz.sh" --smoke --junit "$results/topo_em/fuzz-smoke.xml" >>"$log" 2>&1 || true
 
+progress "counting the results"
 set +e
 counted=$(/usr/bin/python3 "$repo/scripts/count_test_results.py" "$results" "$log")
 rc=$?
@@ -38,6 +44,11 @@ echo "$counted" | sed '$d'
 plain=$(echo "$counted" | tail -n 1)
 echo "tests: $plain"
 slog="$ws/sanitize.log"
+if [ -d "$repo/ws_sanitize/build" ]; then
+  progress "sanitizer build and tests (ASan + UBSan; built before: about 4 minutes; log: $slog)"
+else
+  progress "sanitizer build and tests (ASan + UBSan: about $(($(minutes_for 28) + 3)) minutes the first time; log: $slog)"
+fi
 set +e
 bash "$repo/scripts/sanitize.sh" >"$slog" 2>&1
 src=$?

@@ -33,6 +33,7 @@
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/hmm.h"
 #include "topo_em/core/online_mapper.h"
+#include "topo_em/core/stamp_sync.h"
 #include "topo_em/core/transitions.h"
 #include "topo_em/core/worker_priority.h"
 
@@ -71,6 +72,9 @@ struct FeaturesConfig {
   /// publish_on messages closer than this to the last published one are not published on
   /// (core::StampDecimator) [s]; 0 = every message.
   double min_publish_interval = 0.0;
+  /// sync_slop [s of stamp time], sync_timeout [s of wall time]: how long a reading waits for
+  /// the other sensors' older ones (core::StampSync). time_reset_threshold is the extractor's.
+  core::StampSync::Params sync;
 };
 
 /// Everything the mapper nodelet reads. The feature bounds of online.dynamic_em are not read:
@@ -296,7 +300,7 @@ bool readParams(const Source& src, LocalizerNodeParams* p, std::string* error) {
 /// The features nodelet's parameters: `sensors` (required: a non-empty list of {name, type,
 /// topic, timeout, ...}, see launch/config/features.yaml), features, window, min_count,
 /// time_reset_threshold, base_frame, publish_on (resolved to the first sensor when not set),
-/// publish_rate, min_publish_interval. config->extractor.validate() (feature names against
+/// publish_rate, min_publish_interval, sync_slop, sync_timeout. config->extractor.validate() (feature names against
 /// sensors, window, min_count) is left to the caller: the FeatureExtractor makes it, and the
 /// offline tool makes it after its command line has had its say.
 template <class Source>
@@ -324,8 +328,10 @@ bool readParams(const Source& src, FeaturesConfig* config, std::string* error) {
         src.get("time_reset_threshold", &ex.time_reset_threshold, error) &&
         src.get("base_frame", &config->base_frame, error) && src.get("publish_on", &config->publish_on, error) &&
         src.get("publish_rate", &config->publish_rate, error) &&
-        src.get("min_publish_interval", &config->min_publish_interval, error)))
+        src.get("min_publish_interval", &config->min_publish_interval, error) &&
+        src.get("sync_slop", &config->sync.slop, error) && src.get("sync_timeout", &config->sync.wall_timeout, error)))
     return false;
+  config->sync.time_reset_threshold = ex.time_reset_threshold;
   if (config->publish_on.empty()) config->publish_on = config->sources.front().name;
   bool known = false;
   for (const SensorInput& in : config->sources) known = known || in.name == config->publish_on;
@@ -334,6 +340,8 @@ bool readParams(const Source& src, FeaturesConfig* config, std::string* error) {
   else if (!(config->publish_rate >= 0.0)) problem = "publish_rate must be >= 0";
   else if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
     problem = "min_publish_interval must be finite and >= 0";
+  else if (!(config->sync.wall_timeout > 0.0)) problem = "sync_timeout must be > 0 s";
+  else problem = config->sync.validate();
   return param_tables::validated(src, problem, error);
 }
 

@@ -1,6 +1,9 @@
 // Features: LaserScan and sonar rings (Range / PointCloud / PointCloud2) -> Observation.
-// Converts each message into the core's per-reading free area (core/free_area.h), feeds the
-// windowed feature registry (core/features.h) and publishes its observation.
+// Converts each message into the core's per-reading free area (core/free_area.h), puts the
+// readings of all sensors in stamp order (core/stamp_sync.h: each waits up to ~sync_slop of
+// stamp time for the other sensors' older ones), feeds them to the windowed feature registry
+// (core/features.h) and publishes the observation of each publish_on reading.
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -24,6 +27,7 @@
 
 #include "topo_em/core/features.h"
 #include "topo_em/core/free_area.h"
+#include "topo_em/core/stamp_sync.h"
 #include "topo_em/ros/conversions.h"
 #include "topo_em/ros/params.h"
 
@@ -37,6 +41,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   ~FeaturesNodelet() override {
     for (Sensor& s : sensors_) s.sub.shutdown();
     timer_.stop();
+    sync_timer_.stop();
     diagnostics_timer_.stop();
   }
 
@@ -72,6 +77,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
     publish_on_ = config.publish_on;
     publish_on_timer_ = config.publish_rate > 0.0;  // the timer replaces per-message publication
     decimator_ = core::StampDecimator(config.min_publish_interval);
+    sync_ = std::make_unique<core::StampSync>(config.sync, config.sources.size(),
+                                              static_cast<std::size_t>(extractor_->sensorIndex(publish_on_)));
     const auto bounds = extractor_->featureBounds();
     features_ = FeatureSet{extractor_->featureNames(), extractor_->featureUnits(), bounds.first, bounds.second};
 
@@ -107,6 +114,11 @@ class FeaturesNodelet : public nodelet::Nodelet {
     }
     if (config.publish_rate > 0.0)
       timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
+    // Wall time: releases what waits when every sensor stopped (bag ended or paused, /clock too).
+    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.01, 0.2 * config.sync.wall_timeout)),
+                                     [this](const ros::WallTimerEvent&) { pollSync(); });
+    NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
+                 "%.3f s of wall time at most (sync_timeout)", config.sync.slop, config.sync.wall_timeout);
 
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");
@@ -206,8 +218,48 @@ class FeaturesNodelet : public nodelet::Nodelet {
     add(k, header.stamp, s.sonar.compute(echoes.ranges));
   }
 
-  // Caller holds mutex_.
+  static double wallNow() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
+
+  // Caller holds mutex_. Into the stamp-order buffer; what is due goes on to the extractor.
   void add(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading) {
+    released_.clear();
+    sync_->add(k, stamp.toSec(), wallNow(), reading, &released_, static_cast<long long>(stamp.toNSec()));
+    processReleased();
+  }
+
+  void pollSync() {
+    try {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!sync_ || sync_->pending() == 0) return;
+      released_.clear();
+      sync_->poll(wallNow(), &released_);
+      processReleased();
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "sync timer: %s", e.what());
+    }
+  }
+
+  // Caller holds mutex_.
+  void processReleased() {
+    for (const core::StampSync::Released& r : released_) {
+      ros::Time stamp;
+      stamp.fromNSec(static_cast<std::uint64_t>(r.tag));
+      if (r.late) {
+        const Sensor& s = sensors_[r.sensor];
+        NODELET_WARN_THROTTLE(10.0, "%s: reading stamped %.6f arrived after newer readings were used (more than "
+                              "sync_slop = %.3f s of stamp time behind the newest): it feeds later observations "
+                              "only [%zu late]", s.input.name.c_str(), r.stamp, sync_->params().slop,
+                              sync_->counters().late[r.sensor]);
+      }
+      feed(r.sensor, stamp, r.reading, r.late);
+    }
+    released_.clear();
+  }
+
+  // Caller holds mutex_.
+  void feed(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading, bool late) {
     Sensor& s = sensors_[k];
     const core::AddStatus status = s.input.kind == core::SensorKind::kLaser
                                        ? extractor_->addLaser(s.input.name, stamp.toSec(), reading)
@@ -225,7 +277,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
       default:
         break;
     }
-    if (!publish_on_timer_ && s.input.name == publish_on_ && decimator_.pass(stamp.toSec())) publish(stamp);
+    // A late reading has no Observation of its own: one with a newer stamp is out already.
+    if (!late && !publish_on_timer_ && s.input.name == publish_on_ && decimator_.pass(stamp.toSec())) publish(stamp);
     newest_ = std::max(newest_, stamp);
   }
 
@@ -281,7 +334,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
       status.add(p + "non-finite points", s.non_finite_points);
       status.add(p + "points outside their cone", s.points_outside_cones);
       status.add(p + "tf failures", s.tf_failures);
+      status.add(p + "late readings (past sync_slop)", sync_->counters().late[k]);
     }
+    status.add("readings waiting for the other sensors", sync_->pending());
+    status.add("readings released by sync_timeout", sync_->counters().released_by_wall_timeout);
     status.add("observations published", published_);
     status.add("observations with every feature missing", published_all_missing_);
     status.summary(all_ok ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN,
@@ -296,11 +352,14 @@ class FeaturesNodelet : public nodelet::Nodelet {
   std::string base_frame_, publish_on_;
   bool publish_on_timer_ = false;
   core::StampDecimator decimator_;  // caller of pass() holds mutex_
+  std::unique_ptr<core::StampSync> sync_;           // caller holds mutex_
+  std::vector<core::StampSync::Released> released_;  // add()'s and pollSync()'s scratch (mutex_)
   ros::Time newest_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   ros::Publisher observation_pub_;
   ros::Timer timer_;
+  ros::WallTimer sync_timer_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ros::WallTimer diagnostics_timer_;
   ros::WallTime started_;

@@ -33,6 +33,7 @@
 #include <topo_em/PlaceLabel.h>
 
 #include "topo_em/core/free_area.h"
+#include "topo_em/core/stamp_sync.h"
 #include "topo_em/io/carmen_file.h"
 #include "topo_em/io/map_file.h"
 #include "topo_em/ros/conversions.h"
@@ -297,6 +298,24 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   std::vector<std::pair<double, Pose2>> poses;
   std::size_t label_type_errors = 0, pose_type_errors = 0;
 
+  // The features nodelet's stamp-order buffer (core/stamp_sync.h), with the bag's order as the
+  // arrival order and no wall bound: rosbag's order at equal stamps is its view's (arbitrary),
+  // the buffer's is the nodelet's, so the observations are the live ones.
+  core::StampSync::Params sync_params = config.features.sync;
+  sync_params.wall_timeout = 0.0;
+  const int publish_index = pipeline->sourceIndex(config.features.publish_on);
+  core::StampSync sync(sync_params, sensors.size(), publish_index < 0 ? 0 : static_cast<std::size_t>(publish_index));
+  std::vector<core::StampSync::Released> released;
+  std::size_t late = 0;
+  auto feed = [&](std::size_t k, double stamp, const core::FreeAreaReading& reading) {
+    released.clear();
+    sync.add(k, stamp, 0.0, reading, &released);
+    for (const core::StampSync::Released& r : released) {
+      late += r.late ? 1 : 0;
+      pipeline->addReading(r.sensor, r.stamp, r.reading, !r.late);
+    }
+  };
+
   rosbag::View view(bag, rosbag::TopicQuery(topics));
   const std::size_t total = view.size();
   std::size_t done = 0;
@@ -361,7 +380,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
         const core::LaserFreeArea reading = laserReading(s.laser, *msg, &geometry);
         if (geometry != core::ScanGeometryStatus::kOk && geometry != core::ScanGeometryStatus::kNegativeIncrement)
           ++s.geometry_errors;
-        pipeline->addReading(k, msg->header.stamp.toSec(), reading);
+        feed(k, msg->header.stamp.toSec(), reading);
         break;
       }
       case SensorInputType::kSonarRange: {
@@ -377,7 +396,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
         }
         finished.clear();
         s.sweeps->add(t->second, msg->header.stamp.toSec(), msg->range, msg->max_range, &finished);
-        for (const RangeSweep& sweep : finished) pipeline->addReading(k, sweep.stamp, s.sonar.compute(sweep.ranges));
+        for (const RangeSweep& sweep : finished) feed(k, sweep.stamp, s.sonar.compute(sweep.ranges));
         break;
       }
       case SensorInputType::kSonarPointCloud:
@@ -407,14 +426,20 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
           break;
         }
         const core::SonarAssignment echoes = s.sonar.assignEchoes(points);
-        pipeline->addReading(k, header.stamp.toSec(), s.sonar.compute(echoes.ranges));
+        feed(k, header.stamp.toSec(), s.sonar.compute(echoes.ranges));
         break;
       }
     }
   }
+  released.clear();
+  sync.flush(&released);
+  for (const core::StampSync::Released& r : released) pipeline->addReading(r.sensor, r.stamp, r.reading, true);
   bar->update("reading", total, total);
   bar->done();
   bag.close();
+  if (late > 0)
+    std::fprintf(stderr, "offline: %zu readings came more than sync_slop (%.3f s) after newer ones in the bag's order: "
+                 "used for later observations only, as the features nodelet does\n", late, sync_params.slop);
 
   const auto& obs = pipeline->observations();
   data->stamps.clear();

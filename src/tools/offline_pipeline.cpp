@@ -469,7 +469,7 @@ std::string OfflinePipeline::setUp() {
 int OfflinePipeline::sourceIndex(const std::string& name) const { return extractor_->sensorIndex(name); }
 
 OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, double stamp,
-                                                           const core::FreeAreaReading& reading) {
+                                                           const core::FreeAreaReading& reading, bool may_emit) {
   ++counters_.readings;
   ReadingResult result;
   const auto& sensors = extractor_->params().sensors;
@@ -494,7 +494,7 @@ OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, d
   // The nodelet publishes on each publish_on message; with publish_rate > 0 its parameter file
   // documents the timer as the replacement ("... or, when > 0, at this rate"), which is what is
   // done here.
-  if (source == publish_on_ && config_.features.publish_rate <= 0.0 && decimator_.pass(stamp)) {
+  if (may_emit && source == publish_on_ && config_.features.publish_rate <= 0.0 && decimator_.pass(stamp)) {
     emit(stamp);
     result.emitted = true;
   }

@@ -113,6 +113,9 @@ void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::
   EXPECT_EQ(a.publish_on, b.publish_on);
   EXPECT_DOUBLE_EQ(a.publish_rate, b.publish_rate);
   EXPECT_DOUBLE_EQ(a.min_publish_interval, b.min_publish_interval);
+  EXPECT_DOUBLE_EQ(a.sync.slop, b.sync.slop);
+  EXPECT_DOUBLE_EQ(a.sync.wall_timeout, b.sync.wall_timeout);
+  EXPECT_DOUBLE_EQ(a.sync.time_reset_threshold, b.sync.time_reset_threshold);
 }
 
 void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& b) {
@@ -185,6 +188,8 @@ features:
   publish_on: ring
   publish_rate: 4.0
   min_publish_interval: 0.25
+  sync_slop: 0.02
+  sync_timeout: 2
   sensors:
     - {name: front, type: laser, topic: /base_scan, timeout: 0.5, max_range: 25, field_of_view: 4.7,
        min_valid_beams: 20, min_valid_fraction: 0.25, nan_is_no_return: false}
@@ -266,6 +271,9 @@ TEST(OfflineParamsAgree, EveryKeyChanged) {
   expectSameMapperAndLocalizer(theirs, mine);
   EXPECT_EQ(mine.mapper.online.dynamic_em.max_outer_steps, 32);  // the values themselves, once
   EXPECT_EQ(mine.mapper.online.dynamic_em.store_capacity, 5000u);
+  EXPECT_DOUBLE_EQ(mine.features.sync.slop, 0.02);
+  EXPECT_DOUBLE_EQ(mine.features.sync.wall_timeout, 2.0);
+  EXPECT_DOUBLE_EQ(mine.features.sync.time_reset_threshold, 1.5);  // the extractor's, shared
 }
 
 // Scalars whose YAML 1.1 type is easy to get wrong: both readers must accept or refuse alike.
@@ -351,6 +359,11 @@ TEST(OfflineParamsAgree, SensorEntries) {
       {"sensors: [{name: s, type: sonar_pointcloud, transducers_param: ring}]\nring: [{x: 1, yaw: up}]", false},
       {"sensors: [" + laser + "]\npublish_on: sonar", false},
       {"sensors: [" + laser + "]\nmin_publish_interval: .inf", false},
+      {"sensors: [" + laser + "]\nsync_slop: 0", true},  // no wait: arrival order
+      {"sensors: [" + laser + "]\nsync_slop: -0.01", false},
+      {"sensors: [" + laser + "]\nsync_slop: fast", false},
+      {"sensors: [" + laser + "]\nsync_timeout: 0", false},  // a wall bound there must be
+      {"sensors: [" + laser + "]\nsync_timeout: .nan", false},
       {"sensors: [" + laser + "]\nfeatures: l_area_mean", false},  // a string, not a list
   };
   for (std::size_t k = 0; k < cases.size(); ++k) {

@@ -151,8 +151,10 @@ class OfflinePipeline {
   /// One reading of source `source` (index into config().features.sources, or into the
   /// extractor's sensors when there is no features section) at `stamp` [s]. Emits an
   /// observation when the source is publish_on and publish_rate is 0, as the nodelet does,
-  /// feeds it to the mapper and refits when one is due.
-  ReadingResult addReading(std::size_t source, double stamp, const core::FreeAreaReading& reading);
+  /// feeds it to the mapper and refits when one is due. may_emit false: a late reading (see
+  /// core::StampSync), which the nodelet feeds to the windows without an observation of its own.
+  ReadingResult addReading(std::size_t source, double stamp, const core::FreeAreaReading& reading,
+                           bool may_emit = true);
 
   /// publish_rate > 0: the clock reached `now` [s]; emits one observation (at the newest
   /// reading's stamp, as the nodelet's timer does) per period elapsed since the first call.

@@ -32,14 +32,16 @@ void StampSync::clearTimeline() {
   have_released_ = false;
 }
 
-bool StampSync::due(const Entry& e) const {
-  if (clock_ >= e.stamp + params_.slop) return true;
+bool StampSync::due(const Entry& e, double wall) const {
   // Each sensor delivers in stamp order: one that has delivered a reading stamped at or after
   // e has delivered everything of its own that sorts before e.
-  for (std::size_t j = 0; j < num_sensors_; ++j) {
-    if (j != e.sensor && !(newest_[j] >= e.stamp)) return false;
-  }
-  return true;
+  bool complete = true;
+  for (std::size_t j = 0; j < num_sensors_ && complete; ++j) complete = j == e.sensor || newest_[j] >= e.stamp;
+  if (complete) return true;
+  // Otherwise the slop, in stamp time and in wall time both: a burst (a player catching up, a
+  // stalled process) delivers one connection's messages ahead of another's within a few ms of
+  // wall time, however far apart their stamps.
+  return clock_ >= e.stamp + params_.slop && wall >= e.wall + params_.slop;
 }
 
 void StampSync::releaseFront(std::vector<Released>* out) {
@@ -56,8 +58,8 @@ void StampSync::releaseFront(std::vector<Released>* out) {
   buffer_.pop_front();
 }
 
-void StampSync::releaseDue(std::vector<Released>* out) {
-  while (!buffer_.empty() && due(buffer_.front())) releaseFront(out);
+void StampSync::releaseDue(double wall, std::vector<Released>* out) {
+  while (!buffer_.empty() && due(buffer_.front(), wall)) releaseFront(out);
 }
 
 void StampSync::add(std::size_t sensor, double stamp, double wall, const FreeAreaReading& reading,
@@ -110,11 +112,11 @@ void StampSync::poll(double wall, std::vector<Released>* out) {
       if (buffer_[k].wall + params_.wall_timeout <= wall) expired = k + 1;
     }
     for (std::size_t k = 0; k < expired; ++k) {
-      if (!due(buffer_.front())) ++counters_.released_by_wall_timeout;
+      if (!due(buffer_.front(), wall)) ++counters_.released_by_wall_timeout;
       releaseFront(out);
     }
   }
-  releaseDue(out);
+  releaseDue(wall, out);
 }
 
 void StampSync::flush(std::vector<Released>* out) {

@@ -86,6 +86,9 @@ class FeaturesNodelet : public nodelet::Nodelet {
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_, nh);
     observation_pub_ = nh.advertise<Observation>("observation", 100);
 
+    // TCP_NODELAY: without it the publisher's Nagle algorithm may hold a small message (a sonar
+    // ring's cloud, a Range) until the receiver's delayed ACK, ~40 ms: reordered topics, late data.
+    const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
     sensors_.resize(config.sources.size());
     for (std::size_t k = 0; k < config.sources.size(); ++k) {
       Sensor& s = sensors_[k];
@@ -98,24 +101,33 @@ class FeaturesNodelet : public nodelet::Nodelet {
       const std::string& topic = s.input.topic;
       switch (s.input.type) {
         case SensorInput::kLaserScan:
-          s.sub = nh.subscribe<sensor_msgs::LaserScan>(topic, 50, [this, k](const sensor_msgs::LaserScan::ConstPtr& m) { onLaser(k, *m); });
+          s.sub = nh.subscribe<sensor_msgs::LaserScan>(
+              topic, 50, [this, k](const sensor_msgs::LaserScan::ConstPtr& m) { onLaser(k, *m); },
+              ros::VoidConstPtr(), hints);
           break;
         case SensorInput::kSonarRange:
-          s.sub = nh.subscribe<sensor_msgs::Range>(topic, 200, [this, k](const sensor_msgs::Range::ConstPtr& m) { onRange(k, *m); });
+          s.sub = nh.subscribe<sensor_msgs::Range>(
+              topic, 200, [this, k](const sensor_msgs::Range::ConstPtr& m) { onRange(k, *m); },
+              ros::VoidConstPtr(), hints);
           break;
         case SensorInput::kSonarPointCloud:
-          s.sub = nh.subscribe<sensor_msgs::PointCloud>(topic, 50, [this, k](const sensor_msgs::PointCloud::ConstPtr& m) { onCloud(k, *m); });
+          s.sub = nh.subscribe<sensor_msgs::PointCloud>(
+              topic, 50, [this, k](const sensor_msgs::PointCloud::ConstPtr& m) { onCloud(k, *m); },
+              ros::VoidConstPtr(), hints);
           break;
         case SensorInput::kSonarPointCloud2:
-          s.sub = nh.subscribe<sensor_msgs::PointCloud2>(topic, 50, [this, k](const sensor_msgs::PointCloud2::ConstPtr& m) { onCloud2(k, *m); });
+          s.sub = nh.subscribe<sensor_msgs::PointCloud2>(
+              topic, 50, [this, k](const sensor_msgs::PointCloud2::ConstPtr& m) { onCloud2(k, *m); },
+              ros::VoidConstPtr(), hints);
           break;
       }
       NODELET_INFO("sensor '%s' (%s) on %s", s.input.name.c_str(), toString(s.input.type), nh.resolveName(topic).c_str());
     }
     if (config.publish_rate > 0.0)
       timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
-    // Wall time: releases what waits when every sensor stopped (bag ended or paused, /clock too).
-    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.01, 0.2 * config.sync.wall_timeout)),
+    // Wall time: the wall half of the slop, and what waits when every sensor stopped (bag ended).
+    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.01, std::min(0.5 * config.sync.slop,
+                                                                                0.2 * config.sync.wall_timeout))),
                                      [this](const ros::WallTimerEvent&) { pollSync(); });
     NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
                  "%.3f s of wall time at most (sync_timeout)", config.sync.slop, config.sync.wall_timeout);

@@ -298,8 +298,8 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   std::vector<std::pair<double, Pose2>> poses;
   std::size_t label_type_errors = 0, pose_type_errors = 0;
 
-  // The features nodelet's stamp-order buffer (core/stamp_sync.h), with the bag's order as the
-  // arrival order and no wall bound: rosbag's order at equal stamps is its view's (arbitrary),
+  // The features nodelet's stamp-order buffer (core/stamp_sync.h), with the bag's order and
+  // record times as the arrivals and no wall bound: rosbag's order at equal stamps is its view's (arbitrary),
   // the buffer's is the nodelet's, so the observations are the live ones.
   core::StampSync::Params sync_params = config.features.sync;
   sync_params.wall_timeout = 0.0;
@@ -307,9 +307,10 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   core::StampSync sync(sync_params, sensors.size(), publish_index < 0 ? 0 : static_cast<std::size_t>(publish_index));
   std::vector<core::StampSync::Released> released;
   std::size_t late = 0;
+  double bag_time = 0.0;  // the message's record time: its arrival, as rosbag play replays it
   auto feed = [&](std::size_t k, double stamp, const core::FreeAreaReading& reading) {
     released.clear();
-    sync.add(k, stamp, 0.0, reading, &released);
+    sync.add(k, stamp, bag_time, reading, &released);
     for (const core::StampSync::Released& r : released) {
       late += r.late ? 1 : 0;
       pipeline->addReading(r.sensor, r.stamp, r.reading, !r.late);
@@ -326,6 +327,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
     if (done % 256 == 0) bar->update("reading", done, total);
     const std::string& topic = m.getTopic();
     pipeline->advanceClock(m.getTime().toSec());
+    bag_time = m.getTime().toSec();
     if (topic == "/tf" || topic == "/tf_static") {
       const auto msg = m.instantiate<tf2_msgs::TFMessage>();
       if (!msg) continue;

@@ -104,15 +104,40 @@ TEST(StampSync, EqualStampsOthersByIndexPublishingSensorLast) {
 TEST(StampSync, SilentSensorCostsTheSlopOnly) {
   StampSync sync(params(0.05), 2, kLaser);
   std::vector<StampSync::Released> out;
-  sync.add(kLaser, 1.000, 0.0, reading(1.0), &out);
-  sync.add(kLaser, 1.025, 0.0, reading(1.0), &out);
+  sync.add(kLaser, 1.000, 1.000, reading(1.0), &out);  // wall time = stamp time: a live feed
+  sync.add(kLaser, 1.025, 1.025, reading(1.0), &out);
   EXPECT_TRUE(out.empty());
-  sync.add(kLaser, 1.050, 0.0, reading(1.0), &out);  // the stamp clock is 0.05 past 1.000
+  sync.add(kLaser, 1.050, 1.050, reading(1.0), &out);  // the stamp clock is 0.05 past 1.000
   EXPECT_EQ(keys(out), (std::vector<Key>{{kLaser, 1.000, false}}));
-  sync.add(kLaser, 1.100, 0.0, reading(1.0), &out);  // 1.025 and 1.050 now too
+  sync.add(kLaser, 1.100, 1.100, reading(1.0), &out);  // 1.025 and 1.050 now too
   EXPECT_EQ(out.size(), 3u);
   EXPECT_EQ(sync.pending(), 1u);
+  sync.poll(1.2, &out);  // 1.100: the stamp clock has not moved on; it waits
+  EXPECT_EQ(sync.pending(), 1u);
   EXPECT_EQ(sync.counters().released_by_wall_timeout, 0u);
+}
+
+// A burst: a stalled process reads ten scans from one connection before the sonar's from the
+// other. The stamp clock runs ahead, but the wall clock has not: nothing is released early.
+TEST(StampSync, BurstFromOneConnectionIsNotLate) {
+  StampSync sync(params(0.05), 2, kLaser);
+  std::vector<StampSync::Released> out;
+  for (int k = 0; k < 10; ++k) sync.add(kLaser, 1.0 + 0.1 * k, 5.000 + 1e-4 * k, reading(1.0), &out);
+  EXPECT_TRUE(out.empty());
+  for (int k = 0; k < 10; ++k) sync.add(kSonar, 1.0 + 0.1 * k, 5.002 + 1e-4 * k, reading(2.0), &out);
+  ASSERT_EQ(out.size(), 20u);  // each sensor has delivered the other's newest stamp
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    EXPECT_FALSE(out[k].late);
+    EXPECT_EQ(out[k].sensor, k % 2 == 0 ? kSonar : kLaser);  // sonar, then the scan of its stamp
+  }
+  // Once the slop has passed in wall time too, the stamp clock releases alone.
+  StampSync wait(params(0.05), 2, kLaser);
+  out.clear();
+  for (int k = 0; k < 10; ++k) wait.add(kLaser, 1.0 + 0.1 * k, 5.000 + 1e-4 * k, reading(1.0), &out);
+  wait.poll(5.051, &out);
+  EXPECT_EQ(out.size(), 9u);  // the newest scan is not 0.05 behind the stamp clock
+  wait.add(kSonar, 1.05, 5.06, reading(2.0), &out);
+  EXPECT_TRUE(out.back().late);
 }
 
 TEST(StampSync, ZeroSlopIsArrivalOrder) {
@@ -127,17 +152,17 @@ TEST(StampSync, ZeroSlopIsArrivalOrder) {
 TEST(StampSync, LateReadingIsFlaggedCountedAndHandedOn) {
   StampSync sync(params(0.05), 2, kLaser);
   std::vector<StampSync::Released> out;
-  for (int k = 0; k <= 4; ++k) sync.add(kLaser, 1.0 + 0.025 * k, 0.0, reading(1.0), &out);
+  for (int k = 0; k <= 4; ++k) sync.add(kLaser, 1.0 + 0.025 * k, 1.0 + 0.025 * k, reading(1.0), &out);
   ASSERT_EQ(out.size(), 3u);  // 1.000, 1.025, 1.050 (the clock is at 1.100)
   out.clear();
-  sync.add(kSonar, 1.04, 0.0, reading(2.0), &out);  // 0.06 behind the clock, behind 1.050 released
+  sync.add(kSonar, 1.04, 1.1, reading(2.0), &out);  // 0.06 behind the clock, behind 1.050 released
   EXPECT_EQ(keys(out), (std::vector<Key>{{kSonar, 1.04, true}}));
   EXPECT_EQ(sync.counters().late[kSonar], 1u);
   EXPECT_EQ(sync.counters().late[kLaser], 0u);
   out.clear();
-  sync.add(kSonar, 1.06, 0.0, reading(2.0), &out);  // within the slop: in order, and 1.075 follows
+  sync.add(kSonar, 1.06, 1.1, reading(2.0), &out);  // within the slop: in order, and 1.075 follows
   EXPECT_EQ(keys(out), (std::vector<Key>{{kSonar, 1.06, false}}));
-  sync.add(kSonar, 1.20, 0.0, reading(2.0), &out);
+  sync.add(kSonar, 1.20, 1.2, reading(2.0), &out);
   EXPECT_EQ(keys(out), (std::vector<Key>{{kSonar, 1.06, false}, {kLaser, 1.075, false}, {kLaser, 1.100, false}}));
 }
 
@@ -281,11 +306,13 @@ TEST(StampSync, ObservationsDoNotDependOnArrivalOrderWithinTheSlop) {
       });
       m.arrival = it->arrival;
     }
-    std::stable_sort(same.begin(), same.end(), [](const Message& a, const Message& b) { return a.arrival < b.arrival; });
+    std::stable_sort(same.begin(), same.end(),
+                     [](const Message& a, const Message& b) { return a.arrival < b.arrival; });
     int overtaken = 0;  // sonar readings that arrive after the scan 10 ms after them
     for (std::size_t k = 0; k < same.size(); ++k) {
       if (same[k].sensor != kSonar) continue;
-      for (std::size_t j = 0; j < k; ++j) overtaken += (same[j].sensor == kLaser && same[j].stamp > same[k].stamp) ? 1 : 0;
+      for (std::size_t j = 0; j < k; ++j)
+        overtaken += (same[j].sensor == kLaser && same[j].stamp > same[k].stamp) ? 1 : 0;
     }
     EXPECT_GT(overtaken, 20) << "seed " << seed << ": the arrival order must differ from the stamp order";
     EXPECT_TRUE(sameBits(observationsOf(same, 0.05, &late), reference)) << "seed " << seed;

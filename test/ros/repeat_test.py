@@ -117,9 +117,10 @@ class RepeatTest(unittest.TestCase):
     def run_pass(self, bag, n, rate, load):
         result = Pass()
         self.current = result
-        launch = subprocess.Popen(["roslaunch", "--wait", "topo_em", "pipeline.launch", "use_sim_time:=true",
-                                   "manager:=repeat_manager_%d" % n], stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL, preexec_fn=os.setsid)
+        log = open(os.path.join(self.tmp, "launch_%d.log" % n), "w")
+        launch = subprocess.Popen(["roslaunch", "--wait", "--screen", "topo_em", "pipeline.launch", "use_sim_time:=true",
+                                   "manager:=repeat_manager_%d" % n], stdout=log, stderr=subprocess.STDOUT,
+                                  preexec_fn=os.setsid)
         self.children.append(launch)
         deadline = time.time() + 60.0
         while time.time() < deadline and not self.subscribed(["/scan", "/sonar", "/observation", "/tf_static"]):
@@ -151,12 +152,17 @@ class RepeatTest(unittest.TestCase):
         self.assertTrue(reply.success, reply.message)
         os.killpg(launch.pid, signal.SIGINT)
         launch.wait(30.0)
+        log.close()
+        with open(log.name) as f:  # the features nodelet's warnings (late data) into the test's output
+            for line in f:
+                if "WARN" in line and "late" in line:
+                    sys.stderr.write("repeat: pass %d: %s" % (n, line))
         self.current = None
         with open(saved, "rb") as f:
             result.map_file = f.read()
-        rospy.loginfo("repeat: pass %d (rate %gx%s) played in %.1f s: %d Observations, %d TopoMaps; features %s", n,
-                      rate, ", a core busy" if load else "", played, len(result.observations), len(result.maps),
-                      {k: v for k, v in result.features_status.items() if "late" in k or "sync" in k or "waiting" in k})
+        sys.stderr.write("repeat: pass %d (rate %gx%s) played in %.1f s: %d Observations, %d TopoMaps; features %s\n" % (
+            n, rate, ", a core busy" if load else "", played, len(result.observations), len(result.maps),
+            {k: v for k, v in result.features_status.items() if "late" in k or "sync" in k or "waiting" in k}))
         return result
 
     def check_sync_counters(self, result, n):
@@ -174,7 +180,6 @@ class RepeatTest(unittest.TestCase):
         two = self.run_pass(bag, 2, 2.0, True)
 
         for n, result in ((1, one), (2, two)):
-            self.check_sync_counters(result, n)
             obs = result.observations
             self.assertEqual(len(obs), len(offline), "pass %d: Observations" % n)
             self.assertEqual([f.name for f in obs[0].features], names)
@@ -189,8 +194,10 @@ class RepeatTest(unittest.TestCase):
         for k, (a, b) in enumerate(zip(one.maps, two.maps)):
             self.assertEqual(serialised(a), serialised(b), "TopoMap %d differs" % k)
         self.assertEqual(one.map_file, two.map_file)
-        rospy.loginfo("repeat: %d Observations and %d TopoMaps identical in both passes (last map: %d states)",
-                      len(one.observations), len(one.maps), len(one.maps[-1].states))
+        for n, result in ((1, one), (2, two)):
+            self.check_sync_counters(result, n)
+        sys.stderr.write("repeat: %d Observations and %d TopoMaps identical in both passes (last map: %d states)\n" % (
+            len(one.observations), len(one.maps), len(one.maps[-1].states)))
 
 
 if __name__ == "__main__":

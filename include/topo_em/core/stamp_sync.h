@@ -7,7 +7,9 @@
 //   - every other sensor has delivered a reading stamped at or after it (each sensor's own
 //     messages come in order: one publisher, one connection), or
 //   - the stamp clock (the newest stamp delivered by any sensor) has passed its stamp by
-//     `slop`: data that is more than `slop` of stamp time behind the others is late, or
+//     `slop` and it has waited `slop` of wall time: data more than `slop` behind the others in
+//     stamp time and in wall time is late (the wall part absorbs bursts: a process that stalls
+//     reads one connection's backlog before another's, stamps far apart, microseconds apart), or
 //   - it has waited `wall_timeout` of wall time (every sensor stopped: the bag ended or was
 //     paused; 0 = no wall bound, as in the offline tool).
 // The wait is in stamp time, not ROS time: with use_sim_time and rosbag play -r 2 it is slop of
@@ -65,10 +67,11 @@ class StampSync {
   StampSync() : StampSync(Params(), 1, 0) {}
 
   /// A reading of `sensor` (< num_sensors) stamped `stamp` [s], arriving at `wall` [s, any
-  /// monotonic clock]; appends the readings now due to *out. Non-finite stamps pass at once.
+  /// monotonic clock: the nodelet's steady clock, the offline tool's bag record time]; appends
+  /// the readings now due to *out. Non-finite stamps pass at once.
   void add(std::size_t sensor, double stamp, double wall, const FreeAreaReading& reading, std::vector<Released>* out,
            long long tag = 0);
-  /// Releases what has waited wall_timeout by `wall` (and everything sorting before it).
+  /// Releases what is due at `wall`: waited the slop, or wall_timeout (with all before it).
   void poll(double wall, std::vector<Released>* out);
   /// Releases everything (end of input).
   void flush(std::vector<Released>* out);
@@ -89,9 +92,9 @@ class StampSync {
   bool before(double stamp_a, std::size_t rank_a, double stamp_b, std::size_t rank_b) const {
     return stamp_a < stamp_b || (stamp_a == stamp_b && rank_a < rank_b);
   }
-  bool due(const Entry& e) const;
+  bool due(const Entry& e, double wall) const;
   void releaseFront(std::vector<Released>* out);
-  void releaseDue(std::vector<Released>* out);
+  void releaseDue(double wall, std::vector<Released>* out);
   void clearTimeline();
 
   Params params_;

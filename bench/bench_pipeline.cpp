@@ -492,9 +492,9 @@ int main(int argc, char** argv) {
   std::printf("latency scan -> State [ms] over %zu States: p50 %.3f, p90 %.3f, p99 %.3f, max %.3f; %td over 2 ms\n",
               lat.size(), percentile(lat, 0.5), percentile(lat, 0.9), percentile(lat, 0.99),
               lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()), over_2ms);
-  // The sync wait of each timed scan: from its publication to that of the first message after
-  // which the features nodelet may release it (StampSync::due: the sonar has delivered a stamp at
-  // or after the scan's, or any message is sync_slop newer).
+  // The sync wait of each timed scan: from its publication to the first moment the features
+  // nodelet may release it (StampSync::due): the publication of a sonar message stamped at or
+  // after the scan, or of a message sync_slop newer once the scan is sync_slop old in wall time.
   double slop = 0.05;
   ros::param::get("/topo_features/sync_slop", slop);
   std::map<ros::Time, double> wait_ms;
@@ -509,8 +509,11 @@ int main(int argc, char** argv) {
       std::vector<std::size_t> still;
       for (std::size_t s : waiting) {
         const ros::Time t = items[s].scan->header.stamp;
-        if (newest_sonar >= t || (newest - t).toSec() >= slop)
+        if (newest_sonar >= t)
           wait_ms[t] = std::chrono::duration<double, std::milli>(published_at[i] - published_at[s]).count();
+        else if ((newest - t).toSec() >= slop)
+          wait_ms[t] = std::max(1e3 * slop,
+                                std::chrono::duration<double, std::milli>(published_at[i] - published_at[s]).count());
         else
           still.push_back(s);
       }

@@ -76,7 +76,9 @@ run_pipeline() {
   local bag13="$out/pipeline_40hz_sonar13.bag"
   [ -f "$bag13" ] || rosrun topo_em simulate --world paper --seed 1 --duration 120 --laser-rate 40 \
     --laser-beams 361 --sonar-count 16 --sonar-rate 13 --out "$bag13" >/dev/null
-  local modes="offline offline_every_scan live live_every_scan live_unaligned"
+  # live_no_sync: sync_slop 0, readings in arrival order (the features nodelet before issue 16),
+  # for the cost of the wait measured in the same session. PIPELINE_MODES picks runs.
+  local modes="${PIPELINE_MODES:-offline offline_every_scan live live_every_scan live_unaligned live_no_sync}"
   chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
   for run in $modes; do
     local mode=${run%%_*} prefix=()
@@ -91,6 +93,7 @@ run_pipeline() {
     rosparam load "$repo/launch/config/localizer.yaml" /topo_localizer
     rosparam set /topo_localizer/map_file ""
     [[ "$run" == *_every_scan ]] && rosparam set /topo_features/min_publish_interval 0.0
+    [ "$run" = live_no_sync ] && rosparam set /topo_features/sync_slop 0.0
     # The nodelets' ROS_INFO lines go to stdout too: keep the benchmark's own lines.
     local run_bag="$bag"
     [ "$run" = live_unaligned ] && run_bag="$bag13"
@@ -125,7 +128,7 @@ if [ -f "$out/soak.txt" ] && [ "$what" != pipeline ]; then
   printf '%-48s %-56s %s\n' "soak: us/obs at full store (cpu, median)" "$cpu" ""
 fi
 if [ "$what" != soak ]; then
-  for mode in offline offline_every_scan live live_every_scan live_unaligned live_rt; do
+  for mode in offline offline_every_scan live live_every_scan live_unaligned live_no_sync live_rt; do
     f="$out/pipeline_$mode.txt"
     [ -s "$f" ] || continue
     rtf=$(grep '^real-time factor' "$f" | sed 's/^real-time factor: \([0-9.]*x\).*/\1/')

@@ -126,8 +126,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
     if (config.publish_rate > 0.0)
       timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
     // Wall time: the wall half of the slop, and what waits when every sensor stopped (bag ended).
-    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.01, std::min(0.5 * config.sync.slop,
-                                                                                0.2 * config.sync.wall_timeout))),
+    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.005, std::min(0.2 * config.sync.slop,
+                                                                                 0.2 * config.sync.wall_timeout))),
                                      [this](const ros::WallTimerEvent&) { pollSync(); });
     NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
                  "%.3f s of wall time at most (sync_timeout)", config.sync.slop, config.sync.wall_timeout);

@@ -20,7 +20,7 @@ pkg_check_modules(YAML_CPP REQUIRED yaml-cpp)
 
 catkin_python_setup()
 
-add_message_files(FILES Feature.msg Observation.msg TopoState.msg TopoMap.msg State.msg PlaceLabel.msg)
+add_message_files(FILES Feature.msg Observation.msg TopoState.msg LineageEntry.msg TopoMap.msg State.msg PlaceLabel.msg)
 add_service_files(FILES SaveMap.srv LoadMap.srv)
 generate_messages(DEPENDENCIES std_msgs)
 generate_dynamic_reconfigure_options(cfg/Mapper.cfg)
@@ -38,6 +38,8 @@ add_library(topo_em_core
   src/core/em.cpp
   src/core/dynamic_em.cpp
   src/core/transitions.cpp
+  src/core/state_matching.cpp
+  src/core/graph_edges.cpp
   src/core/online_mapper.cpp
   src/core/hmm.cpp
   src/core/free_area.cpp
@@ -131,7 +133,7 @@ target_compile_definitions(topo_em_rviz PRIVATE QT_NO_KEYWORDS)
 # SYSTEM: Ogre's headers are not -Wpedantic clean.
 target_include_directories(topo_em_rviz PUBLIC include)
 target_include_directories(topo_em_rviz SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
-target_link_libraries(topo_em_rviz topo_em_rviz_support ${catkin_LIBRARIES} Qt5::Widgets)
+target_link_libraries(topo_em_rviz topo_em_rviz_support topo_em_core ${catkin_LIBRARIES} Qt5::Widgets)
 add_dependencies(topo_em_rviz ${PROJECT_NAME}_generate_messages_cpp)
 install(TARGETS topo_em_rviz
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -143,6 +145,11 @@ if(CATKIN_ENABLE_TESTING)
   catkin_run_tests_target(rviz check rviz-check.xml
     COMMAND "${PROJECT_SOURCE_DIR}/test/rviz/run_rviz_check.sh --out ${PROJECT_BINARY_DIR}/rviz_check --junit ${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/rviz-check.xml"
     DEPENDENCIES topo_em_rviz ${PROJECT_NAME}_generate_messages_py)
+  # The user's live run: the demo bag once through demo.launch rviz:=true (300 s of bag at
+  # rate 1), a screenshot at its end; ~6 min.
+  catkin_run_tests_target(rviz demo_check rviz-demo-check.xml
+    COMMAND "${PROJECT_SOURCE_DIR}/test/rviz/run_rviz_check.sh --demo --out ${PROJECT_BINARY_DIR}/rviz_demo_check --junit ${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/rviz-demo-check.xml"
+    DEPENDENCIES topo_em_rviz topo_em_nodelets ${PROJECT_NAME}_generate_messages_py)
 endif()
 # === rviz plugins (end) ===
 
@@ -180,7 +187,7 @@ if(CATKIN_ENABLE_TESTING)
   endfunction()
 
   # Core (no ROS).
-  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features worker_priority)
+  foreach(t gaussian em dynamic_em online_mapper transitions state_matching graph_edges hmm free_area features worker_priority)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_core)
   endforeach()

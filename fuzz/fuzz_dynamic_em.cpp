@@ -57,7 +57,7 @@ core::DynamicEmParams makeParams(FuzzInput& in, int m) {
   p.oscillation_interval = 1 + in.u8() % 6;
   p.oscillation_threshold = in.u8() % 3;
   p.max_outer_steps = 1 + in.u8() % 8;
-  p.id_match_min_overlap = in.number(0.0, 1.0);
+  p.lineage_min_fraction = in.number(0.0, 1.0);
   p.store_capacity = 2 + in.u16() % 250;
   p.min_observations = 1 + in.u8() % 20;
   p.seed = in.u64();

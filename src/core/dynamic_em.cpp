@@ -10,6 +10,7 @@
 #include <Eigen/Cholesky>
 
 #include "topo_em/core/gaussian.h"
+#include "topo_em/core/state_matching.h"
 
 namespace topo_em {
 namespace core {
@@ -64,21 +65,6 @@ struct Model {
   double bic = 0.0;
   int numStates() const { return mixture.numStates(); }
 };
-
-// Bhattacharyya coefficient exp(-D_B) of two Gaussians, in [0, 1]: 1 for identical ones,
-// 0.5 for equal covariances and means 2.35 standard deviations apart.
-double bhattacharyya(const Eigen::VectorXd& m1, const Eigen::MatrixXd& r1, const Eigen::VectorXd& m2,
-                     const Eigen::MatrixXd& r2) {
-  const Eigen::MatrixXd r = 0.5 * (r1 + r2);
-  const Eigen::LLT<Eigen::MatrixXd> l(r), l1(r1), l2(r2);
-  if (l.info() != Eigen::Success || l1.info() != Eigen::Success || l2.info() != Eigen::Success) return 0.0;
-  auto logDet = [](const Eigen::LLT<Eigen::MatrixXd>& f) {
-    return 2.0 * f.matrixLLT().diagonal().array().log().sum();
-  };
-  const Eigen::VectorXd d = m1 - m2;
-  const double db = 0.125 * d.dot(l.solve(d)) + 0.5 * (logDet(l) - 0.5 * (logDet(l1) + logDet(l2)));
-  return std::isfinite(db) ? std::exp(-std::max(0.0, db)) : 0.0;
-}
 
 // The state whose removal costs the least likelihood without re-fitting, the removal trial's
 // choice: L(S) - L(S without j) = -sum_i log(1 - w_ij) + t log(1 - c_j), w the t x N
@@ -172,7 +158,7 @@ std::string DynamicEmParams::validate() const {
     err << "em.feature_resolution must be empty or of size M; ";
   if (initial_states < 1) err << "initial_states must be >= 1; ";
   if (max_states < initial_states) err << "max_states must be >= initial_states; ";
-  if (!(id_match_min_overlap > 0.0 && id_match_min_overlap <= 1.0)) err << "id_match_min_overlap must be in (0, 1]; ";
+  if (!(lineage_min_fraction > 0.0 && lineage_min_fraction <= 1.0)) err << "lineage_min_fraction must be in (0, 1]; ";
   if (!std::isfinite(entropy_threshold)) err << "entropy_threshold must be finite; ";
   if (entropy_mode == EntropyMode::Paper && entropy_threshold > 0.0)
     err << "entropy_threshold must be <= 0 in paper mode (sum_i w log w is <= 0); ";
@@ -518,45 +504,39 @@ FitResult DynamicEm::refit() {
     }
   }
 
-  // Ids: a state of the new map is the same state as one of the previous map when their
-  // Gaussians overlap (Bhattacharyya coefficient >= id_match_min_overlap), matched greedily
-  // from the largest overlap. EM may reorder, merge and split states during a refit, so ids
-  // follow the places rather than the indices. Unmatched new states get fresh ids (never
-  // reused); unmatched old ids are removed.
-  std::vector<std::uint32_t> ids(static_cast<std::size_t>(cur.numStates()), 0);
-  {
-    const Eigen::VectorXd inv = data.scale().cwiseInverse();
-    auto stdMean = [&](const Eigen::VectorXd& mu) { return Eigen::VectorXd((mu - data.center()).cwiseProduct(inv)); };
-    auto stdCov = [&](const Eigen::MatrixXd& r) { return Eigen::MatrixXd(inv.asDiagonal() * r * inv.asDiagonal()); };
-    struct Pair {
-      double bc;
-      int old_j, new_j;
-    };
-    std::vector<Pair> pairs;
-    for (int a = 0; a < mixture_.numStates(); ++a)
-      for (int b = 0; b < cur.numStates(); ++b) {
-        const auto as = static_cast<std::size_t>(a), bs = static_cast<std::size_t>(b);
-        const double bc = bhattacharyya(stdMean(mixture_.means[as]), stdCov(mixture_.covariances[as]),
-                                        stdMean(cur.mixture.means[bs]), stdCov(cur.mixture.covariances[bs]));
-        if (bc >= params_.id_match_min_overlap) pairs.push_back({bc, a, b});
-      }
-    std::stable_sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) { return x.bc > y.bc; });
-    std::vector<bool> old_used(static_cast<std::size_t>(mixture_.numStates()), false);
-    std::vector<bool> new_done(static_cast<std::size_t>(cur.numStates()), false);
-    for (const Pair& p : pairs) {
-      if (old_used[static_cast<std::size_t>(p.old_j)] || new_done[static_cast<std::size_t>(p.new_j)]) continue;
-      old_used[static_cast<std::size_t>(p.old_j)] = true;
-      new_done[static_cast<std::size_t>(p.new_j)] = true;
-      ids[static_cast<std::size_t>(p.new_j)] = ids_[static_cast<std::size_t>(p.old_j)];
+  // Ids (state_matching.h): a new state keeps the id of the previous state whose stored
+  // observations it took the majority of. What the previous states explained: for the rows
+  // the previous re-fit used, its own responsibilities (still cached); for rows stored since
+  // (all rows after setMap), the previous states' responsibilities now, counted only inside a
+  // state's 99.9 % region, so that observations of a place the previous map lacked (novel ones)
+  // are nobody's and cannot hand a state's id to the new place.
+  StateMatch match;
+  if (mixture_.numStates() > 0) {
+    const int n_old = mixture_.numStates();
+    const Eigen::Index rows = cur.resp.rows();
+    Eigen::MatrixXd old_resp(rows, n_old);
+    Eigen::Index cached = 0;
+    if (store_resp_.cols() == n_old) {
+      const std::size_t shift = evicted_ - store_resp_evicted_;
+      if (shift < static_cast<std::size_t>(store_resp_.rows()))
+        cached = std::min<Eigen::Index>(rows, store_resp_.rows() - static_cast<Eigen::Index>(shift));
+      if (cached > 0) old_resp.topRows(cached) = store_resp_.middleRows(static_cast<Eigen::Index>(shift), cached);
     }
-    for (int b = 0; b < cur.numStates(); ++b)
-      if (!new_done[static_cast<std::size_t>(b)]) {
-        ids[static_cast<std::size_t>(b)] = next_id_++;
-        res.added_ids.push_back(ids[static_cast<std::size_t>(b)]);
-      }
-    for (int a = 0; a < mixture_.numStates(); ++a)
-      if (!old_used[static_cast<std::size_t>(a)]) res.removed_ids.push_back(ids_[static_cast<std::size_t>(a)]);
+    if (cached < rows) {
+      const Eigen::MatrixXd now = em.responsibilities(data, mixture_);
+      const Eigen::MatrixXd tail = chiSquareTails(x, cached, mixture_);
+      for (Eigen::Index i = cached; i < rows; ++i)
+        for (int a = 0; a < n_old; ++a)
+          old_resp(i, a) = tail(i - cached, a) >= kNoveltyTail ? now(i, a) : 0.0;
+    }
+    match = matchStates(old_resp, ids_, cur.resp, params_.lineage_min_fraction, &next_id_);
+  } else {
+    match = matchStates(Eigen::MatrixXd(), {}, cur.resp, params_.lineage_min_fraction, &next_id_);
   }
+  const std::vector<std::uint32_t>& ids = match.ids;
+  res.added_ids = match.added_ids;
+  res.removed_ids = match.removed_ids;
+  lineage_ = match.lineage;
   if (search) {
     refits_since_search_ = 0;
     searched_version_ = store_version_;
@@ -571,6 +551,7 @@ FitResult DynamicEm::refit() {
   observation_count_ = cur.resp.colwise().sum().transpose();
   store_resp_ = cur.resp;
   store_resp_version_ = store_version_;
+  store_resp_evicted_ = evicted_;
   newest_stamp_used_ = stamps_.empty() ? 0.0 : stamps_[(head_ + store_size_ - 1) % store_size_];
   covariance_floors_ += res.covariance_floors;
 
@@ -649,6 +630,7 @@ std::string DynamicEm::setMap(const TopoMap& map) {
   last_fit_ = FitResult();
   last_fit_.report = map.report;
   newest_stamp_used_ = map.stamp;
+  lineage_.clear();  // a loaded map did not come from the states it replaces
   search_due_ = true;
   // The cached store responsibilities belong to the replaced states.
   store_resp_.resize(0, 0);
@@ -677,6 +659,7 @@ TopoMap DynamicEm::map() const {
     s.entropy = entropy_.size() > j ? entropy_[j] : 0.0;
     out.states.push_back(s);
   }
+  out.lineage = lineage_;
   return out;
 }
 

@@ -57,6 +57,7 @@ FitResult OnlineMapper::refit() {
   const TransitionEstimate estimate =
       transitions_.estimate(em_.storeResponsibilities(), segmentBreaks(em_.storeStamps(), params_.max_gap));
   map.transitions = estimate.transitions;
+  map.transition_counts = estimate.counts;
   last_breaks_ = estimate.pairs_at_breaks;
   map_ = std::move(map);
   return result;

@@ -44,6 +44,17 @@ std::string TopoMap::validate() const {
       for (Eigen::Index i = 0; i < n; ++i)
         if (std::abs(transitions.row(i).sum() - 1.0) > 1e-6) err << "transition row " << i << " sums to " << transitions.row(i).sum() << "; ";
   }
+  if (transition_counts.size() != 0) {
+    if (transition_counts.rows() != n || transition_counts.cols() != n)
+      err << "transition_counts are " << transition_counts.rows() << "x" << transition_counts.cols() << ", expected "
+          << n << "x" << n << "; ";
+    else if (!transition_counts.allFinite() || (transition_counts.array() < 0.0).any())
+      err << "transition_counts not finite and non-negative; ";
+  }
+  for (const LineageEntry& e : lineage) {
+    if (ids.count(e.new_id) == 0) err << "lineage names state " << e.new_id << ", which is not in the map; ";
+    if (!(e.fraction > 0.0 && e.fraction <= 1.0)) err << "lineage fraction " << e.fraction << " outside (0, 1]; ";
+  }
   std::string s = err.str();
   if (s.size() >= 2) s.resize(s.size() - 2);
   return s;

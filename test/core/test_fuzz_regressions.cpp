@@ -282,7 +282,7 @@ TEST(FuzzRegressions, CovarianceFloorCannotUnderflow) {
   p.oscillation_interval = 2;
   p.oscillation_threshold = 0;
   p.max_outer_steps = 1;
-  p.id_match_min_overlap = 1e-300;
+  p.lineage_min_fraction = 1e-300;
   p.store_capacity = 2;
   p.min_observations = 1;
   p.seed = 114581206242164736u;
@@ -329,7 +329,7 @@ TEST(FuzzRegressions, DblMaxRowsDoNotMakeNanMeans) {
   p.oscillation_interval = 1;
   p.oscillation_threshold = 0;
   p.max_outer_steps = 1;
-  p.id_match_min_overlap = 0.0030518043793392844;
+  p.lineage_min_fraction = 0.0030518043793392844;
   p.store_capacity = 160;
   p.min_observations = 1;
   p.seed = 9305563435974197705u;
@@ -360,7 +360,7 @@ TEST(FuzzRegressions, HugeValuesInOneFeatureDoNotMakeNanMeans) {
   p.oscillation_interval = 1;
   p.oscillation_threshold = 2;
   p.max_outer_steps = 1;
-  p.id_match_min_overlap = 0.00051880674448767834;
+  p.lineage_min_fraction = 0.00051880674448767834;
   p.store_capacity = 209;
   p.min_observations = 6;
   p.seed = 3105514491892727967u;

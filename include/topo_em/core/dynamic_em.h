@@ -15,9 +15,10 @@
 //   4. stop when, over the last oscillation_interval trials, the number of states stayed
 //      within oscillation_threshold of its current value without an accepted change
 //      ("the number of states oscillates around a given value"), or after max_outer_steps;
-//   5. give ids: a state of the new map keeps the id of the previous state its Gaussian
-//      overlaps most (Bhattacharyya coefficient >= id_match_min_overlap, greedy), any other
-//      state gets a fresh id; ids are never reused.
+//   5. give ids (state_matching.h): a state of the new map keeps the id of the previous state
+//      whose stored observations it took the majority of, any other state gets a fresh id; ids
+//      are never reused; the map's lineage says where the observations of removed states went
+//      and where added states came from.
 //
 // The penalised score is BIC = -2 L(S) + penalty_factor * p log t with p the free parameter
 // count (em.h mixtureParameterCount). Its penalty grows with log t while the likelihood gain
@@ -107,9 +108,10 @@ struct DynamicEmParams {
   /// See search_period [observations], >= 1. Default 20 = exp(H_min) of the default entropy
   /// threshold: fewer new observations cannot make a state the entropy rule would keep.
   int novelty_observations = 20;
-  /// A state of the new map keeps the id of a previous state when their Gaussians overlap at
-  /// least this much (Bhattacharyya coefficient; 0.5 = equal covariances, means 2.35 sd apart) [1].
-  double id_match_min_overlap = 0.5;
+  /// TopoMap::lineage lists an (old, new) pair of a re-fit that removed the old id or added the
+  /// new one when the new state explains at least this share of the old state's stored
+  /// observations (state_matching.h) [1], in (0, 1].
+  double lineage_min_fraction = 0.1;
   std::size_t store_capacity = 20000;  ///< observations kept; the oldest is evicted first
   /// Fewer used observations than this and refit() does not fit (reported) [observations].
   std::size_t min_observations = 10;
@@ -242,6 +244,8 @@ class DynamicEm {
   Eigen::VectorXd entropy_, observation_count_;
   Eigen::MatrixXd store_resp_;        // responsibilities of the store at the last refit
   std::uint64_t store_resp_version_ = 0;
+  std::size_t store_resp_evicted_ = 0;  // evicted_ then: rows evicted since = evicted_ - this
+  std::vector<LineageEntry> lineage_;   // of the last refit (map().lineage)
   FitResult last_fit_;
   double newest_stamp_used_ = 0.0;
   // Search schedule (search_period): re-fits since the last search, the store version then.

@@ -31,6 +31,16 @@ struct FitReport {
   bool converged = false;             ///< delta < Delta_delta before the iteration cap
 };
 
+/// One line of a re-fit's lineage: where the stored observations of a state of the previous map
+/// went (state_matching.h). A state that kept its id is not listed against itself.
+struct LineageEntry {
+  std::uint32_t old_id = 0;  ///< a state of the map before the re-fit
+  std::uint32_t new_id = 0;  ///< a state of this map
+  /// Share of old_id's stored observations that new_id explains now: sum_i w_old(i) w_new(i) over
+  /// the observations both fits used, divided by sum_i w_old(i) [1], in (0, 1].
+  double fraction = 0.0;
+};
+
 struct TopoMap {
   std::vector<std::string> feature_names;  ///< M names, the order of every mean/covariance
   std::vector<std::string> feature_units;  ///< M units
@@ -38,6 +48,16 @@ struct TopoMap {
   /// N x N, row-stochastic: transitions(i, j) = P(s_t = states[j] | s_{t-1} = states[i]).
   /// Empty (0 x 0) means "not estimated": consumers use a sticky default.
   Eigen::MatrixXd transitions;
+  /// N x N soft transition counts xi_ij the transitions were estimated from, without the
+  /// Dirichlet prior (transitions.h) [observations]; graph_edges.h draws the graph from them.
+  /// Empty (0 x 0) when unknown (a map file of format version 1).
+  Eigen::MatrixXd transition_counts;
+  /// How the states of the map before the last re-fit became these: an entry for every (old,
+  /// new) pair where old_id was removed or new_id was added by that re-fit and new_id explains
+  /// at least DynamicEmParams::lineage_min_fraction of old_id's observations (a removed state
+  /// always lists its largest share). Empty when the re-fit kept every id, for a first fit and
+  /// for a loaded map (it describes one re-fit, so map files do not hold it).
+  std::vector<LineageEntry> lineage;
   FitReport report;
   std::string entropy_mode = "normalized";  ///< "paper" or "normalized" (see dynamic_em.h)
   double stamp = 0.0;                        ///< time of the newest observation used [s]

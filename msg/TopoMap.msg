@@ -6,6 +6,8 @@ string[] feature_names      # the M features, in the order of every mean and cov
 string[] feature_units      # the unit of each feature, same order
 TopoState[] states          # the N states
 float64[] transitions       # A, N x N row-major in state order: A[i*N+j] = P(s_t = states[j] | s_{t-1} = states[i]) [1], rows sum to 1
+float64[] transition_counts # xi, N x N row-major in state order: soft count of stored consecutive observation pairs (i, j), sum_t w_{t-1,i} w_{t,j}, the prior left out [transitions]; empty when unknown (a map file of format version 1). The graph's edges come from it (core::graphEdges)
+LineageEntry[] lineage      # which ids of the previous map became which of this one at the re-fit that made it; empty when it kept every id, for the first map and for a loaded map
 
 # How this estimate was obtained
 uint32 observations_used    # number t of observations in the store at the last fit

@@ -17,6 +17,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "topo_em/core/graph_edges.h"
+
 namespace topo_em {
 namespace io {
 
@@ -210,9 +212,10 @@ core::TopoMap parseMap(const YAML::Node& root, std::size_t text_size) {
   const std::string format = p.toString(p.field(root, "format", top), "format");
   if (format != kFormatName) fail("format", "is '" + format + "', expected '" + kFormatName + "'");
   const std::uint64_t version = p.toUnsigned(p.field(root, "version", top), "version", 1u << 30);
-  if (version != static_cast<std::uint64_t>(kMapFormatVersion))
-    fail("version", "file has format version " + std::to_string(version) + ", this build reads version " +
-                        std::to_string(kMapFormatVersion));
+  if (version < static_cast<std::uint64_t>(kOldestMapFormatVersion) ||
+      version > static_cast<std::uint64_t>(kMapFormatVersion))
+    fail("version", "file has format version " + std::to_string(version) + ", this build reads versions " +
+                        std::to_string(kOldestMapFormatVersion) + " to " + std::to_string(kMapFormatVersion));
 
   core::TopoMap map;
   map.feature_names = p.toStrings(p.field(root, "feature_names", top), "feature_names");
@@ -259,6 +262,11 @@ core::TopoMap parseMap(const YAML::Node& root, std::size_t text_size) {
   const YAML::Node transitions = p.field(root, "transitions", top);
   if (!transitions.IsSequence()) fail("transitions", "expected a list of rows (or [] when not estimated)");
   if (transitions.size() > 0) map.transitions = p.toMatrix(transitions, "transitions", map.numStates());
+  if (version >= 2) {
+    const YAML::Node counts = p.field(root, "transition_counts", top);
+    if (!counts.IsSequence()) fail("transition_counts", "expected a list of rows (or [] when unknown)");
+    if (counts.size() > 0) map.transition_counts = p.toMatrix(counts, "transition_counts", map.numStates());
+  }
 
   const std::string invalid = map.validate();
   if (!invalid.empty()) fail(top, invalid);
@@ -297,8 +305,23 @@ std::string mapToYaml(const core::TopoMap& map) {
     out << YAML::EndMap;
   }
   out << YAML::EndSeq;
+  out << YAML::Key << "graph_edges" << YAML::Value << YAML::BeginSeq;
+  const std::vector<core::GraphEdge> edges = map.transition_counts.rows() == map.numStates()
+                                                ? core::graphEdges(map.transition_counts)
+                                                : std::vector<core::GraphEdge>();
+  for (const core::GraphEdge& e : edges) {
+    out << YAML::Flow << YAML::BeginMap;
+    out << YAML::Key << "from" << YAML::Value << map.states[static_cast<std::size_t>(e.from)].id;
+    out << YAML::Key << "to" << YAML::Value << map.states[static_cast<std::size_t>(e.to)].id;
+    out << YAML::Key << "count" << YAML::Value << formatDouble(e.count);
+    out << YAML::Key << "share" << YAML::Value << formatDouble(e.share);
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
   out << YAML::Key << "transitions" << YAML::Value;
   emitMatrix(&out, map.transitions);
+  out << YAML::Key << "transition_counts" << YAML::Value;
+  emitMatrix(&out, map.transition_counts);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }

@@ -153,6 +153,18 @@ TopoMap toMsg(const core::TopoMap& map) {
   for (Eigen::Index i = 0; i < n; ++i)
     for (Eigen::Index j = 0; j < map.transitions.cols(); ++j)
       msg.transitions[i * map.transitions.cols() + j] = map.transitions(i, j);
+  const Eigen::Index nc = map.transition_counts.rows();
+  msg.transition_counts.resize(static_cast<std::size_t>(nc * map.transition_counts.cols()));
+  for (Eigen::Index i = 0; i < nc; ++i)
+    for (Eigen::Index j = 0; j < map.transition_counts.cols(); ++j)
+      msg.transition_counts[i * map.transition_counts.cols() + j] = map.transition_counts(i, j);
+  for (const core::LineageEntry& e : map.lineage) {
+    LineageEntry le;
+    le.old_id = e.old_id;
+    le.new_id = e.new_id;
+    le.fraction = e.fraction;
+    msg.lineage.push_back(le);
+  }
   msg.observations_used = static_cast<uint32_t>(map.report.observations_used);
   msg.em_iterations = static_cast<uint32_t>(std::max(0, map.report.em_iterations));
   msg.log_likelihood = std::isfinite(map.report.log_likelihood) ? map.report.log_likelihood : 0.0;
@@ -192,6 +204,14 @@ bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error) {
     out.transitions = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
         msg.transitions.data(), static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
   }
+  if (!msg.transition_counts.empty()) {
+    if (msg.transition_counts.size() != n * n)
+      return fail(std::to_string(msg.transition_counts.size()) + " transition count values for " + std::to_string(n) +
+                  " states");
+    out.transition_counts = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        msg.transition_counts.data(), static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+  }
+  for (const LineageEntry& le : msg.lineage) out.lineage.push_back({le.old_id, le.new_id, le.fraction});
   out.report.observations_used = msg.observations_used;
   out.report.em_iterations = static_cast<int>(msg.em_iterations);
   out.report.log_likelihood = msg.log_likelihood;

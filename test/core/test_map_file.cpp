@@ -73,6 +73,7 @@ TopoMap awkwardMap(std::uint64_t seed) {
     for (int j = 0; j < n; ++j) map.transitions(i, j) = std::abs(n01(rng)) + 0.1;
     map.transitions.row(i) /= map.transitions.row(i).sum();
   }
+  map.transition_counts = map.transitions * 1234.5678901234567;
   map.report.observations_used = 123456789012ull;
   map.report.em_iterations = 42;
   map.report.log_likelihood = -12345.678901234567;
@@ -109,6 +110,7 @@ void expectSameMap(const TopoMap& a, const TopoMap& b) {
     expectBitExact(a.states[j].covariance, b.states[j].covariance, "covariance");
   }
   expectBitExact(a.transitions, b.transitions, "transitions");
+  expectBitExact(a.transition_counts, b.transition_counts, "transition_counts");
 }
 
 // A fresh directory under TMPDIR (or /tmp), removed with its files at the end of the test.
@@ -174,6 +176,8 @@ TopoMap smallMap() {
     map.states.push_back(s);
   }
   map.transitions = Eigen::Matrix2d::Constant(0.5);
+  map.transition_counts.resize(2, 2);
+  map.transition_counts << 8.0, 2.0, 0.25, 9.75;
   return map;
 }
 
@@ -196,7 +200,46 @@ TEST(MapFile, ShortestDecimalsAreWritten) {
   map.states[0].mean[0] = 0.1;
   const std::string text = mapToYaml(map);
   EXPECT_NE(text.find("mean: [0.1, 2]"), std::string::npos) << text;
-  EXPECT_NE(text.find("version: 1"), std::string::npos);
+  EXPECT_NE(text.find("version: 2"), std::string::npos);
+}
+
+TEST(MapFile, GraphEdgesAreWrittenFromTheCountsAndNotRead) {
+  // smallMap: state 3 leaves twice, all to 4 (share 1); state 4 leaves 0.25 times (< 0.5).
+  const TopoMap map = smallMap();
+  const std::string text = mapToYaml(map);
+  EXPECT_NE(text.find("graph_edges:\n  - {from: 3, to: 4, count: 2, share: 1}\ntransitions:"), std::string::npos) << text;
+  // Another edge list in the file changes nothing: it is derived.
+  TopoMap back;
+  std::string error;
+  ASSERT_TRUE(mapFromYaml(replaced(text, "{from: 3, to: 4, count: 2, share: 1}", "{from: 4, to: 3}"), &back, &error))
+      << error;
+  EXPECT_EQ(mapToYaml(back), text);
+}
+
+TEST(MapFile, LineageIsNotSaved) {
+  TopoMap map = smallMap();
+  map.lineage = {{1, 3, 0.5}, {1, 4, 0.5}};
+  ASSERT_EQ(map.validate(), "");
+  TopoMap back;
+  std::string error;
+  ASSERT_TRUE(mapFromYaml(mapToYaml(map), &back, &error)) << error;
+  EXPECT_TRUE(back.lineage.empty());
+}
+
+TEST(MapFile, VersionOneFilesAreRead) {
+  // A version-1 file: no transition_counts, no graph_edges.
+  std::string text = mapToYaml(smallMap());
+  text = replaced(text, "version: 2", "version: 1");
+  const std::size_t edges = text.find("graph_edges:");
+  const std::size_t trans = text.find("transitions:");
+  text.erase(edges, trans - edges);
+  text.erase(text.find("transition_counts:"));
+  TopoMap back;
+  std::string error;
+  ASSERT_TRUE(mapFromYaml(text, &back, &error)) << error << "\n" << text;
+  EXPECT_EQ(back.numStates(), 2);
+  EXPECT_EQ(back.transitions.rows(), 2);
+  EXPECT_EQ(back.transition_counts.size(), 0);
 }
 
 TEST(MapFile, NoTransitionsRoundTrip) {
@@ -286,7 +329,7 @@ TEST_F(Rejects, TheGoodTextIsAccepted) {
 }
 
 TEST_F(Rejects, EveryTruncation) {
-  // The text ends with "]]\n" of the flow-style transitions; any shorter prefix is incomplete.
+  // The text ends with "]]\n" of the flow-style transition counts; any shorter prefix is incomplete.
   ASSERT_EQ(good_.substr(good_.size() - 3), "]]\n");
   for (std::size_t len = 0; len + 1 < good_.size(); ++len) expectRejected(good_.substr(0, len), "");
 }
@@ -320,15 +363,16 @@ TEST_F(Rejects, Garbage) {
 }
 
 TEST_F(Rejects, WrongFormatOrVersion) {
-  expectRejected(replaced(good_, "version: 1", "version: 2"), "version 2, this build reads version 1");
-  expectRejected(replaced(good_, "version: 1", "version: one"), "version");
+  expectRejected(replaced(good_, "version: 2", "version: 3"), "version 3, this build reads versions 1 to 2");
+  expectRejected(replaced(good_, "version: 2", "version: 0"), "version 0, this build reads versions 1 to 2");
+  expectRejected(replaced(good_, "version: 2", "version: one"), "version");
   expectRejected(replaced(good_, "format: topo_em_map", "format: other"), "expected 'topo_em_map'");
   expectRejected(replaced(good_, "format: topo_em_map\n", ""), "missing field 'format'");
 }
 
 TEST_F(Rejects, MissingFields) {
   for (const char* key : {"version", "feature_names", "feature_units", "entropy_mode", "stamp", "report", "states",
-                          "transitions"}) {
+                          "transitions", "transition_counts"}) {
     // drop the line (and, for report, its indented block) that defines key
     std::stringstream in(good_);
     std::string line, out;
@@ -383,6 +427,10 @@ TEST_F(Rejects, InconsistentMaps) {
   expectRejected(replaced(good_, "weight: 0.5", "weight: 0.7"), "weights sum to");
   expectRejected(replaced(good_, "transitions: [[0.5, 0.5]", "transitions: [[0.5, 0.6]"), "transition row 0 sums");
   expectRejected(replaced(good_, "transitions: [[0.5, 0.5]", "transitions: [[1.5, -0.5]"), "non-negative");
+  expectRejected(replaced(good_, "transition_counts: [[8, 2]", "transition_counts: [[8, -2]"),
+                 "transition_counts not finite and non-negative");
+  expectRejected(replaced(good_, "transition_counts: [[8, 2], [0.25, 9.75]]", "transition_counts: [[8]]"),
+                 "transition_counts: has 1 rows, expected 2");
 }
 
 TEST_F(Rejects, AliasBombIsRefusedCheaply) {

@@ -32,6 +32,9 @@ core::TopoMap twoStateMap() {
   }
   map.transitions.resize(2, 2);
   map.transitions << 0.9, 0.1, 0.3, 0.7;
+  map.transition_counts.resize(2, 2);
+  map.transition_counts << 9.0, 1.0, 3.0, 7.5;
+  map.lineage = {{2, 7, 1.0}, {4, 10, 0.25}};
   map.report.observations_used = 40;
   map.report.em_iterations = 12;
   map.report.log_likelihood = -123.5;
@@ -49,6 +52,11 @@ TEST(Conversions, TopoMapRoundTripIsExact) {
   // Row-major covariance and transitions.
   EXPECT_EQ(msg.states[1].covariance, (std::vector<double>{2.0, 0.2, 0.2, 2.0}));
   EXPECT_EQ(msg.transitions, (std::vector<double>{0.9, 0.1, 0.3, 0.7}));
+  EXPECT_EQ(msg.transition_counts, (std::vector<double>{9.0, 1.0, 3.0, 7.5}));
+  ASSERT_EQ(msg.lineage.size(), 2u);
+  EXPECT_EQ(msg.lineage[1].old_id, 4u);
+  EXPECT_EQ(msg.lineage[1].new_id, 10u);
+  EXPECT_EQ(msg.lineage[1].fraction, 0.25);
   EXPECT_EQ(msg.header.stamp, ros::Time(1000, 250000000));
 
   core::TopoMap back;
@@ -62,6 +70,11 @@ TEST(Conversions, TopoMapRoundTripIsExact) {
     EXPECT_EQ(back.states[k].weight, map.states[k].weight);
   }
   EXPECT_EQ(back.transitions, map.transitions);
+  EXPECT_EQ(back.transition_counts, map.transition_counts);
+  ASSERT_EQ(back.lineage.size(), 2u);
+  EXPECT_EQ(back.lineage[0].old_id, 2u);
+  EXPECT_EQ(back.lineage[0].new_id, 7u);
+  EXPECT_EQ(back.lineage[0].fraction, 1.0);
   EXPECT_EQ(back.report.em_iterations, 12);
 }
 
@@ -81,6 +94,15 @@ TEST(Conversions, InconsistentTopoMapIsRejectedAndTargetKept) {
   msg = toMsg(twoStateMap());
   msg.states[0].weight = 0.9;  // weights no longer sum to 1
   EXPECT_FALSE(fromMsg(msg, &target, &error));
+  msg = toMsg(twoStateMap());
+  msg.transition_counts.resize(3);
+  EXPECT_FALSE(fromMsg(msg, &target, &error));
+  EXPECT_NE(error.find("transition count"), std::string::npos) << error;
+  msg = toMsg(twoStateMap());
+  msg.lineage[0].new_id = 99;  // not a state of the map
+  EXPECT_FALSE(fromMsg(msg, &target, &error));
+  EXPECT_NE(error.find("lineage"), std::string::npos) << error;
+  EXPECT_EQ(target.stamp, 5.0);
 }
 
 TEST(Conversions, ObservationNeverCarriesNaN) {

@@ -1,7 +1,7 @@
 // Map files: a TopoMap as YAML (yaml-cpp). ROS-free; the map_server-like services and the
 // offline tools both go through these functions.
 //
-// Format (version 1). Every double is written as the shortest decimal that reads back as the
+// Format (version 2; version 1 files, which lack transition_counts, are read too). Every double is written as the shortest decimal that reads back as the
 // same double (std::to_chars; at most 17 significant digits), so a save/load round trip is
 // bit-exact:
 //
@@ -15,7 +15,14 @@
 //   states:                                           # N states
 //     - {id: 0, weight: 0.5, observation_count: 450, entropy: -0.3,
 //        mean: [M values], covariance: [[M values], ... M rows]}
+//   graph_edges:                                      # derived, for viewers (plot_states.py): not read back
+//     - {from: 0, to: 1, count: 1.04, share: 0.97}    # core::graphEdges of transition_counts, state ids
 //   transitions: [[N values], ... N rows]             # or [] when not estimated
+//   transition_counts: [[N values], ... N rows]       # soft counts [transitions], or [] when unknown (v2)
+//
+// A map's lineage (TopoMap::lineage) is not saved: it relates one re-fit's states to the map
+// before it, which a loaded map does not replace. graph_edges is recomputed at every save from
+// transition_counts with the default GraphEdgeParams and ignored on load.
 #pragma once
 
 #include <string>
@@ -26,8 +33,10 @@
 namespace topo_em {
 namespace io {
 
-/// The `version` this code writes and the only one it reads.
-constexpr int kMapFormatVersion = 1;
+/// The `version` this code writes; it reads kOldestMapFormatVersion..kMapFormatVersion.
+/// Version 2 added transition_counts (and the derived graph_edges).
+constexpr int kMapFormatVersion = 2;
+constexpr int kOldestMapFormatVersion = 1;
 
 /// The map as YAML text (format above). Does not validate: saveMap() does.
 std::string mapToYaml(const core::TopoMap& map);

@@ -1,6 +1,7 @@
 <!-- Replays a bag (e.g. the simulator's, with /clock) through the pipeline with sim time.
      roslaunch topo_em demo.launch bag:=out/demo/paper.bag rviz:=true
-     Ends when the bag ends; with map_file set the mapper saves its map then. -->
+     Ends when the bag ends; with rviz:=true it ends when rviz is closed instead, so the final
+     map stays on screen. With map_file set the mapper saves its map then. -->
 <launch>
   <arg name="bag"/>
   <arg name="rviz" default="false"/>
@@ -16,6 +17,6 @@
   <param name="topo_mapper/save_map_on_shutdown" value="true" if="$(eval map_file != '')"/>
 
   <!-- The simulator's bags carry /clock: played as recorded, no -clock flag. -->
-  <node pkg="rosbag" type="play" name="player" args="--quiet -r $(arg rate) $(arg bag)" required="true"/>
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find topo_em)/rviz/topo_em.rviz"/>
+  <node pkg="rosbag" type="play" name="player" args="--quiet -r $(arg rate) $(arg bag)" required="$(eval not rviz)"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find topo_em)/rviz/topo_em.rviz" required="true"/>
 </launch>

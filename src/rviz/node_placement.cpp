@@ -10,6 +10,8 @@ namespace topo_em {
 namespace rviz_plugins {
 namespace {
 
+constexpr double kPi = 3.14159265358979323846;
+
 bool finite(const Point3& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
 
 std::string formatValue(double v) {
@@ -45,18 +47,91 @@ std::size_t NodePlacement::poseCount(std::uint32_t state_id) const {
   return it == nodes_.end() ? 0 : it->second.count;
 }
 
-void NodePlacement::retain(const std::vector<std::uint32_t>& live_ids) {
+void NodePlacement::carryOver(const std::vector<std::uint32_t>& live_ids,
+                              const std::map<std::uint32_t, std::uint32_t>& successor) {
   const std::set<std::uint32_t> live(live_ids.begin(), live_ids.end());
   for (auto it = nodes_.begin(); it != nodes_.end();) {
-    if (live.count(it->first) == 0)
-      it = nodes_.erase(it);
-    else
+    if (live.count(it->first) != 0) {
       ++it;
+      continue;
+    }
+    const auto next = successor.find(it->first);
+    if (next != successor.end() && live.count(next->second) != 0 && it->second.count > 0) {
+      Accumulator& to = nodes_[next->second];
+      const double total = static_cast<double>(to.count + it->second.count);
+      const double w = static_cast<double>(it->second.count) / total;
+      to.mean.x += (it->second.mean.x - to.mean.x) * w;
+      to.mean.y += (it->second.mean.y - to.mean.y) * w;
+      to.mean.z += (it->second.mean.z - to.mean.z) * w;
+      to.count += it->second.count;
+    }
+    it = nodes_.erase(it);
   }
 }
 
+std::vector<NodeSpot> placeNodes(const std::vector<std::uint32_t>& ids, const std::vector<double>& strength,
+                                 const NodePlacement& placement, double spacing) {
+  const std::size_t n = ids.size();
+  const bool have_strength = strength.size() == n * n;
+  std::vector<NodeSpot> spots(n);
+  std::vector<bool> placed(n, false);
+  std::map<std::uint32_t, int> children;  // anchor id -> states put beside it so far
+  std::size_t first_placed = n;
+  for (std::size_t i = 0; i < n; ++i) {
+    spots[i].id = spots[i].anchor = ids[i];
+    if (placement.centroid(ids[i], &spots[i].position)) {
+      spots[i].has_poses = placed[i] = true;
+      if (first_placed == n) first_placed = i;
+    }
+  }
+  auto besides = [&](std::size_t i, std::size_t j) {
+    const int k = children[ids[j]]++;
+    const double a = kPi / 2.0 + k * kPi / 3.0;
+    spots[i].position = {spots[j].position.x + spacing * std::cos(a), spots[j].position.y + spacing * std::sin(a),
+                         spots[j].position.z};
+    spots[i].anchor = ids[j];
+    placed[i] = true;
+  };
+  auto link = [&](std::size_t i, std::size_t j) {
+    if (!have_strength) return 0.0;
+    const double s = strength[i * n + j] + strength[j * n + i];
+    return std::isfinite(s) ? s : 0.0;
+  };
+  // Strongest links first, one state per pass, so a chain hangs off its placed end.
+  for (bool progress = true; progress;) {
+    progress = false;
+    double best = 0.0;
+    std::size_t bi = n, bj = n;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (placed[i]) continue;
+      for (std::size_t j = 0; j < n; ++j) {
+        if (!placed[j] || j == i) continue;
+        const double s = link(i, j);
+        if (s > best) {
+          best = s;
+          bi = i;
+          bj = j;
+        }
+      }
+    }
+    if (bi < n) {
+      besides(bi, bj);
+      progress = true;
+    }
+  }
+  for (std::size_t i = 0, ring = 0; i < n; ++i) {
+    if (placed[i]) continue;
+    if (first_placed < n) {
+      besides(i, first_placed);
+    } else {
+      const double a = 2.0 * kPi * static_cast<double>(ring++) / static_cast<double>(n);
+      spots[i].position = {spacing * std::cos(a), spacing * std::sin(a), 0.0};
+    }
+  }
+  return spots;
+}
+
 std::string EdgeParams::validate() const {
-  if (!(threshold >= 0.0 && threshold <= 1.0)) return "threshold must be in [0, 1]";
   if (!(node_radius >= 0.0 && std::isfinite(node_radius))) return "node_radius must be finite and >= 0";
   if (!(min_width >= 0.0 && std::isfinite(min_width))) return "min_width must be finite and >= 0";
   if (!(max_width >= min_width && std::isfinite(max_width))) return "max_width must be finite and >= min_width";
@@ -64,62 +139,43 @@ std::string EdgeParams::validate() const {
   return "";
 }
 
-EdgeSet transitionEdges(const std::vector<std::uint32_t>& state_ids, const std::vector<double>& transitions,
-                        const NodePlacement& placement, const EdgeParams& params) {
+EdgeSet transitionEdges(const std::vector<NodeSpot>& spots, const std::vector<GraphLink>& links,
+                        const EdgeParams& params) {
   EdgeSet out;
   out.error = params.validate();
   if (!out.error.empty()) return out;
-  const std::size_t n = state_ids.size();
-  if (transitions.size() != n * n) {
-    out.error = "transitions has " + std::to_string(transitions.size()) + " values, expected " +
-                std::to_string(n) + " x " + std::to_string(n);
-    return out;
-  }
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t j = 0; j < n; ++j) {
-      if (i == j) continue;
-      const double p = transitions[i * n + j];
-      if (!std::isfinite(p)) {
-        ++out.non_finite;
-        continue;
-      }
-      Point3 a, b;
-      const bool placed = placement.centroid(state_ids[i], &a) && placement.centroid(state_ids[j], &b);
-      if (p <= params.threshold) {
-        if (placed) ++out.below_threshold;
-        continue;
-      }
-      if (!placed) {
-        ++out.unplaced;
-        continue;
-      }
-      const double dx = b.x - a.x, dy = b.y - a.y, dz = b.z - a.z;
-      const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
-      if (!(d > 2.0 * params.node_radius) || d <= 0.0) {
-        ++out.too_close;
-        continue;
-      }
-      const double ux = dx / d, uy = dy / d, uz = dz / d;
-      // Right of the direction of travel, in the ground plane; a vertical edge has none, use +x.
-      double sx = uy, sy = -ux;
-      const double h = std::sqrt(sx * sx + sy * sy);
-      if (h > 1e-9) {
-        sx /= h;
-        sy /= h;
-      } else {
-        sx = 1.0;
-        sy = 0.0;
-      }
-      TransitionEdge e;
-      e.from = state_ids[i];
-      e.to = state_ids[j];
-      e.probability = p;
-      const double r = params.node_radius, o = params.side_offset;
-      e.start = {a.x + ux * r + sx * o, a.y + uy * r + sy * o, a.z + uz * r};
-      e.end = {b.x - ux * r + sx * o, b.y - uy * r + sy * o, b.z - uz * r};
-      e.width = params.min_width + (params.max_width - params.min_width) * std::min(1.0, p);
-      out.edges.push_back(e);
+  for (const GraphLink& l : links) {
+    if (l.from >= spots.size() || l.to >= spots.size() || l.from == l.to || !std::isfinite(l.share)) {
+      ++out.bad_links;
+      continue;
     }
+    const Point3 a = spots[l.from].position, b = spots[l.to].position;
+    const double dx = b.x - a.x, dy = b.y - a.y, dz = b.z - a.z;
+    const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (!(d > 2.0 * params.node_radius) || d <= 0.0) {
+      ++out.too_close;
+      continue;
+    }
+    const double ux = dx / d, uy = dy / d, uz = dz / d;
+    // Right of the direction of travel, in the ground plane; a vertical edge has none, use +x.
+    double sx = uy, sy = -ux;
+    const double h = std::sqrt(sx * sx + sy * sy);
+    if (h > 1e-9) {
+      sx /= h;
+      sy /= h;
+    } else {
+      sx = 1.0;
+      sy = 0.0;
+    }
+    TransitionEdge e;
+    e.from = spots[l.from].id;
+    e.to = spots[l.to].id;
+    e.share = l.share;
+    const double r = params.node_radius, o = params.side_offset;
+    e.start = {a.x + ux * r + sx * o, a.y + uy * r + sy * o, a.z + uz * r};
+    e.end = {b.x - ux * r + sx * o, b.y - uy * r + sy * o, b.z - uz * r};
+    e.width = params.min_width + (params.max_width - params.min_width) * std::min(1.0, std::max(0.0, l.share));
+    out.edges.push_back(e);
   }
   return out;
 }

@@ -95,22 +95,39 @@ Rgb shadeByBelief(const Rgb& c, double probability) {
   return out;
 }
 
-bool StateColorRegistry::applyMap(double map_stamp, const std::vector<std::uint32_t>& state_ids) {
+bool StateColorRegistry::applyMap(double map_stamp, const std::vector<std::uint32_t>& state_ids,
+                                  const std::vector<IdLineage>& lineage) {
   if (std::isnan(map_stamp)) return false;
   const std::set<std::uint32_t> ids(state_ids.begin(), state_ids.end());
+  bool changed = false;
+  // Successors first: whichever version this is, its lineage tells where its removed ids went.
+  for (const IdLineage& e : lineage) {
+    if (e.old_id == e.new_id || !(e.fraction > 0.0) || ids.count(e.new_id) == 0) continue;
+    auto it = successor_.find(e.old_id);
+    if (it == successor_.end() || e.fraction > it->second.second ||
+        (e.fraction == it->second.second && e.new_id < it->second.first)) {
+      successor_[e.old_id] = {e.new_id, e.fraction};
+      changed = true;
+    }
+  }
   if (have_map_ && map_stamp < newest_map_stamp_) {
     // An older version: whatever it lists and the newest does not is gone. Unknown ids were grey
     // and stay grey, so no colour changes.
     for (std::uint32_t id : ids) known_.emplace(id, false);
-    return false;
+    if (changed) ++version_;
+    return changed;
+  }
+  if (!have_map_ || map_stamp > newest_map_stamp_) {
+    freed_slot_.clear();
+    fresh_.clear();
   }
   have_map_ = true;
   newest_map_stamp_ = map_stamp;
 
-  bool changed = false;
   for (auto it = slots_.begin(); it != slots_.end();) {
     if (ids.count(it->first) == 0) {
       known_[it->first] = false;
+      freed_slot_[it->first] = it->second;
       it = slots_.erase(it);
       changed = true;
     } else {
@@ -126,10 +143,48 @@ bool StateColorRegistry::applyMap(double map_stamp, const std::vector<std::uint3
     used.insert(slot);
     slots_[id] = slot;
     known_[id] = true;
+    fresh_[id] = true;
+    changed = true;
+  }
+  // Hand-over: a state new in this version that is the successor of one it removed takes that
+  // one's slot (largest share first), if no live state holds it.
+  std::vector<IdLineage> order(lineage.begin(), lineage.end());
+  std::stable_sort(order.begin(), order.end(),
+                   [](const IdLineage& a, const IdLineage& b) { return a.fraction > b.fraction; });
+  for (const IdLineage& e : order) {
+    const auto freed = freed_slot_.find(e.old_id);
+    const auto fresh = fresh_.find(e.new_id);
+    const auto succ = successor_.find(e.old_id);
+    if (freed == freed_slot_.end() || fresh == fresh_.end() || succ == successor_.end() ||
+        succ->second.first != e.new_id)
+      continue;
+    // Held by another state new in this version: they swap; held by an older live state: keep.
+    std::uint32_t holder = e.new_id;
+    for (const auto& entry : slots_)
+      if (entry.second == freed->second) holder = entry.first;
+    if (holder != e.new_id) {
+      if (fresh_.count(holder) == 0) continue;
+      slots_[holder] = slots_[e.new_id];
+    }
+    slots_[e.new_id] = freed->second;
+    freed_slot_.erase(freed);
+    fresh_.erase(fresh);
     changed = true;
   }
   if (changed) ++version_;
   return changed;
+}
+
+std::uint32_t StateColorRegistry::resolve(std::uint32_t id) const {
+  std::uint32_t at = id;
+  // Each step follows a strictly later re-fit, so a chain cannot loop; the bound guards bad input.
+  for (std::size_t step = 0; step <= successor_.size(); ++step) {
+    if (slots_.count(at) != 0) return at;
+    const auto it = successor_.find(at);
+    if (it == successor_.end()) break;
+    at = it->second.first;
+  }
+  return slots_.count(at) != 0 ? at : id;
 }
 
 bool StateColorRegistry::noteClock(double now) {
@@ -147,6 +202,9 @@ bool StateColorRegistry::noteClock(double now) {
 void StateColorRegistry::clear() {
   slots_.clear();
   known_.clear();
+  successor_.clear();
+  freed_slot_.clear();
+  fresh_.clear();
   have_map_ = false;
   newest_map_stamp_ = 0.0;
   have_clock_ = false;
@@ -166,7 +224,7 @@ int StateColorRegistry::slot(std::uint32_t id) const {
 }
 
 Rgb StateColorRegistry::color(std::uint32_t id, const Palette& palette) const {
-  const int s = slot(id);
+  const int s = slot(resolve(id));
   return s < 0 ? Palette::removedColor() : palette.color(static_cast<std::size_t>(s));
 }
 

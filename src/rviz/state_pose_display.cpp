@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include <boost/make_shared.hpp>
 #include <rviz/frame_manager.h>
 #include <rviz/properties/enum_property.h>
+#include <rviz/properties/ros_topic_property.h>
 #include <rviz/properties/tf_frame_property.h>
 #include <rviz/validate_floats.h>
 
@@ -52,9 +54,18 @@ StatePoseDisplay::StatePoseDisplay() : colors_(sharedColorRegistry("")) {
       "are grey. Use the same scheme in every topo_em display so that colours match.",
       this, SLOT(updatePalette()), this);
   for (PaletteId id : Palette::all()) palette_property_->addOptionStd(Palette::name(id), static_cast<int>(id));
+  map_topic_property_ = new rviz::RosTopicProperty(
+      "Map Topic", "", QString::fromStdString(ros::message_traits::datatype<topo_em::TopoMap>()),
+      "topo_em/TopoMap topic. Its lineage says which state a removed one became, so past points and nodes are "
+      "drawn in today's states; empty: removed states are grey.",
+      nullptr, SLOT(updateMapTopic()), this);
+  addChild(map_topic_property_, 0);
 }
 
-StatePoseDisplay::~StatePoseDisplay() { state_sub_.shutdown(); }
+StatePoseDisplay::~StatePoseDisplay() {
+  state_sub_.shutdown();
+  map_sub_.shutdown();
+}
 
 void StatePoseDisplay::onInitialize() {
   MFDClass::onInitialize();
@@ -86,6 +97,7 @@ void StatePoseDisplay::setStatus(rviz::StatusProperty::Level level, const QStrin
 
 void StatePoseDisplay::subscribe() {
   if (!isEnabled()) return;
+  subscribeMap();
   const std::string topic = topic_property_->getTopicStd();
   if (topic.empty()) return;  // as rviz's own displays: nothing to subscribe yet
   try {
@@ -108,7 +120,47 @@ void StatePoseDisplay::subscribe() {
 
 void StatePoseDisplay::unsubscribe() {
   state_sub_.shutdown();
+  map_sub_.shutdown();
   MFDClass::unsubscribe();
+}
+
+void StatePoseDisplay::subscribeMap() {
+  map_sub_.shutdown();
+  if (!isEnabled()) return;
+  const std::string topic = map_topic_property_->getTopicStd();
+  if (topic.empty()) return;
+  try {
+    // Latched, one per re-fit: a queue of 10 holds every map of a burst, so no lineage is lost.
+    map_sub_ = update_nh_.subscribe(topic, 10, &StatePoseDisplay::onMap, this);
+    setStatus(rviz::StatusProperty::Ok, "Map Topic", "OK");
+  } catch (const ros::Exception& e) {
+    setStatus(rviz::StatusProperty::Error, "Map Topic", QString("Error subscribing: ") + e.what());
+  }
+}
+
+void StatePoseDisplay::updateMapTopic() {
+  maps_received_ = maps_rejected_ = 0;
+  subscribeMap();
+  if (context_) context_->queueRender();
+}
+
+void StatePoseDisplay::onMap(const topo_em::TopoMap::ConstPtr& msg) {
+  if (!msg || !isEnabled()) return;
+  ++maps_received_;
+  std::vector<std::uint32_t> ids;
+  ids.reserve(msg->states.size());
+  for (const topo_em::TopoState& st : msg->states) ids.push_back(st.id);
+  if (std::set<std::uint32_t>(ids.begin(), ids.end()).size() != ids.size()) {
+    ++maps_rejected_;
+    ROS_WARN_THROTTLE(10.0, "topo_em display '%s': TopoMap rejected: a state id appears twice", qPrintable(getName()));
+    return;
+  }
+  std::vector<IdLineage> lineage;
+  for (const topo_em::LineageEntry& e : msg->lineage)
+    if (std::isfinite(e.fraction)) lineage.push_back({e.old_id, e.new_id, e.fraction});
+  noteClock();
+  colors_->applyMap(msg->header.stamp.toSec(), ids, lineage);
+  processMap(msg);
 }
 
 void StatePoseDisplay::onRawState(const topo_em::State::ConstPtr& msg) {
@@ -166,7 +218,7 @@ void StatePoseDisplay::updateMessageStatus() {
 Ogre::ColourValue StatePoseDisplay::stateColor(std::uint32_t id, double probability, bool shade,
                                                float alpha) const {
   Rgb c = colors_->color(id, palette_);
-  if (shade && colors_->life(id) == StateLife::kLive) c = shadeByBelief(c, probability);
+  if (shade && colors_->life(colors_->resolve(id)) == StateLife::kLive) c = shadeByBelief(c, probability);
   return Ogre::ColourValue(c.r, c.g, c.b, alpha);
 }
 

@@ -103,8 +103,9 @@ void StateTrajectoryDisplay::redraw() {
 }
 
 void StateTrajectoryDisplay::updateLegend() {
+  // Points of a state a re-fit removed count for the state it became (the map's lineage).
   std::map<std::uint32_t, std::size_t> counts;
-  for (const Sample& s : history_) ++counts[s.state_id];
+  for (const Sample& s : history_) ++counts[colorRegistry().resolve(s.state_id)];
   for (auto it = legend_entries_.begin(); it != legend_entries_.end();) {
     if (counts.count(it->first) == 0) {
       delete it->second;
@@ -121,6 +122,7 @@ void StateTrajectoryDisplay::updateLegend() {
     const Ogre::ColourValue c = stateColor(id, 1.0, false, 1.0f);
     const QColor color = QColor::fromRgbF(c.r, c.g, c.b);
     const QString name = QString("s%1%2: %3 points").arg(id).arg(live ? "" : " (removed)").arg(entry.second);
+    // (ids of removed states whose points count here are listed in the description)
     auto found = legend_entries_.find(id);
     if (found == legend_entries_.end()) {
       auto* property = new rviz::ColorProperty(name, color, "");
@@ -140,6 +142,17 @@ void StateTrajectoryDisplay::updateLegend() {
   legend_dirty_ = false;
   setStatus(rviz::StatusProperty::Ok, "Points",
             QString("%1 points, %2 states (%3 removed)").arg(history_.size()).arg(counts.size()).arg(removed));
+  // One log line per change of the state set, so a headless run can tell what was drawn.
+  std::string summary;
+  for (const auto& entry : counts)
+    summary += (summary.empty() ? "" : " ") + QString("s%1%2").arg(entry.first)
+                                                  .arg(colorRegistry().life(entry.first) == StateLife::kLive ? "" : "(removed)")
+                                                  .toStdString();
+  if (summary != logged_states_) {
+    ROS_INFO("topo_em display '%s': trajectory in %zu states (%zu removed): %s", qPrintable(getName()),
+             counts.size(), removed, summary.c_str());
+    logged_states_ = summary;
+  }
 }
 
 void StateTrajectoryDisplay::updateStyle() {

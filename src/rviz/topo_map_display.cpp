@@ -5,11 +5,14 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include <pluginlib/class_list_macros.hpp>
 #include <rviz/properties/bool_property.h>
 #include <rviz/properties/float_property.h>
 #include <rviz/properties/int_property.h>
-#include <rviz/properties/ros_topic_property.h>
+
+#include "topo_em/core/graph_edges.h"
 
 namespace topo_em {
 namespace rviz_plugins {
@@ -19,6 +22,9 @@ namespace {
 constexpr double kEdgeRadiusPerNodeSize = 0.55;
 constexpr double kSideOffsetPerNodeSize = 0.25;
 constexpr double kMinWidthPerMaxWidth = 0.2;
+// A state with no pose yet sits this many node sizes from its neighbour, drawn this translucent.
+constexpr double kSpacingPerNodeSize = 2.5;
+constexpr float kNoPoseAlpha = 0.35f;
 
 }  // namespace
 
@@ -26,15 +32,19 @@ TopoMapDisplay::TopoMapDisplay() {
   topic_property_->setName("State Topic");
   topic_property_->setDescription(
       "topo_em/State topic: where the robot was in each state places the nodes; the newest one is highlighted.");
-  map_topic_property_ = new rviz::RosTopicProperty(
-      "Map Topic", "", QString::fromStdString(ros::message_traits::datatype<topo_em::TopoMap>()),
-      "topo_em/TopoMap topic.", nullptr, SLOT(updateMapTopic()), this);
-  addChild(map_topic_property_, 0);
-  threshold_property_ = new rviz::FloatProperty("Transition Threshold", 0.05f,
-                                                "Transitions i -> j (i != j) with probability above this are drawn.",
-                                                this, SLOT(updateGraph()));
-  threshold_property_->setMin(0.0f);
-  threshold_property_->setMax(1.0f);
+  const core::GraphEdgeParams rule;  // the defaults of the one edge rule
+  min_share_property_ = new rviz::FloatProperty(
+      "Edge Min Share", static_cast<float>(rule.min_share),
+      "An edge i -> j is drawn when its soft transition count is at least this share of the count of leaving i "
+      "(core::graphEdges; the offline plot uses the default).",
+      this, SLOT(updateGraph()));
+  min_share_property_->setMin(0.001f);
+  min_share_property_->setMax(1.0f);
+  min_count_property_ = new rviz::FloatProperty(
+      "Edge Min Count", static_cast<float>(rule.min_count),
+      "... and at least this soft count [transitions]: one pass from i to j adds about 1.", this, SLOT(updateGraph()));
+  min_count_property_->setMin(0.0f);
+  min_count_property_->setMax(1e6f);
   node_size_property_ = new rviz::FloatProperty("Node Size", 0.5f, "Diameter of a state's sphere [m].", this,
                                                 SLOT(updateGraph()));
   node_size_property_->setMin(0.01f);
@@ -71,7 +81,7 @@ TopoMapDisplay::TopoMapDisplay() {
                                                this, SLOT(updateGraph()));
 }
 
-TopoMapDisplay::~TopoMapDisplay() { map_sub_.shutdown(); }
+TopoMapDisplay::~TopoMapDisplay() = default;
 
 void TopoMapDisplay::onInitialize() {
   StatePoseDisplay::onInitialize();
@@ -97,60 +107,26 @@ void TopoMapDisplay::setTopic(const QString& topic, const QString& datatype) {
     topic_property_->setString(topic);
 }
 
-void TopoMapDisplay::subscribe() {
-  StatePoseDisplay::subscribe();
-  if (!isEnabled()) return;
-  const std::string topic = map_topic_property_->getTopicStd();
-  if (topic.empty()) return;
-  try {
-    map_sub_ = update_nh_.subscribe(topic, 2, &TopoMapDisplay::onMap, this);
-    setStatus(rviz::StatusProperty::Ok, "Map Topic", "OK");
-  } catch (const ros::Exception& e) {
-    setStatus(rviz::StatusProperty::Error, "Map Topic", QString("Error subscribing: ") + e.what());
-  }
-}
-
-void TopoMapDisplay::unsubscribe() {
-  map_sub_.shutdown();
-  StatePoseDisplay::unsubscribe();
-}
-
-void TopoMapDisplay::updateMapTopic() {
-  map_sub_.shutdown();
-  map_.reset();
-  maps_received_ = maps_rejected_ = 0;
-  dirty_ = true;
-  // Resubscribes both topics; the State history is kept (reset() is not called).
-  subscribe();
-}
-
 void TopoMapDisplay::updateGraph() { dirty_ = true; }
 
-void TopoMapDisplay::onMap(const topo_em::TopoMap::ConstPtr& msg) {
-  if (!msg || !isEnabled()) return;
-  ++maps_received_;
-  std::vector<std::uint32_t> ids;
-  ids.reserve(msg->states.size());
-  for (const topo_em::TopoState& s : msg->states) ids.push_back(s.id);
-  if (std::set<std::uint32_t>(ids.begin(), ids.end()).size() != ids.size()) {
-    ++maps_rejected_;
-    ROS_WARN_THROTTLE(10.0, "topo_em display '%s': TopoMap rejected: a state id appears twice",
-                      qPrintable(getName()));
-    dirty_ = true;  // the status tells
-    return;
-  }
+void TopoMapDisplay::processMap(const topo_em::TopoMap::ConstPtr& msg) {
   map_ = msg;
-  noteClock();
-  colorRegistry().applyMap(msg->header.stamp.toSec(), ids);
-  placement_.retain(ids);
+  std::vector<std::uint32_t> ids;
+  for (const topo_em::TopoState& st : msg->states) ids.push_back(st.id);
+  // The positions of a removed state count for the state it became (its lineage, followed).
+  std::map<std::uint32_t, std::uint32_t> successor;
+  for (const topo_em::LineageEntry& e : msg->lineage) successor[e.old_id] = colorRegistry().resolve(e.old_id);
+  placement_.carryOver(ids, successor);
   dirty_ = true;
 }
 
 void TopoMapDisplay::processState(const topo_em::State& msg, const Ogre::Vector3& position) {
-  placement_.addPose(msg.state_id, {position.x, position.y, position.z});
+  // A State of an older map (it waited for tf) counts for the state its id became.
+  const std::uint32_t id = colorRegistry().resolve(msg.state_id);
+  placement_.addPose(id, {position.x, position.y, position.z});
   if (!has_current_ || msg.header.stamp >= current_stamp_) {
     has_current_ = true;
-    current_state_ = msg.state_id;
+    current_state_ = id;
     current_stamp_ = msg.header.stamp;
   }
   dirty_ = true;
@@ -180,31 +156,50 @@ void TopoMapDisplay::redraw() {
   ids.reserve(n);
   for (const topo_em::TopoState& s : map.states) ids.push_back(s.id);
   const bool have_transitions = map.transitions.size() == n * n;
+  const bool have_counts = map.transition_counts.size() == n * n;
 
   const float node_size = node_size_property_->getFloat();
   const float max_width = max_width_property_->getFloat();
+  // Unplaced states hang off their strongest neighbour by soft count (else by probability).
+  const std::vector<NodeSpot> spots =
+      placeNodes(ids, have_counts ? map.transition_counts : map.transitions, placement_, kSpacingPerNodeSize * node_size);
+
+  core::GraphEdgeParams rule;
+  rule.min_share = min_share_property_->getFloat();
+  rule.min_count = min_count_property_->getFloat();
+  std::vector<GraphLink> links;
+  if (have_counts) {
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> counts(
+        map.transition_counts.data(), static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+    for (const core::GraphEdge& e : core::graphEdges(counts, rule))
+      links.push_back({static_cast<std::size_t>(e.from), static_cast<std::size_t>(e.to), e.share});
+  }
   EdgeParams params;
-  params.threshold = threshold_property_->getFloat();
   params.node_radius = kEdgeRadiusPerNodeSize * node_size;
   params.max_width = max_width;
   params.min_width = kMinWidthPerMaxWidth * max_width;
   params.side_offset = kSideOffsetPerNodeSize * node_size;
-  const EdgeSet edge_set = transitionEdges(ids, map.transitions, placement_, params);
+  const EdgeSet edge_set = transitionEdges(spots, links, params);
   const Ogre::Vector3 lift(0.0f, 0.0f, height_property_->getFloat());
 
   std::vector<NodeView> nodes;
   const bool highlight = highlight_property_->getBool();
   const std::size_t label_features = static_cast<std::size_t>(std::max(0, label_features_property_->getInt()));
+  std::size_t without_poses = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const topo_em::TopoState& s = map.states[k];
-    Point3 c;
-    if (!placement_.centroid(s.id, &c)) continue;
+    const NodeSpot& spot = spots[k];
     NodeView view;
     view.id = s.id;
-    view.position = Ogre::Vector3(c.x, c.y, c.z) + lift;
+    view.position = Ogre::Vector3(spot.position.x, spot.position.y, spot.position.z) + lift;
     view.color = stateColor(s.id, 1.0, false, 1.0f);
     view.label = nodeLabel(s.id, have_transitions ? map.transitions[k * n + k] : -1.0, map.feature_names,
                            map.feature_units, s.mean, label_features);
+    if (!spot.has_poses) {
+      ++without_poses;
+      view.label += "\n(no pose yet)";
+      view.alpha = kNoPoseAlpha;
+    }
     view.current = highlight && has_current_ && s.id == current_state_;
     nodes.push_back(view);
   }
@@ -227,20 +222,34 @@ void TopoMapDisplay::redraw() {
   style.show_labels = labels_property_->getBool();
   visual_->update(nodes, edges, style);
 
-  QString text = QString("%1 states, %2 placed").arg(n).arg(nodes.size());
+  QString text = QString("%1 states: %2 at their poses, %3 without a pose yet (beside a neighbour)")
+                     .arg(n)
+                     .arg(n - without_poses)
+                     .arg(without_poses);
   if (maps_rejected_ > 0)
     text += QString(", %1 of %2 maps rejected (a state id twice): showing the last good one")
                 .arg(maps_rejected_)
                 .arg(maps_received_);
   setStatus(maps_rejected_ > 0 ? rviz::StatusProperty::Warn : rviz::StatusProperty::Ok, "Map", text);
+  QString t;
   if (!edge_set.error.empty()) {
-    setStatus(rviz::StatusProperty::Error, "Transitions", QString::fromStdString(edge_set.error));
+    setStatus(rviz::StatusProperty::Error, "Edges", QString::fromStdString(edge_set.error));
+  } else if (!have_counts) {
+    t = "the map has no transition counts (a version-1 map file): no edges";
+    setStatus(rviz::StatusProperty::Ok, "Edges", t);
   } else {
-    QString t = QString("%1 drawn, %2 at or below threshold").arg(edges.size()).arg(edge_set.below_threshold);
-    if (edge_set.unplaced > 0) t += QString(", %1 to or from unplaced states").arg(edge_set.unplaced);
+    t = QString("%1 drawn (core::graphEdges: >= %2 of a state's departures, >= %3 transitions)")
+            .arg(edges.size())
+            .arg(rule.min_share)
+            .arg(rule.min_count);
     if (edge_set.too_close > 0) t += QString(", %1 between overlapping nodes").arg(edge_set.too_close);
-    if (edge_set.non_finite > 0) t += QString(", %1 not finite (bad map)").arg(edge_set.non_finite);
-    setStatus(edge_set.non_finite > 0 ? rviz::StatusProperty::Warn : rviz::StatusProperty::Ok, "Transitions", t);
+    setStatus(rviz::StatusProperty::Ok, "Edges", t);
+  }
+  // One log line per change, so a headless run can tell what was drawn.
+  const std::string summary = QString("%1; edges: %2").arg(text, t).toStdString();
+  if (summary != logged_summary_) {
+    ROS_INFO("topo_em display '%s': map %s", qPrintable(getName()), summary.c_str());
+    logged_summary_ = summary;
   }
   context_->queueRender();
 }

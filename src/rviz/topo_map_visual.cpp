@@ -49,7 +49,7 @@ void TopoMapVisual::update(const std::vector<NodeView>& nodes, const std::vector
     if (!node.sphere) node.sphere.reset(new rviz::Shape(rviz::Shape::Sphere, scene_manager_, root_));
     node.sphere->setPosition(view.position);
     node.sphere->setScale(Ogre::Vector3(style.node_size));
-    node.sphere->setColor(view.color.r, view.color.g, view.color.b, style.alpha);
+    node.sphere->setColor(view.color.r, view.color.g, view.color.b, style.alpha * view.alpha);
 
     if (view.current) {
       if (!node.halo) node.halo.reset(new rviz::Shape(rviz::Shape::Sphere, scene_manager_, root_));

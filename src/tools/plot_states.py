@@ -8,7 +8,8 @@ transitions). Needs Debian's python3-matplotlib and python3-yaml (run with /usr/
 
 (`offline --plot plot.png` runs both steps.) The trajectory CSV is the offline tool's
 --trajectory-out: index,stamp,x,y,state_id,label; rows without x,y (a bag without a pose
-topic) are drawn against the observation index instead.
+topic) are drawn against the observation index instead. The graph's edges are the map file's
+graph_edges (written by the C++ side with core::graphEdges, the rule the rviz display uses).
 """
 import argparse
 import csv
@@ -66,28 +67,44 @@ def scatter(ax, rows, key, colour_of, title, use_pose):
     ax.legend(loc="best", fontsize="small", markerscale=2)
 
 
-def draw_graph(ax, topo_map, min_transition):
+def draw_graph(ax, topo_map):
+    """The map's states on a circle and its graph edges: the map file's graph_edges, which the
+    C++ side computed with core::graphEdges (graph_edges.h) from the soft transition counts, so
+    this plot and the rviz TopoMap display draw the same edges. One line per pair of states,
+    with a head at each end the robot left towards; its width follows the larger share."""
     states = topo_map.get("states", [])
     n = len(states)
     trans = topo_map.get("transitions") or []
+    edges = topo_map.get("graph_edges")
+    index = {int(s["id"]): k for k, s in enumerate(states)}
     pos = {}
     for k, s in enumerate(states):
         a = 2 * math.pi * k / max(n, 1) + math.pi / 2
         pos[k] = (math.cos(a), math.sin(a)) if n > 1 else (0.0, 0.0)
-    for i in range(len(trans)):
-        for j in range(len(trans[i])):
-            p = trans[i][j]
-            if i == j or p < min_transition:
-                continue
-            (x0, y0), (x1, y1) = pos[i], pos[j]
-            ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
-                        arrowprops=dict(arrowstyle="-|>", color="0.4", lw=0.5 + 4 * p,
-                                        shrinkA=14, shrinkB=14, connectionstyle="arc3,rad=0.15"))
+    pairs = {}
+    for e in edges or []:
+        i, j = index.get(int(e["from"])), index.get(int(e["to"]))
+        if i is None or j is None or i == j:
+            continue
+        key = (min(i, j), max(i, j))
+        pairs.setdefault(key, {})[(i, j)] = float(e["share"])
+    for (i, j), directions in sorted(pairs.items()):
+        style = {(True, True): "<|-|>", (True, False): "-|>", (False, True): "<|-"}[
+            ((i, j) in directions, (j, i) in directions)]
+        width = 0.8 + 3.2 * max(directions.values())
+        (x0, y0), (x1, y1) = pos[i], pos[j]
+        ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
+                    arrowprops=dict(arrowstyle=style, color="0.35", lw=width, mutation_scale=18,
+                                    shrinkA=18, shrinkB=18))
+        label = ", ".join(f"{states[a]['id']}\u2192{states[b]['id']} {100 * s:.0f}%"
+                          for (a, b), s in sorted(directions.items()))
+        ax.annotate(label, ((x0 + x1) / 2, (y0 + y1) / 2), ha="center", va="center", fontsize="x-small",
+                    color="0.25", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8), zorder=5)
     for k, s in enumerate(states):
         x, y = pos[k]
         ax.scatter([x], [y], s=300 + 3000 * float(s["weight"]), color=state_colour(s["id"]), zorder=3,
                    edgecolors="black")
-        stay = f", stay {trans[k][k]:.2f}" if k < len(trans) else ""
+        stay = f", stay {trans[k][k]:.3f}" if k < len(trans) else ""
         ax.annotate(str(s["id"]), (x, y), ha="center", va="center", fontweight="bold", zorder=4)
         ax.annotate(f"{100 * float(s['weight']):.0f}%{stay}", (x, y), xytext=(0, -26), textcoords="offset points",
                     ha="center", va="top", fontsize="small", zorder=4)
@@ -96,7 +113,12 @@ def draw_graph(ax, topo_map, min_transition):
     ax.set_aspect("equal")
     ax.axis("off")
     names = ", ".join(topo_map.get("feature_names", []))
-    ax.set_title(f"state graph ({n} states; arrows: P >= {min_transition})\n{names}", fontsize="small")
+    if edges is None:
+        rule = "no graph_edges in this map file (format version 1)"
+    else:
+        rule = "core::graphEdges: >= 20 % of a state's departures, >= 0.5 transitions"
+    ax.set_title(f"state graph ({n} states, {len(pairs)} edges)\n{rule}", fontsize="small")
+    ax.text(0.5, 0.02, names, transform=ax.transAxes, ha="center", va="bottom", fontsize="x-small", color="0.3")
 
 
 def main():
@@ -104,7 +126,6 @@ def main():
     ap.add_argument("--trajectory", required=True, help="offline --trajectory-out CSV")
     ap.add_argument("--map", required=True, help="offline --map-out YAML")
     ap.add_argument("--out", required=True, help="PNG to write")
-    ap.add_argument("--min-transition", type=float, default=0.02, help="smallest transition drawn [1]")
     args = ap.parse_args()
 
     rows = read_trajectory(args.trajectory)
@@ -122,7 +143,7 @@ def main():
     scatter(axes[0], rows, "state", state_colour, "trajectory by state", use_pose)
     if has_labels:
         scatter(axes[1], rows, "label", lambda l: label_colour[l], "trajectory by label", use_pose)
-    draw_graph(axes[-1], topo_map, args.min_transition)
+    draw_graph(axes[-1], topo_map)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
 

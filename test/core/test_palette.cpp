@@ -190,6 +190,60 @@ TEST(StateColorRegistry, ClockJumpBackClears) {
   EXPECT_FALSE(reg.noteClock(3.0));
 }
 
+TEST(StateColorRegistry, LineageColoursARemovedIdAsItsSuccessor) {
+  StateColorRegistry reg;
+  const Palette p(PaletteId::kOkabeIto);
+  reg.applyMap(1.0, {0, 1, 2});
+  // Re-fit: 0 merged into 1 (all of it); 2 split 60/40 into 5 and 6, both new.
+  EXPECT_TRUE(reg.applyMap(2.0, {1, 5, 6}, {{0, 1, 1.0}, {2, 5, 0.6}, {2, 6, 0.4}}));
+  EXPECT_EQ(reg.life(0), StateLife::kRemoved);
+  EXPECT_EQ(reg.resolve(0), 1u);
+  EXPECT_EQ(reg.resolve(2), 5u);
+  EXPECT_EQ(toHex(reg.color(0, p)), toHex(reg.color(1, p)));
+  // 5 took over 2's slot (the place kept its colour); 6 took the lowest other free slot, 0's.
+  EXPECT_EQ(reg.slot(5), 2);
+  EXPECT_EQ(reg.slot(6), 0);
+  EXPECT_EQ(toHex(reg.color(2, p)), "#009E73");
+  // A later re-fit removes 5 into 6: 2's history follows the chain 2 -> 5 -> 6.
+  reg.applyMap(3.0, {1, 6}, {{5, 6, 0.9}});
+  EXPECT_EQ(reg.resolve(2), 6u);
+  EXPECT_EQ(toHex(reg.color(2, p)), toHex(reg.color(6, p)));
+  // A place whose observations left the store has no lineage: grey.
+  reg.applyMap(4.0, {6});
+  EXPECT_EQ(reg.resolve(1), 1u);
+  EXPECT_EQ(reg.resolve(0), 0u);
+  EXPECT_EQ(toHex(reg.color(0, p)), "#BBBBBB");
+  EXPECT_EQ(toHex(reg.color(1, p)), "#BBBBBB");
+}
+
+TEST(StateColorRegistry, LineageAfterTheStatesOfItsVersionStillHandsTheSlotOver) {
+  // The localizer's States of a new map version may reach the display before the TopoMap.
+  StateColorRegistry reg;
+  reg.applyMap(1.0, {0, 1, 2});
+  reg.applyMap(2.0, {0, 2, 3});  // from a State: no lineage; 3 took slot 1 as lowest free
+  EXPECT_EQ(reg.slot(3), 1);
+  reg.applyMap(1.0, {0, 1, 2});  // an older State: nothing changes
+  EXPECT_EQ(reg.slot(3), 1);
+  // Now the TopoMap: 1 -> 3. 3 keeps the slot it has (it is 1's, by chance) and 1 resolves to 3.
+  EXPECT_TRUE(reg.applyMap(2.0, {0, 2, 3}, {{1, 3, 0.8}}));
+  EXPECT_EQ(reg.resolve(1), 3u);
+  EXPECT_EQ(reg.slot(3), 1);
+  // With other slots: 2 and 3 removed, 7 (new, slot 1 as lowest free) is 2's successor.
+  reg.applyMap(3.0, {0, 7});
+  EXPECT_EQ(reg.slot(7), 1);
+  reg.applyMap(3.0, {0, 7}, {{2, 7, 0.7}, {3, 7, 0.2}});
+  EXPECT_EQ(reg.slot(7), 2);  // 2's slot
+  EXPECT_EQ(reg.resolve(3), 7u);
+}
+
+TEST(StateColorRegistry, LineageToAStateNotInTheMapIsIgnored) {
+  StateColorRegistry reg;
+  reg.applyMap(1.0, {0, 1});
+  reg.applyMap(2.0, {1}, {{0, 9, 1.0}, {0, 0, 1.0}});
+  EXPECT_EQ(reg.resolve(0), 0u);
+  EXPECT_EQ(reg.life(0), StateLife::kRemoved);
+}
+
 TEST(StateColorRegistry, NaNMapStampIgnored) {
   StateColorRegistry reg;
   EXPECT_FALSE(reg.applyMap(std::numeric_limits<double>::quiet_NaN(), {1}));

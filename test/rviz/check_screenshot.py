@@ -6,10 +6,14 @@ colour, so the panels (the legend's colour swatches among them) cannot pass the 
   - each --expect colour covers at least --min-pixels pixels (the trajectory's points are unlit,
     so they keep the palette's exact colour);
   - at least --min-colors colours of the default palette do (for bags whose states are unknown);
-  - at least --min-label-pixels pixels are white (the map display's node labels).
+  - at least --min-label-pixels pixels are white (the map display's node labels);
+  - with --min-palette-fraction F: of the pixels in a palette colour or in the removed states'
+    grey (#BBBBBB), at least the fraction F are palette colours (the trajectory reads in live
+    states, not in removed ones).
 
 Usage: check_screenshot.py SHOT.png [--expect HEX,HEX,...] [--min-pixels N] [--tolerance T]
                            [--min-colors K] [--min-label-pixels L] [--background HEX]
+                           [--min-palette-fraction F]
 Prints what it counted; exit status 0 when every condition holds, 1 otherwise.
 """
 import argparse
@@ -25,6 +29,9 @@ DEFAULT_PALETTE = ["E69F00", "56B4E9", "009E73", "F0E442", "0072B2", "D55E00", "
                    "999933", "AA4499"]
 
 
+REMOVED_GREY = "BBBBBB"  # Palette::removedColor(), Tol's grey
+
+
 def parse_hex(h):
     h = h.strip().lstrip("#")
     return np.array([int(h[k:k + 2], 16) for k in (0, 2, 4)], dtype=np.int16)
@@ -32,6 +39,18 @@ def parse_hex(h):
 
 def near(pixels, rgb, tolerance):
     return np.all(np.abs(pixels - rgb) <= tolerance, axis=-1)
+
+
+def solid(mask):
+    """mask where the pixel and its 4 neighbours are all set."""
+    out = mask.copy()
+    out[1:, :] &= mask[:-1, :]
+    out[:-1, :] &= mask[1:, :]
+    out[:, 1:] &= mask[:, :-1]
+    out[:, :-1] &= mask[:, 1:]
+    out[0, :] = out[-1, :] = False
+    out[:, 0] = out[:, -1] = False
+    return out
 
 
 def view_box(pixels, background):
@@ -55,6 +74,7 @@ def main():
     parser.add_argument("--min-colors", type=int, default=2)
     parser.add_argument("--min-label-pixels", type=int, default=50)
     parser.add_argument("--background", default="303030")
+    parser.add_argument("--min-palette-fraction", type=float, default=None)
     args = parser.parse_args()
     pixels = np.asarray(Image.open(args.shot).convert("RGB"), dtype=np.int16)
     box = view_box(pixels, parse_hex(args.background))
@@ -76,6 +96,24 @@ def main():
     ok = ok and good
     print("palette colours with >= %d pixels: %d (need %d) %s" %
           (args.min_pixels, present, args.min_colors, "ok" if good else "TOO FEW"))
+    if args.min_palette_fraction is not None:
+        # Solid pixels only (the pixel and its 4 neighbours in the colour): a trajectory point
+        # is drawn several pixels wide, while the labels' anti-aliased edges pass through every
+        # grey, the removed states' one among them.
+        in_palette = np.zeros(view.shape[:2], dtype=bool)
+        for h in DEFAULT_PALETTE:
+            in_palette |= solid(near(view, parse_hex(h), args.tolerance))
+        palette_px = int(in_palette.sum())
+        grey_px = int(solid(near(view, parse_hex(REMOVED_GREY), args.tolerance)).sum())
+        fraction = palette_px / max(1, palette_px + grey_px)
+        good = palette_px > 0 and fraction >= args.min_palette_fraction
+        ok = ok and good
+        print("trajectory pixels: %d in palette colours, %d removed grey: %.4f palette (need %.2f) %s" %
+              (palette_px, grey_px, fraction, args.min_palette_fraction, "ok" if good else "TOO FEW"))
+        for h in DEFAULT_PALETTE:
+            n = int(near(view, parse_hex(h), args.tolerance).sum())
+            if n:
+                print("  #%s: %d pixels" % (h, n))
     white = int(near(view, parse_hex("FFFFFF"), 8).sum())
     good = white >= args.min_label_pixels
     ok = ok and good

@@ -8,7 +8,7 @@
 #
 # Usage (with the workspace's devel/setup.bash sourced):
 #   test/rviz/run_rviz_check.sh [--bag FILE] [--rate R] [--start S] [--duration S] [--out DIR]
-#                               [--junit FILE]
+#                               [--junit FILE] [--demo]
 #     --bag FILE     play FILE instead of the generated check bag (then only "at least 2 palette
 #                    colours" is asked of the picture; the generated bag's colours are known).
 #                    It needs /tf (odom -> base_link), /state and /topo_map; its own /clock is
@@ -17,11 +17,18 @@
 #     --start S, --duration S   play only that part of the bag [s] (rosbag play -s / -u)
 #     --out DIR      where shot.png and rviz.log go (default /tmp/rviz_check)
 #     --junit FILE   also write a JUnit XML result (for catkin_run_tests_target)
+#     --demo         the user's run instead: the demo bag (the paper world, seed 1, 300 s, as
+#                    scripts/demo.sh simulates it; or --bag) played once, live, through
+#                    `roslaunch topo_em demo.launch rviz:=true` (the three nodelets and rviz with
+#                    rviz/topo_em.rviz), rate --rate (default 1), a screenshot when the bag has
+#                    ended. Fails unless the trajectory's pixels are >= 95 % palette colours (not the
+#                    removed grey), >= 3 palette colours are in view, the trajectory display ends
+#                    with 3 states and none removed, and the map display draws 3 nodes.
 set -o pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(cd "$here/../.." && pwd)
-bag="" rate=2 start="" duration="" out=/tmp/rviz_check junit=""
+bag="" rate="" start="" duration="" out=/tmp/rviz_check junit="" demo=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --bag) bag=$2; shift 2 ;;
@@ -30,6 +37,7 @@ while [ $# -gt 0 ]; do
     --duration) duration=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --junit) junit=$2; shift 2 ;;
+    --demo) demo=1; shift ;;
     *) echo "run_rviz_check.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -58,7 +66,7 @@ write_junit() {
   cat >"$junit" <<EOF
 <?xml version="1.0" encoding="utf-8"?>
 <testsuite name="rviz_check" tests="1" failures="$((n > 0 ? 1 : 0))" errors="0">
-  <testcase classname="topo_em.rviz" name="headless_rviz_check">$body</testcase>
+  <testcase classname="topo_em.rviz" name="$([ "$demo" = 1 ] && echo demo_live_pass || echo headless_rviz_check)">$body</testcase>
 </testsuite>
 EOF
 }
@@ -86,7 +94,8 @@ finish() {
   exit 0
 }
 
-for tool in rviz Xvfb import roscore rosbag rosparam; do
+[ -n "$rate" ] || rate=$([ "$demo" = 1 ] && echo 1 || echo 2)
+for tool in rviz Xvfb import roscore rosbag rosparam roslaunch rosnode; do
   command -v "$tool" >/dev/null || { fail "$tool not found"; finish; }
 done
 if ! rospack find topo_em >/dev/null 2>&1; then
@@ -95,7 +104,9 @@ if ! rospack find topo_em >/dev/null 2>&1; then
 fi
 
 # --- the bag
-if [ -z "$bag" ]; then
+if [ "$demo" = 1 ]; then
+  expect=""  # the demo's bag is made below
+elif [ -z "$bag" ]; then
   bag=$tmp/check.bag
   if ! /usr/bin/python3 "$here/make_check_bag.py" "$bag" >"$tmp/make_bag.log" 2>&1; then
     cat "$tmp/make_bag.log" >&2
@@ -119,6 +130,67 @@ pids+=($!)
 for _ in $(seq 1 50); do xdpyinfo -display "$display" >/dev/null 2>&1 && break; sleep 0.2; done
 xdpyinfo -display "$display" >/dev/null 2>&1 || { fail "Xvfb did not start on $display"; finish; }
 export DISPLAY=$display
+
+if [ "$demo" = 1 ]; then
+  # --- the demo bag, as scripts/demo.sh makes it
+  if [ -z "$bag" ]; then
+    bag=$tmp/paper.bag
+    if ! rosrun topo_em simulate --world paper --seed 1 --duration 300 --out "$bag" >"$tmp/simulate.log" 2>&1; then
+      cat "$tmp/simulate.log" >&2
+      fail "could not simulate the demo bag"
+      finish
+    fi
+  fi
+  bag_seconds=$(/usr/bin/python3 -c 'import rosbag, sys; b = rosbag.Bag(sys.argv[1]); print(int(b.get_end_time() - b.get_start_time()) + 1)' "$bag")
+  port=$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()')
+  export ROS_MASTER_URI=http://127.0.0.1:$port
+  export ROS_IP=127.0.0.1
+  started=$(date +%s)
+  # One live pass, as a user runs it; roslaunch starts the master on $port.
+  roslaunch -p "$port" topo_em demo.launch bag:="$bag" rviz:=true rate:="$rate" >"$tmp/roslaunch.log" 2>&1 &
+  launch_pid=$!
+  pids+=($launch_pid)
+  # roslaunch reports the player's exit when the bag has ended (demo.launch keeps rviz then).
+  ended=0
+  limit=$(/usr/bin/python3 -c 'import sys; print(int(float(sys.argv[1]) + float(sys.argv[2]) / float(sys.argv[3]) + 180))' \
+          "$started" "$bag_seconds" "$rate")
+  while [ "$(date +%s)" -lt "$limit" ]; do
+    kill -0 $launch_pid 2>/dev/null || break
+    if grep -qE "\[player-[0-9]+\] process has (finished|died)" "$tmp/roslaunch.log"; then
+      ended=1
+      break
+    fi
+    sleep 1
+  done
+  [ "$ended" = 1 ] || fail "the bag did not play to its end within the time limit (roslaunch log: $(tail -n 3 "$tmp/roslaunch.log"))"
+  sleep 5  # the last States and the last map, then a few frames
+  rviz_log=$(ls "$ROS_LOG_DIR"/*/rviz-*-stdout.log 2>/dev/null | head -n 1)
+  if kill -0 $launch_pid 2>/dev/null && [ -n "$rviz_log" ]; then
+    import -display "$display" -window root "$out/shot.png" || fail "screenshot failed"
+  else
+    fail "rviz is not running at the end of the pass"
+  fi
+  cp "${rviz_log:-/dev/null}" "$out/rviz.log"
+  cp "$tmp/roslaunch.log" "$out/roslaunch.log"
+  echo "demo pass: ${bag_seconds} s of bag at rate $rate, $(($(date +%s) - started)) s wall"
+  log=$out/rviz.log
+  grep -q "StateTrajectoryDisplay .* initialised" "$log" || fail "StateTrajectoryDisplay did not initialise"
+  grep -q "TopoMapDisplay .* initialised" "$log" || fail "TopoMapDisplay did not initialise"
+  if grep -i "failed to load" "$log" >&2; then fail "a plugin failed to load"; fi
+  if grep "\[ERROR\]" "$log" >&2; then fail "rviz logged errors"; fi
+  trajectory=$(grep "trajectory in" "$log" | tail -n 1)
+  nodes=$(grep "': map " "$log" | tail -n 1)
+  echo "last trajectory line: ${trajectory#*: }"
+  echo "last map line: ${nodes#*: }"
+  [[ "$trajectory" == *"trajectory in 3 states (0 removed)"* ]] || fail "the trajectory is not in 3 live states: $trajectory"
+  [[ "$nodes" == *"map 3 states"* ]] || fail "the map display does not draw 3 nodes: $nodes"
+  if [ -f "$out/shot.png" ]; then
+    if ! /usr/bin/python3 "$here/check_screenshot.py" "$out/shot.png" --min-colors 3 --min-palette-fraction 0.95; then
+      fail "the screenshot does not show the three places in their own colours"
+    fi
+  fi
+  finish
+fi
 
 # --- a private master on a free port, so a running ROS system is never disturbed
 port=$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()')

@@ -1,6 +1,6 @@
 // Where the topological map display draws things. The map has no metric information (paper,
 // section 2), so a state's node is put at the centroid of the robot's positions at the times the
-// state was the most likely one; transitions become arrows between those centroids.
+// state was the most likely one; the graph's edges (core::graphEdges) become arrows between them.
 // No Qt, no ROS: unit-tested on its own.
 #pragma once
 
@@ -30,7 +30,10 @@ class NodePlacement {
   bool centroid(std::uint32_t state_id, Point3* c) const;
   std::size_t poseCount(std::uint32_t state_id) const;
   // Forgets the states not in `live_ids` (removed from the map: their ids are never reused).
-  void retain(const std::vector<std::uint32_t>& live_ids);
+  void retain(const std::vector<std::uint32_t>& live_ids) { carryOver(live_ids, {}); }
+  // As retain, but the poses of a state not in `live_ids` that has a successor there (the
+  // map's lineage: the state that took its observations) join the successor's centroid.
+  void carryOver(const std::vector<std::uint32_t>& live_ids, const std::map<std::uint32_t, std::uint32_t>& successor);
   void clear() { nodes_.clear(); }
   std::size_t placedCount() const { return nodes_.size(); }
 
@@ -42,40 +45,64 @@ class NodePlacement {
   std::map<std::uint32_t, Accumulator> nodes_;
 };
 
+// Where each state of a map is drawn: at its centroid when it has poses, otherwise (no State
+// has named it yet: it was added at the newest re-fit, or the robot has not been there since)
+// beside its strongest neighbour, and marked as such.
+struct NodeSpot {
+  std::uint32_t id = 0;
+  Point3 position;          // [m]
+  bool has_poses = false;   // false: "no pose yet", placed beside `anchor`
+  std::uint32_t anchor = 0; // the state it sits beside (itself when has_poses)
+};
+
+// One spot per id, in ids' order. `strength` is N x N row-major over ids (the map's soft
+// transition counts, or its transition probabilities; may be empty): a state without poses
+// sits `spacing` [m] beside the placed state j with the largest strength(i, j) + strength(j, i)
+// > 0, placed in turn (a chain of unplaced states hangs off its placed end); with no such
+// neighbour beside the first placed state; with no placed state at all, on a circle of radius
+// `spacing` around the origin. The k-th state beside one anchor goes at the angle 90 + 60 k
+// degrees in the ground plane, so they do not pile up.
+std::vector<NodeSpot> placeNodes(const std::vector<std::uint32_t>& ids, const std::vector<double>& strength,
+                                 const NodePlacement& placement, double spacing);
+
+// One edge of the map's graph, i -> j, by index into the spots (core::graphEdges' output).
+struct GraphLink {
+  std::size_t from = 0;
+  std::size_t to = 0;
+  double share = 0.0;  // share of i's departures [1]
+};
+
 struct EdgeParams {
-  double threshold = 0.05;     // transitions with probability <= threshold are not drawn [1]
-  double node_radius = 0.2;    // arrows start and end this far from the centroids [m]
-  double min_width = 0.01;     // arrow width at probability 0 [m]
-  double max_width = 0.1;      // arrow width at probability 1 [m]
+  double node_radius = 0.2;    // arrows start and end this far from the nodes [m]
+  double min_width = 0.01;     // arrow width at share 0 [m]
+  double max_width = 0.1;      // arrow width at share 1 [m]
   double side_offset = 0.05;   // each arrow is shifted this far to its right, so i->j and j->i do not overlap [m]
 
   // "" when usable, otherwise what is wrong.
   std::string validate() const;
 };
 
-// One transition arrow i -> j, i != j, between two placed states.
+// One arrow i -> j, i != j.
 struct TransitionEdge {
   std::uint32_t from = 0;
   std::uint32_t to = 0;
-  double probability = 0.0;  // A[i][j] [1]
+  double share = 0.0;        // share of from's departures [1]
   Point3 start;              // [m]
   Point3 end;                // tip of the arrow [m]
-  double width = 0.0;        // min_width + (max_width - min_width) * probability [m]
+  double width = 0.0;        // min_width + (max_width - min_width) * share [m]
 };
 
 struct EdgeSet {
   std::vector<TransitionEdge> edges;
-  std::size_t below_threshold = 0;  // transitions i != j between placed states, not drawn
-  std::size_t unplaced = 0;         // transitions above threshold with an end not placed yet
   std::size_t too_close = 0;        // both ends closer than 2 node radii: no room for an arrow
-  std::size_t non_finite = 0;       // NaN/Inf probabilities (bad input), skipped
-  std::string error;                // "" unless the input is unusable (then edges is empty)
+  std::size_t bad_links = 0;        // an index outside the spots, a self link or a non-finite share: skipped
+  std::string error;                // "" unless the params are unusable (then edges is empty)
 };
 
-// The arrows for the transition matrix `transitions` (N x N row-major over `state_ids`, as in
-// TopoMap.msg). Self transitions are not arrows (they are a state's persistence).
-EdgeSet transitionEdges(const std::vector<std::uint32_t>& state_ids, const std::vector<double>& transitions,
-                        const NodePlacement& placement, const EdgeParams& params);
+// The arrows of the graph's edges between the spots. Self transitions are not arrows (they
+// are a state's persistence).
+EdgeSet transitionEdges(const std::vector<NodeSpot>& spots, const std::vector<GraphLink>& links,
+                        const EdgeParams& params);
 
 // The text shown under a node: "s<id>  stay <A_jj>" then one line "name = value unit" per
 // feature mean, at most `max_features` of them (a line "+k more" tells how many were left out).

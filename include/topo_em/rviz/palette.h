@@ -57,6 +57,14 @@ class Palette {
 constexpr float kMinShade = 0.3f;
 Rgb shadeByBelief(const Rgb& c, double probability);
 
+// One line of a TopoMap's lineage (TopoMap.msg, LineageEntry.msg): share `fraction` [1] of
+// the observations of old_id is explained by new_id after the re-fit.
+struct IdLineage {
+  std::uint32_t old_id = 0;
+  std::uint32_t new_id = 0;
+  double fraction = 0.0;
+};
+
 enum class StateLife {
   kUnknown,  // never listed in a map version applied here
   kLive,     // in the newest map version applied here
@@ -71,11 +79,23 @@ enum class StateLife {
 // Map versions may arrive out of order (States wait for tf in a message filter while the newer
 // TopoMap is already in): only the newest version (by map stamp) decides which states are live;
 // an older one can only add ids that are already gone, as removed.
+//
+// Lineage (from TopoMap messages) makes history read in today's states: a removed id is drawn
+// in the colour of its successor, the state that took the largest share of its observations,
+// followed through every later re-fit (successor of the successor ...) to a live state. Only an
+// id whose chain ends in no live state (its place disappeared) is grey. A new id that is the
+// successor of an id removed in the same version takes over that id's slot, so a place whose
+// state got a new id keeps its colour.
 class StateColorRegistry {
  public:
   // Applies the state set of the map version stamped `map_stamp` [s] (TopoMap.header.stamp, or
-  // State.map_stamp). Returns true when a colour may have changed (a slot assigned or freed).
-  bool applyMap(double map_stamp, const std::vector<std::uint32_t>& state_ids);
+  // State.map_stamp) and, from a TopoMap, its lineage. Returns true when a colour may have
+  // changed (a slot assigned, freed or handed over, a successor learnt).
+  bool applyMap(double map_stamp, const std::vector<std::uint32_t>& state_ids,
+                const std::vector<IdLineage>& lineage = {});
+  // The live state `id` stands for now: id itself when live, else its successor's (followed
+  // to a live id), else id (a place that disappeared, or one never seen in a map).
+  std::uint32_t resolve(std::uint32_t id) const;
   // Forgets everything when the clock `now` [s] moved back (a rosbag loop, a restarted
   // simulation: the same ids will be reused by a new history). Returns true if it cleared.
   bool noteClock(double now);
@@ -84,7 +104,7 @@ class StateColorRegistry {
   StateLife life(std::uint32_t id) const;
   // Palette slot of a live state; -1 for any other.
   int slot(std::uint32_t id) const;
-  // The state's colour in `palette`; Palette::removedColor() unless the state is live.
+  // The colour of resolve(id) in `palette`; Palette::removedColor() unless that state is live.
   Rgb color(std::uint32_t id, const Palette& palette) const;
   std::size_t liveCount() const { return slots_.size(); }
   // Changes whenever applyMap/noteClock/clear changed a colour: displays re-colour on change.
@@ -93,6 +113,10 @@ class StateColorRegistry {
  private:
   std::map<std::uint32_t, int> slots_;  // live id -> slot
   std::map<std::uint32_t, bool> known_; // every id seen -> still live
+  // removed id -> (successor, share): the largest share its lineage gave
+  std::map<std::uint32_t, std::pair<std::uint32_t, double>> successor_;
+  std::map<std::uint32_t, int> freed_slot_;  // id removed by the newest version -> its slot
+  std::map<std::uint32_t, bool> fresh_;      // ids slotted by the newest version -> may take a freed slot
   bool have_map_ = false;
   double newest_map_stamp_ = 0.0;  // [s]
   bool have_clock_ = false;

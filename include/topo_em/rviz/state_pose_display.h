@@ -14,12 +14,14 @@
 #include <rviz/message_filter_display.h>
 
 #include <topo_em/State.h>
+#include <topo_em/TopoMap.h>
 
 #include "topo_em/rviz/palette.h"
 #endif
 
 namespace rviz {
 class EnumProperty;
+class RosTopicProperty;
 class TfFrameProperty;
 }  // namespace rviz
 
@@ -34,6 +36,8 @@ std::shared_ptr<StateColorRegistry> sharedColorRegistry(const std::string& state
 // wait in rviz's tf2 message filter until fixed frame <- base frame is known at its stamp: live
 // and on rosbag replay, no State is drawn at the origin or dropped for being early. Subclasses get
 // each well-formed State with the robot's position then, in the GUI thread.
+// Also subscribes to the TopoMap topic ("Map Topic"): each map's states and lineage go into the
+// colour registry, so a state removed by a re-fit is drawn as its successor (palette.h).
 class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   Q_OBJECT
  public:
@@ -50,6 +54,9 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   // A well-formed State (belief non-empty, state_id among state_ids) and the position [m] of its
   // base frame in the fixed frame at its stamp. GUI thread.
   virtual void processState(const topo_em::State& msg, const Ogre::Vector3& position) = 0;
+  // A TopoMap with unique state ids, after its states and lineage went into the registry.
+  // GUI thread.
+  virtual void processMap(const topo_em::TopoMap::ConstPtr& /*msg*/) {}
 
   void subscribe() override;
   void unsubscribe() override;
@@ -68,13 +75,20 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
 
   rviz::TfFrameProperty* base_frame_property_;
   rviz::EnumProperty* palette_property_;
+  rviz::RosTopicProperty* map_topic_property_;
+  std::size_t maps_received_ = 0;
+  std::size_t maps_rejected_ = 0;  // a state id twice
 
  private Q_SLOTS:
   void updateBaseFrame();
   void updatePalette();
+  void updateMapTopic();
 
  private:
   void onRawState(const topo_em::State::ConstPtr& msg);
+  void onMap(const topo_em::TopoMap::ConstPtr& msg);
+  void subscribeMap();
+  ros::Subscriber map_sub_;
   void updateMessageStatus();
 
   ros::Subscriber state_sub_;

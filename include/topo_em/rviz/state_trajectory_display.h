@@ -1,5 +1,7 @@
 // rviz display "topo_em/StateTrajectory" (paper Figure 5, right): the robot's path, each point
-// coloured by the most likely topological state at that time.
+// coloured by the most likely topological state at that time, read in today's map: a point of a
+// state a re-fit removed takes the colour of the state it became (the TopoMap's lineage); grey
+// only when that place disappeared from the map.
 #pragma once
 
 #ifndef Q_MOC_RUN
@@ -7,6 +9,7 @@
 #include <deque>
 #include <map>
 #include <memory>
+#include <string>
 
 #include "topo_em/rviz/state_pose_display.h"
 #include "topo_em/rviz/state_trajectory_visual.h"
@@ -69,6 +72,7 @@ class StateTrajectoryDisplay : public StatePoseDisplay {
   bool legend_dirty_ = false;
   std::uint64_t drawn_color_generation_ = 0;
   ros::WallTime last_legend_update_;
+  std::string logged_states_;
 };
 
 }  // namespace rviz_plugins

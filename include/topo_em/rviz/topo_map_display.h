@@ -1,7 +1,10 @@
-// rviz display "topo_em/TopoMap" (paper Figure 1): the topological map as a graph. A state is a
-// node at the centroid of the robot's positions while it was the most likely state (the map has
-// no metric information); a transition above a threshold is an arrow whose width follows its
-// probability; the current state has a halo.
+// rviz display "topo_em/TopoMap" (paper Figure 1): the topological map as a graph. Every state
+// of the map is a node: at the centroid of the robot's positions while it was the most likely
+// state (the map has no metric information; positions of a state a re-fit removed count for
+// its successor), or, with no position yet, beside its strongest neighbour, translucent and
+// labelled "(no pose yet)". The graph's edges (core::graphEdges, the rule of the offline plot)
+// are arrows whose width follows the edge's share of the state's departures; the current state
+// has a halo.
 #pragma once
 
 #ifndef Q_MOC_RUN
@@ -19,7 +22,6 @@ namespace rviz {
 class BoolProperty;
 class FloatProperty;
 class IntProperty;
-class RosTopicProperty;
 }  // namespace rviz
 
 namespace topo_em {
@@ -39,19 +41,16 @@ class TopoMapDisplay : public StatePoseDisplay {
 
  protected:
   void processState(const topo_em::State& msg, const Ogre::Vector3& position) override;
-  void subscribe() override;
-  void unsubscribe() override;
+  void processMap(const topo_em::TopoMap::ConstPtr& msg) override;
 
  private Q_SLOTS:
-  void updateMapTopic();
   void updateGraph();
 
  private:
-  void onMap(const topo_em::TopoMap::ConstPtr& msg);
   void redraw();
 
-  rviz::RosTopicProperty* map_topic_property_;
-  rviz::FloatProperty* threshold_property_;
+  rviz::FloatProperty* min_share_property_;
+  rviz::FloatProperty* min_count_property_;
   rviz::FloatProperty* node_size_property_;
   rviz::FloatProperty* max_width_property_;
   rviz::FloatProperty* height_property_;
@@ -61,7 +60,6 @@ class TopoMapDisplay : public StatePoseDisplay {
   rviz::IntProperty* label_features_property_;
   rviz::BoolProperty* highlight_property_;
 
-  ros::Subscriber map_sub_;
   topo_em::TopoMap::ConstPtr map_;
   NodePlacement placement_;
   bool has_current_ = false;
@@ -70,8 +68,7 @@ class TopoMapDisplay : public StatePoseDisplay {
   std::unique_ptr<TopoMapVisual> visual_;
   bool dirty_ = false;
   std::uint64_t drawn_color_generation_ = 0;
-  std::size_t maps_received_ = 0;
-  std::size_t maps_rejected_ = 0;
+  std::string logged_summary_;  // the last "N states ..." line logged (the headless check reads it)
 };
 
 }  // namespace rviz_plugins

@@ -33,6 +33,7 @@ struct NodeView {
   Ogre::ColourValue color;
   std::string label;
   bool current = false;  // the most likely state now
+  float alpha = 1.0f;    // multiplies GraphStyle::alpha (a node without a pose yet is translucent)
 };
 
 struct EdgeView {

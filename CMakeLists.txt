@@ -112,9 +112,11 @@ endif()
 # Palette and node placement: no Qt, no ROS, unit-tested without rviz.
 add_library(topo_em_rviz_support STATIC
   src/rviz/palette.cpp
-  src/rviz/node_placement.cpp)
+  src/rviz/node_placement.cpp
+  src/rviz/map_classifier.cpp)
 target_include_directories(topo_em_rviz_support PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 set_target_properties(topo_em_rviz_support PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(topo_em_rviz_support topo_em_core)
 
 find_package(Qt5 REQUIRED COMPONENTS Widgets)
 # Headers are listed so that AUTOMOC finds their Q_OBJECTs (they live in include/, not beside the sources).
@@ -201,6 +203,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_palette topo_em_rviz_support)
   topo_em_add_gtest(test_node_placement test/core/test_node_placement.cpp)
   target_link_libraries(test_node_placement topo_em_rviz_support)
+  topo_em_add_gtest(test_map_classifier test/core/test_map_classifier.cpp)
+  target_link_libraries(test_map_classifier topo_em_rviz_support)
 
   topo_em_add_gtest(test_conversions test/ros/test_conversions.cpp)
   target_link_libraries(test_conversions topo_em_ros)

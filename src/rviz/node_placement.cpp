@@ -193,7 +193,7 @@ std::string nodeLabel(std::uint32_t id, double stay_probability, const std::vect
     const std::string unit = k < feature_units.size() ? feature_units[k] : "";
     if (!unit.empty() && unit != "1" && !std::isnan(mean[k])) text << " " << unit;
   }
-  if (shown < m) text << "\n+" << (m - shown) << " more";
+  if (shown < m && max_features > 0) text << "\n+" << (m - shown) << " more";
   return text.str();
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 
 #include <boost/make_shared.hpp>
@@ -28,6 +29,9 @@ std::shared_ptr<StateColorRegistry> sharedColorRegistry(const std::string& state
 }
 
 namespace {
+
+// Observations kept to meet their States (which wait for tf): ~50 s at 10 Hz.
+constexpr std::size_t kRecentObservations = 500;
 
 // "" when the State can be drawn, otherwise why not.
 std::string stateProblem(const topo_em::State& msg) {
@@ -60,11 +64,18 @@ StatePoseDisplay::StatePoseDisplay() : colors_(sharedColorRegistry("")) {
       "drawn in today's states; empty: removed states are grey.",
       nullptr, SLOT(updateMapTopic()), this);
   addChild(map_topic_property_, 0);
+  observation_topic_property_ = new rviz::RosTopicProperty(
+      "Observation Topic", "", QString::fromStdString(ros::message_traits::datatype<topo_em::Observation>()),
+      "topo_em/Observation topic: each State's observation, kept to read the history in today's map (the state of "
+      "the newest map that best explains it); empty: the state at the time, through the lineage.",
+      nullptr, SLOT(updateObservationTopic()), this);
+  addChild(observation_topic_property_, 1);
 }
 
 StatePoseDisplay::~StatePoseDisplay() {
   state_sub_.shutdown();
   map_sub_.shutdown();
+  observation_sub_.shutdown();
 }
 
 void StatePoseDisplay::onInitialize() {
@@ -74,6 +85,7 @@ void StatePoseDisplay::onInitialize() {
 
 void StatePoseDisplay::reset() {
   MFDClass::reset();
+  recent_.clear();
   states_used_ = states_empty_ = states_malformed_ = pose_failures_ = 0;
   std::lock_guard<std::mutex> lock(status_log_mutex_);
   logged_levels_.clear();
@@ -98,6 +110,7 @@ void StatePoseDisplay::setStatus(rviz::StatusProperty::Level level, const QStrin
 void StatePoseDisplay::subscribe() {
   if (!isEnabled()) return;
   subscribeMap();
+  subscribeObservations();
   const std::string topic = topic_property_->getTopicStd();
   if (topic.empty()) return;  // as rviz's own displays: nothing to subscribe yet
   try {
@@ -121,6 +134,7 @@ void StatePoseDisplay::subscribe() {
 void StatePoseDisplay::unsubscribe() {
   state_sub_.shutdown();
   map_sub_.shutdown();
+  observation_sub_.shutdown();
   MFDClass::unsubscribe();
 }
 
@@ -136,6 +150,49 @@ void StatePoseDisplay::subscribeMap() {
   } catch (const ros::Exception& e) {
     setStatus(rviz::StatusProperty::Error, "Map Topic", QString("Error subscribing: ") + e.what());
   }
+}
+
+void StatePoseDisplay::subscribeObservations() {
+  observation_sub_.shutdown();
+  if (!isEnabled()) return;
+  const std::string topic = observation_topic_property_->getTopicStd();
+  if (topic.empty()) return;
+  try {
+    observation_sub_ = update_nh_.subscribe(topic, 100, &StatePoseDisplay::onObservation, this);
+    setStatus(rviz::StatusProperty::Ok, "Observation Topic", "OK");
+  } catch (const ros::Exception& e) {
+    setStatus(rviz::StatusProperty::Error, "Observation Topic", QString("Error subscribing: ") + e.what());
+  }
+}
+
+void StatePoseDisplay::updateObservationTopic() {
+  recent_.clear();
+  subscribeObservations();
+}
+
+void StatePoseDisplay::onObservation(const topo_em::Observation::ConstPtr& msg) {
+  if (!msg) return;
+  auto names = std::make_shared<std::vector<std::string>>();
+  auto f = std::make_shared<Features>();
+  for (const topo_em::Feature& feature : msg->features) {
+    names->push_back(feature.name);
+    f->values.push_back(feature.missing || !std::isfinite(feature.value) ? std::numeric_limits<double>::quiet_NaN()
+                                                                         : feature.value);
+  }
+  if (!last_names_ || *last_names_ != *names) last_names_ = names;
+  f->names = last_names_;
+  recent_.emplace_back(msg->header.stamp, f);
+  while (recent_.size() > kRecentObservations) recent_.pop_front();
+}
+
+std::shared_ptr<const StatePoseDisplay::Features> StatePoseDisplay::featuresOf(const topo_em::State& msg) const {
+  for (auto it = recent_.rbegin(); it != recent_.rend(); ++it)
+    if (it->first == msg.header.stamp) return it->second;
+  return nullptr;
+}
+
+bool StatePoseDisplay::classifyInMap(const Features* f, std::uint32_t* id) const {
+  return f && classifier_.classify(*f->names, f->values, id);
 }
 
 void StatePoseDisplay::updateMapTopic() {
@@ -160,6 +217,14 @@ void StatePoseDisplay::onMap(const topo_em::TopoMap::ConstPtr& msg) {
     if (std::isfinite(e.fraction)) lineage.push_back({e.old_id, e.new_id, e.fraction});
   noteClock();
   colors_->applyMap(msg->header.stamp.toSec(), ids, lineage);
+  std::vector<double> weights;
+  std::vector<std::vector<double>> means, covariances;
+  for (const topo_em::TopoState& st : msg->states) {
+    weights.push_back(st.weight);
+    means.push_back(st.mean);
+    covariances.push_back(st.covariance);
+  }
+  if (!classifier_.setMap(msg->feature_names, ids, weights, means, covariances).empty()) classifier_.clear();
   processMap(msg);
 }
 

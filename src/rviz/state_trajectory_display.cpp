@@ -1,6 +1,8 @@
 #include "topo_em/rviz/state_trajectory_display.h"
 
+#include <cmath>
 #include <iterator>
+#include <limits>
 #include <vector>
 
 #include <pluginlib/class_list_macros.hpp>
@@ -12,6 +14,11 @@
 
 namespace topo_em {
 namespace rviz_plugins {
+namespace {
+
+enum ColourBy : int { kTodaysMap = 0, kStateAtTheTime = 1 };
+
+}  // namespace
 
 StateTrajectoryDisplay::StateTrajectoryDisplay() {
   topic_property_->setDescription("topo_em/State topic: the localizer's belief, one message per observation.");
@@ -44,6 +51,14 @@ StateTrajectoryDisplay::StateTrajectoryDisplay() {
                                         "State id -> colour, and the number of its points in the history.", this);
   legend_property_->setReadOnly(true);
   legend_property_->setShouldBeSaved(false);
+  colour_by_property_ = new rviz::EnumProperty(
+      "Colour By", "Today's Map",
+      "Today's Map: each point in the state of the newest map that best explains its observation (a place the "
+      "map found after the robot left it gets its colour too). State At The Time: the localizer's state then, read "
+      "through the map's lineage (a removed state as the state it became).",
+      this, SLOT(updateColors()));
+  colour_by_property_->addOption("Today's Map", kTodaysMap);
+  colour_by_property_->addOption("State At The Time", kStateAtTheTime);
 }
 
 StateTrajectoryDisplay::~StateTrajectoryDisplay() = default;
@@ -62,8 +77,24 @@ void StateTrajectoryDisplay::reset() {
   points_dirty_ = legend_dirty_ = true;
 }
 
+void StateTrajectoryDisplay::classify(Sample* s) const {
+  s->in_map = classifyInMap(s->features.get(), &s->map_id);
+}
+
+std::uint32_t StateTrajectoryDisplay::drawnId(const Sample& s) const {
+  return colour_by_property_->getOptionInt() == kTodaysMap && s.in_map ? s.map_id : s.state_id;
+}
+
+void StateTrajectoryDisplay::processMap(const topo_em::TopoMap::ConstPtr& /*msg*/) {
+  // The base's classifier holds the new map now: read every point in it again.
+  for (Sample& s : history_) classify(&s);
+  points_dirty_ = legend_dirty_ = true;
+}
+
 void StateTrajectoryDisplay::processState(const topo_em::State& msg, const Ogre::Vector3& position) {
-  history_.push_back({position, msg.state_id, msg.probability});
+  Sample s{position, msg.state_id, msg.probability, featuresOf(msg), false, 0};
+  classify(&s);
+  history_.push_back(s);
   trimHistory();
   points_dirty_ = legend_dirty_ = true;
 }
@@ -93,7 +124,7 @@ void StateTrajectoryDisplay::redraw() {
   std::size_t k = 0;
   for (const Sample& s : history_) {
     points[k].position = s.position;
-    points[k].color = stateColor(s.state_id, s.probability, shade, alpha);
+    points[k].color = stateColor(drawnId(s), s.probability, shade, alpha);
     ++k;
   }
   visual_->setPoints(&points);
@@ -105,7 +136,7 @@ void StateTrajectoryDisplay::redraw() {
 void StateTrajectoryDisplay::updateLegend() {
   // Points of a state a re-fit removed count for the state it became (the map's lineage).
   std::map<std::uint32_t, std::size_t> counts;
-  for (const Sample& s : history_) ++counts[colorRegistry().resolve(s.state_id)];
+  for (const Sample& s : history_) ++counts[colorRegistry().resolve(drawnId(s))];
   for (auto it = legend_entries_.begin(); it != legend_entries_.end();) {
     if (counts.count(it->first) == 0) {
       delete it->second;
@@ -122,7 +153,6 @@ void StateTrajectoryDisplay::updateLegend() {
     const Ogre::ColourValue c = stateColor(id, 1.0, false, 1.0f);
     const QColor color = QColor::fromRgbF(c.r, c.g, c.b);
     const QString name = QString("s%1%2: %3 points").arg(id).arg(live ? "" : " (removed)").arg(entry.second);
-    // (ids of removed states whose points count here are listed in the description)
     auto found = legend_entries_.find(id);
     if (found == legend_entries_.end()) {
       auto* property = new rviz::ColorProperty(name, color, "");

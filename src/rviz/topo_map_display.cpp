@@ -25,6 +25,8 @@ constexpr double kMinWidthPerMaxWidth = 0.2;
 // A state with no pose yet sits this many node sizes from its neighbour, drawn this translucent.
 constexpr double kSpacingPerNodeSize = 2.5;
 constexpr float kNoPoseAlpha = 0.35f;
+// States kept to place the nodes (about 3 h at 10 Hz); beyond, the oldest are dropped.
+constexpr std::size_t kMaxSamples = 100000;
 
 }  // namespace
 
@@ -94,6 +96,7 @@ void TopoMapDisplay::reset() {
   // The map itself has no frame and may be published rarely: keep it. The positions were in the
   // old fixed frame (or a history that a clock jump discarded).
   placement_.clear();
+  samples_.clear();
   has_current_ = false;
   current_stamp_ = ros::Time();
   if (visual_) visual_->clear();
@@ -109,21 +112,25 @@ void TopoMapDisplay::setTopic(const QString& topic, const QString& datatype) {
 
 void TopoMapDisplay::updateGraph() { dirty_ = true; }
 
+std::uint32_t TopoMapDisplay::placedId(const Sample& s) const {
+  std::uint32_t id = 0;
+  return classifyInMap(s.features.get(), &id) ? id : colorRegistry().resolve(s.state_id);
+}
+
 void TopoMapDisplay::processMap(const topo_em::TopoMap::ConstPtr& msg) {
   map_ = msg;
-  std::vector<std::uint32_t> ids;
-  for (const topo_em::TopoState& st : msg->states) ids.push_back(st.id);
-  // The positions of a removed state count for the state it became (its lineage, followed).
-  std::map<std::uint32_t, std::uint32_t> successor;
-  for (const topo_em::LineageEntry& e : msg->lineage) successor[e.old_id] = colorRegistry().resolve(e.old_id);
-  placement_.carryOver(ids, successor);
+  // Every position read in the new map: its observation's state there, else the state it
+  // was at the time followed through the lineage.
+  placement_.clear();
+  for (const Sample& s : samples_) placement_.addPose(placedId(s), s.position);
   dirty_ = true;
 }
 
 void TopoMapDisplay::processState(const topo_em::State& msg, const Ogre::Vector3& position) {
-  // A State of an older map (it waited for tf) counts for the state its id became.
-  const std::uint32_t id = colorRegistry().resolve(msg.state_id);
-  placement_.addPose(id, {position.x, position.y, position.z});
+  samples_.push_back({{position.x, position.y, position.z}, msg.state_id, featuresOf(msg)});
+  if (samples_.size() > kMaxSamples) samples_.pop_front();
+  const std::uint32_t id = placedId(samples_.back());
+  placement_.addPose(id, samples_.back().position);
   if (!has_current_ || msg.header.stamp >= current_stamp_) {
     has_current_ = true;
     current_state_ = id;

@@ -244,7 +244,7 @@ TEST(NodeLabel, FeatureMeansWithUnits) {
   EXPECT_EQ(nodeLabel(3, 0.97, names, units, {12.345, 0.5, kNaN}, 3),
             "s3  stay 0.97\nlaser_area_mean = 12.3 m^2\nlaser_ratio = 0.5\nsonar_mean = n/a");
   EXPECT_EQ(nodeLabel(3, 0.97, names, units, {12.345, 0.5, kNaN}, 1), "s3  stay 0.97\nlaser_area_mean = 12.3 m^2\n+2 more");
-  EXPECT_EQ(nodeLabel(12, -1.0, names, units, {1.0, 2.0, 3.0}, 0), "s12\n+3 more");
+  EXPECT_EQ(nodeLabel(12, -1.0, names, units, {1.0, 2.0, 3.0}, 0), "s12");
   EXPECT_EQ(nodeLabel(12, kNaN, {}, {}, {}, 5), "s12");
   // Fewer units than names: no unit printed, no crash.
   EXPECT_EQ(nodeLabel(1, 0.5, names, {}, {1.0, 2.0}, 5), "s1  stay 0.5\nlaser_area_mean = 1\nlaser_ratio = 2");

@@ -46,7 +46,7 @@ done
 export PATH=/usr/bin:$PATH
 export ROSCONSOLE_STDOUT_LINE_BUFFERED=1
 mkdir -p "$out"
-rm -f "$out/shot.png" "$out/rviz.log"  # a stale picture must not pass
+rm -f "$out/shot.png" "$out/rviz.log" "$out/topo_map.bag"  # a stale picture must not pass
 tmp=$(mktemp -d /tmp/rviz_check.XXXXXX)
 export ROS_HOME=$tmp/ros_home ROS_LOG_DIR=$tmp/ros_log
 failures=()
@@ -150,6 +150,11 @@ if [ "$demo" = 1 ]; then
   roslaunch -p "$port" topo_em demo.launch bag:="$bag" rviz:=true rate:="$rate" >"$tmp/roslaunch.log" 2>&1 &
   launch_pid=$!
   pids+=($launch_pid)
+  # The maps of the pass, for the record (ids, lineage, edges): $out/topo_map.bag.
+  for _ in $(seq 1 100); do rosparam get /run_id >/dev/null 2>&1 && break; sleep 0.2; done
+  rosbag record -q -O "$out/topo_map.bag" /topo_map >"$tmp/record.log" 2>&1 &
+  record_pid=$!
+  pids+=($record_pid)
   # roslaunch reports the player's exit when the bag has ended (demo.launch keeps rviz then).
   ended=0
   limit=$(/usr/bin/python3 -c 'import sys; print(int(float(sys.argv[1]) + float(sys.argv[2]) / float(sys.argv[3]) + 180))' \
@@ -170,6 +175,8 @@ if [ "$demo" = 1 ]; then
   else
     fail "rviz is not running at the end of the pass"
   fi
+  kill -INT $record_pid 2>/dev/null
+  wait $record_pid 2>/dev/null
   cp "${rviz_log:-/dev/null}" "$out/rviz.log"
   cp "$tmp/roslaunch.log" "$out/roslaunch.log"
   echo "demo pass: ${bag_seconds} s of bag at rate $rate, $(($(date +%s) - started)) s wall"

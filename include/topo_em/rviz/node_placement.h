@@ -105,7 +105,8 @@ EdgeSet transitionEdges(const std::vector<NodeSpot>& spots, const std::vector<Gr
                         const EdgeParams& params);
 
 // The text shown under a node: "s<id>  stay <A_jj>" then one line "name = value unit" per
-// feature mean, at most `max_features` of them (a line "+k more" tells how many were left out).
+// feature mean, at most `max_features` of them (a line "+k more" tells how many were left out;
+// none with max_features 0: the label is the id and the stay alone).
 // Means that are NaN print as "n/a". A `stay_probability` < 0 or NaN leaves the "stay" part out.
 std::string nodeLabel(std::uint32_t id, double stay_probability, const std::vector<std::string>& feature_names,
                       const std::vector<std::string>& feature_units, const std::vector<double>& mean,

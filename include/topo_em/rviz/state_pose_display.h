@@ -13,9 +13,15 @@
 #include <ros/ros.h>
 #include <rviz/message_filter_display.h>
 
+#include <deque>
+#include <utility>
+#include <vector>
+
+#include <topo_em/Observation.h>
 #include <topo_em/State.h>
 #include <topo_em/TopoMap.h>
 
+#include "topo_em/rviz/map_classifier.h"
 #include "topo_em/rviz/palette.h"
 #endif
 
@@ -37,7 +43,9 @@ std::shared_ptr<StateColorRegistry> sharedColorRegistry(const std::string& state
 // and on rosbag replay, no State is drawn at the origin or dropped for being early. Subclasses get
 // each well-formed State with the robot's position then, in the GUI thread.
 // Also subscribes to the TopoMap topic ("Map Topic"): each map's states and lineage go into the
-// colour registry, so a state removed by a re-fit is drawn as its successor (palette.h).
+// colour registry, so a state removed by a re-fit is drawn as its successor (palette.h); and to
+// the Observation topic ("Observation Topic"): a State's observation (same stamp) lets the
+// subclasses read it in today's map (map_classifier.h).
 class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   Q_OBJECT
  public:
@@ -50,7 +58,20 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   // can tell from the log that a display is unhappy. Thread-safe, like the base.
   void setStatus(rviz::StatusProperty::Level level, const QString& name, const QString& text) override;
 
+ public:
+  // An Observation's features (names shared between the messages of one feature set).
+  struct Features {
+    std::shared_ptr<const std::vector<std::string>> names;
+    std::vector<double> values;  // NaN = missing
+  };
+
  protected:
+  // The Observation with the State's stamp, if it was received (it comes before the State,
+  // which waits for tf), else null.
+  std::shared_ptr<const Features> featuresOf(const topo_em::State& msg) const;
+  // The state of the newest map that best explains f; false without a map or features.
+  bool classifyInMap(const Features* f, std::uint32_t* id) const;
+
   // A well-formed State (belief non-empty, state_id among state_ids) and the position [m] of its
   // base frame in the fixed frame at its stamp. GUI thread.
   virtual void processState(const topo_em::State& msg, const Ogre::Vector3& position) = 0;
@@ -76,6 +97,7 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   rviz::TfFrameProperty* base_frame_property_;
   rviz::EnumProperty* palette_property_;
   rviz::RosTopicProperty* map_topic_property_;
+  rviz::RosTopicProperty* observation_topic_property_;
   std::size_t maps_received_ = 0;
   std::size_t maps_rejected_ = 0;  // a state id twice
 
@@ -83,12 +105,19 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   void updateBaseFrame();
   void updatePalette();
   void updateMapTopic();
+  void updateObservationTopic();
 
  private:
   void onRawState(const topo_em::State::ConstPtr& msg);
   void onMap(const topo_em::TopoMap::ConstPtr& msg);
   void subscribeMap();
+  void subscribeObservations();
+  void onObservation(const topo_em::Observation::ConstPtr& msg);
   ros::Subscriber map_sub_;
+  ros::Subscriber observation_sub_;
+  std::deque<std::pair<ros::Time, std::shared_ptr<const Features>>> recent_;  // newest last
+  std::shared_ptr<const std::vector<std::string>> last_names_;
+  MapClassifier classifier_;
   void updateMessageStatus();
 
   ros::Subscriber state_sub_;

@@ -39,6 +39,7 @@ class StateTrajectoryDisplay : public StatePoseDisplay {
 
  protected:
   void processState(const topo_em::State& msg, const Ogre::Vector3& position) override;
+  void processMap(const topo_em::TopoMap::ConstPtr& msg) override;
 
  private Q_SLOTS:
   void updateStyle();
@@ -51,8 +52,15 @@ class StateTrajectoryDisplay : public StatePoseDisplay {
     Ogre::Vector3 position;  // fixed frame [m]
     std::uint32_t state_id;
     double probability;  // belief of state_id [1]
+    std::shared_ptr<const Features> features;  // the State's Observation, when it was seen
+    bool in_map = false;      // map_id is set: the state of the newest map that explains it
+    std::uint32_t map_id = 0;
   };
 
+  void classify(Sample* s) const;
+  // The id a sample is drawn as: today's map's state (Colour By "Today's Map", when its
+  // Observation was seen), else the state at the time (read through the lineage).
+  std::uint32_t drawnId(const Sample& s) const;
   void trimHistory();
   void redraw();
   void updateLegend();
@@ -64,6 +72,7 @@ class StateTrajectoryDisplay : public StatePoseDisplay {
   rviz::IntProperty* history_property_;
   rviz::BoolProperty* shade_property_;
   rviz::Property* legend_property_;
+  rviz::EnumProperty* colour_by_property_;
   std::map<std::uint32_t, rviz::ColorProperty*> legend_entries_;
 
   std::deque<Sample> history_;

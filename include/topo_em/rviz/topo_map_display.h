@@ -1,7 +1,7 @@
 // rviz display "topo_em/TopoMap" (paper Figure 1): the topological map as a graph. Every state
 // of the map is a node: at the centroid of the robot's positions while it was the most likely
-// state (the map has no metric information; positions of a state a re-fit removed count for
-// its successor), or, with no position yet, beside its strongest neighbour, translucent and
+// state (the map has no metric information; each position counts for the state of today's map
+// that best explains its observation, or without one for the successor of its state), or, with no position yet, beside its strongest neighbour, translucent and
 // labelled "(no pose yet)". The graph's edges (core::graphEdges, the rule of the offline plot)
 // are arrows whose width follows the edge's share of the state's departures; the current state
 // has a halo.
@@ -9,6 +9,7 @@
 
 #ifndef Q_MOC_RUN
 #include <cstdint>
+#include <deque>
 #include <memory>
 
 #include <topo_em/TopoMap.h>
@@ -61,6 +62,15 @@ class TopoMapDisplay : public StatePoseDisplay {
   rviz::BoolProperty* highlight_property_;
 
   topo_em::TopoMap::ConstPtr map_;
+  // Every State drawn (the newest kMaxSamples): where the robot was and what it observed, so
+  // the nodes are placed anew in each map; placement_ is their centroids per state.
+  struct Sample {
+    Point3 position;  // fixed frame [m]
+    std::uint32_t state_id;
+    std::shared_ptr<const Features> features;
+  };
+  std::uint32_t placedId(const Sample& s) const;
+  std::deque<Sample> samples_;
   NodePlacement placement_;
   bool has_current_ = false;
   std::uint32_t current_state_ = 0;

@@ -4,8 +4,9 @@
 The test writes a 200 s bag with the simulator (the robot drives 38 m down the corridor, through
 the door, and round the room), plays it through the three nodelets with sim time at 10x, and
 checks what a user of the demo sees: the map ends with the paper's three places, the localizer's
-State stream agrees with the simulator's ground-truth labels, every number is finite, and the
-offline tool (what scripts/demo.sh runs) finds the same number of states on the same bag.
+State stream agrees with the simulator's ground-truth labels, every number is finite, the
+offline tool (what scripts/demo.sh runs) finds the same number of states on the same bag, and
+its map's graph (what plot.png draws) is the chain corridor - entrance - room.
 """
 import collections
 import math
@@ -19,6 +20,7 @@ import unittest
 
 import rospy
 import rostest
+import yaml
 from topo_em.msg import Observation, PlaceLabel, State, TopoMap
 
 SEED = 2
@@ -106,8 +108,9 @@ class DemoTest(unittest.TestCase):
 
         # scripts/demo.sh's path (the offline tool, same core code and parameter files) agrees.
         share = subprocess.check_output(["rospack", "find", "topo_em"]).decode().strip()
+        map_path = os.path.join(self.tmp, "map.yaml")
         out = subprocess.check_output([
-            "rosrun", "topo_em", "offline", "--bag", self.bag, "--no-progress",
+            "rosrun", "topo_em", "offline", "--bag", self.bag, "--no-progress", "--map-out", map_path,
             "--features-params", os.path.join(share, "launch/config/features.yaml"),
             "--mapper-params", os.path.join(share, "launch/config/mapper.yaml"),
             "--localizer-params", os.path.join(share, "launch/config/localizer.yaml")]).decode()
@@ -117,6 +120,18 @@ class DemoTest(unittest.TestCase):
         scores = re.search(r"^scores: .* purity ([0-9.]+)", out, re.M)
         self.assertIsNotNone(scores, out)
         self.assertGreaterEqual(float(scores.group(1)), 0.95, out)
+
+        # The graph the plot draws (the map file's graph_edges, core::graphEdges): the paper's
+        # chain corridor - entrance - room, and no corridor - room edge.
+        mapping_line = re.search(r"^majority mapping: (.*)$", out, re.M)
+        self.assertIsNotNone(mapping_line, out)
+        place = dict((int(a), b) for a, b in re.findall(r"(\d+)->(\w+)", mapping_line.group(1)))
+        self.assertEqual(sorted(place.values()), ["corridor", "entrance", "room"], out)
+        with open(map_path) as f:
+            edges = yaml.safe_load(f)["graph_edges"]
+        pairs = {frozenset((place[int(e["from"])], place[int(e["to"])])) for e in edges}
+        rospy.loginfo("demo test: graph edges %s", sorted(tuple(sorted(p)) for p in pairs))
+        self.assertEqual(pairs, {frozenset(("corridor", "entrance")), frozenset(("entrance", "room"))}, edges)
 
 
 if __name__ == "__main__":

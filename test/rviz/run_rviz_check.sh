@@ -119,16 +119,27 @@ else
   expect=""
 fi
 
-# --- X server on a free display
+# --- X server on a free display (another run may take the same number at the same moment, or
+# one just ended may still hold it: then the next one)
 display=""
 for n in $(seq 99 140); do
-  if [ ! -e "/tmp/.X11-unix/X$n" ] && [ ! -e "/tmp/.X$n-lock" ]; then display=":$n"; break; fi
+  [ ! -e "/tmp/.X11-unix/X$n" ] && [ ! -e "/tmp/.X$n-lock" ] || continue
+  Xvfb ":$n" -screen 0 1280x800x24 +extension GLX -nolisten tcp >"$tmp/xvfb.log" 2>&1 &
+  xvfb_pid=$!
+  for _ in $(seq 1 50); do
+    kill -0 $xvfb_pid 2>/dev/null || break
+    xdpyinfo -display ":$n" >/dev/null 2>&1 && break
+    sleep 0.2
+  done
+  if kill -0 $xvfb_pid 2>/dev/null && xdpyinfo -display ":$n" >/dev/null 2>&1; then
+    pids+=($xvfb_pid)
+    display=":$n"
+    break
+  fi
+  kill -KILL $xvfb_pid 2>/dev/null
+  wait $xvfb_pid 2>/dev/null
 done
-[ -n "$display" ] || { fail "no free X display number"; finish; }
-Xvfb "$display" -screen 0 1280x800x24 +extension GLX -nolisten tcp >"$tmp/xvfb.log" 2>&1 &
-pids+=($!)
-for _ in $(seq 1 50); do xdpyinfo -display "$display" >/dev/null 2>&1 && break; sleep 0.2; done
-xdpyinfo -display "$display" >/dev/null 2>&1 || { fail "Xvfb did not start on $display"; finish; }
+[ -n "$display" ] || { fail "Xvfb did not start on any free display :99..:140 ($(tail -n 2 "$tmp/xvfb.log"))"; finish; }
 export DISPLAY=$display
 
 if [ "$demo" = 1 ]; then
@@ -192,7 +203,9 @@ if [ "$demo" = 1 ]; then
   [[ "$trajectory" == *"trajectory in 3 states (0 removed)"* ]] || fail "the trajectory is not in 3 live states: $trajectory"
   [[ "$nodes" == *"map 3 states"* ]] || fail "the map display does not draw 3 nodes: $nodes"
   if [ -f "$out/shot.png" ]; then
-    if ! /usr/bin/python3 "$here/check_screenshot.py" "$out/shot.png" --min-colors 3 --min-palette-fraction 0.95; then
+    # --min-pixels 30: the entrance is ~2 m of the 120 m driven (51 of 3000 observations).
+    if ! /usr/bin/python3 "$here/check_screenshot.py" "$out/shot.png" --min-colors 3 --min-pixels 30 \
+        --min-palette-fraction 0.95; then
       fail "the screenshot does not show the three places in their own colours"
     fi
   fi

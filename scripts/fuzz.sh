@@ -14,7 +14,7 @@
 # of memory (its reproducer is in <build dir>/artifacts/<target>/, its log in logs/), or when the
 # build failed. --junit writes one <testcase> per target, with <failure> for a crash.
 #
-# Build dir: $TOPO_EM_FUZZ_DIR, else /tmp/topo_em_fuzz. One compile at a time (-j1); objects are
+# Build dir: $TOPO_EM_FUZZ_DIR, else /tmp/topo_em_fuzz-<checksum of the checkout's path>. One compile at a time (-j1); objects are
 # rebuilt only when a source or a header they include changed.
 # Smoke seconds per target: $TOPO_EM_FUZZ_SMOKE_SECONDS, else 10.
 # Needs clang-14 and libclang-rt-14-dev (libFuzzer), python3-gencpp and ros-std-msgs (message
@@ -22,7 +22,9 @@
 # libroscpp-core-dev (ros::serialization, ros::Time), libsensor-msgs-dev, libtf2-dev.
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-dir="${TOPO_EM_FUZZ_DIR:-/tmp/topo_em_fuzz}"
+# One build dir per checkout: two checkouts on one machine (worktrees) would otherwise generate
+# each other's message headers into it.
+dir="${TOPO_EM_FUZZ_DIR:-/tmp/topo_em_fuzz-$(printf %s "$repo" | cksum | cut -d' ' -f1)}"
 export PATH=/usr/bin:$PATH
 
 all_targets=(features dynamic_em map_file carmen_line)

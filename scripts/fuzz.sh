@@ -14,7 +14,7 @@
 # of memory (its reproducer is in <build dir>/artifacts/<target>/, its log in logs/), or when the
 # build failed. --junit writes one <testcase> per target, with <failure> for a crash.
 #
-# Build dir: $TOPO_EM_FUZZ_DIR, else /tmp/topo_em_fuzz. One compile at a time (-j1); objects are
+# Build dir: $TOPO_EM_FUZZ_DIR, else /tmp/topo_em_fuzz-<checksum of the checkout's path>. One compile at a time (-j1); objects are
 # rebuilt only when a source or a header they include changed.
 # Smoke seconds per target: $TOPO_EM_FUZZ_SMOKE_SECONDS, else 10.
 # Needs clang-14 and libclang-rt-14-dev (libFuzzer), python3-gencpp and ros-std-msgs (message
@@ -22,7 +22,9 @@
 # libroscpp-core-dev (ros::serialization, ros::Time), libsensor-msgs-dev, libtf2-dev.
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-dir="${TOPO_EM_FUZZ_DIR:-/tmp/topo_em_fuzz}"
+# One build dir per checkout: two checkouts on one machine (worktrees) would otherwise generate
+# each other's message headers into it.
+dir="${TOPO_EM_FUZZ_DIR:-/tmp/topo_em_fuzz-$(printf %s "$repo" | cksum | cut -d' ' -f1)}"
 export PATH=/usr/bin:$PATH
 
 all_targets=(features dynamic_em map_file carmen_line)
@@ -55,9 +57,9 @@ fi
 # Sources each target is built from, and the libraries it links.
 sources_features="src/core/free_area.cpp src/core/features.cpp src/core/topo_map.cpp src/ros/conversions.cpp"
 libs_features="-lroscpp_serialization -lrostime -ltf2"
-sources_dynamic_em="src/core/gaussian.cpp src/core/topo_map.cpp src/core/em.cpp src/core/dynamic_em.cpp"
+sources_dynamic_em="src/core/gaussian.cpp src/core/topo_map.cpp src/core/em.cpp src/core/dynamic_em.cpp src/core/state_matching.cpp"
 libs_dynamic_em=""
-sources_map_file="src/core/topo_map.cpp src/io/map_file.cpp"
+sources_map_file="src/core/topo_map.cpp src/core/graph_edges.cpp src/io/map_file.cpp"
 libs_map_file="-lyaml-cpp"
 sources_carmen_line="src/core/free_area.cpp src/core/carmen.cpp src/io/carmen_file.cpp"
 libs_carmen_line="-lz"

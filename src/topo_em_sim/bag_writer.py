@@ -18,7 +18,8 @@ Topics (frames):
   /tf_static          tf2_msgs/TFMessage         base_link -> laser, base_link -> sonar_<k>; once at the
                       first stamp, on a latched connection (rosbag play re-latches it).
   /clock              rosgraph_msgs/Clock        at clock_rate.
-  /place_label        topo_em/PlaceLabel         "base_link" at every scan's stamp: the true place.
+  /place_label        topo_em/PlaceLabel         "base_link" at every scan's stamp: the true place
+                      (absent for a floor plan given without a segmentation).
   /ground_truth_pose  geometry_msgs/PoseStamped  "map" at every scan's stamp: the true base_link pose.
 """
 
@@ -107,6 +108,8 @@ def write_bag(rec, path, compression="none"):
     for kind, stamps in (("clock", rec.clock_ns), ("tf", rec.odom_ns), ("odom", rec.odom_ns),
                          ("truth", rec.laser_ns), ("label", rec.laser_ns), ("scan", rec.laser_ns),
                          ("sonar", rec.sonar_ns)):
+        if kind == "label" and rec.labels is None:   # a floor plan without a segmentation
+            continue
         order = _ORDER[kind]
         events.extend((int(ns), order, kind, i) for i, ns in enumerate(stamps))
     events.sort()

@@ -57,13 +57,19 @@ class Laser:
         self.params = params
         self.angles = params.angle_min + params.angle_increment * np.arange(params.beams)
 
-    def cast(self, segments, discs, x, y, yaw):
-        """Exact ranges (inf = nothing hit) from the laser on a robot at (x, y, yaw)."""
+    def rays(self, x, y, yaw):
+        """The beams of the laser on a robot at (x, y, yaw): origin (2,) and unit directions
+        (beams, 2), in the frame the pose is given in."""
         p = self.params
         c, s = math.cos(yaw), math.sin(yaw)
         origin = np.array([x + c * p.x - s * p.y, y + s * p.x + c * p.y])
         a = yaw + p.yaw + self.angles
-        dirs = np.column_stack([np.cos(a), np.sin(a)])
+        return origin, np.column_stack([np.cos(a), np.sin(a)])
+
+    def cast(self, segments, discs, x, y, yaw):
+        """Exact ranges (inf = nothing hit) from the laser on a robot at (x, y, yaw)."""
+        p = self.params
+        origin, dirs = self.rays(x, y, yaw)
         # Beams within +-90 deg of the laser's axis only see what is in front of it.
         facing = np.array([math.cos(yaw + p.yaw), math.sin(yaw + p.yaw)]) if p.fov <= math.pi else None
         ranges, _ = cast_rays(origin, dirs, segments, discs, max_range=p.range_max, facing=facing)
@@ -72,8 +78,12 @@ class Laser:
     def measure(self, segments, discs, x, y, yaw, rng):
         """The published scan (float32): noisy ranges, range_max + margin for no return,
         dropout_value for dropouts."""
+        return self.readings(self.cast(segments, discs, x, y, yaw), rng)
+
+    def readings(self, exact, rng):
+        """The sensor model on exact ranges (beams,) [m], inf = nothing within range_max: the
+        published scan (float32). Whatever casts the rays (segments, an occupancy grid)."""
         p = self.params
-        exact = self.cast(segments, discs, x, y, yaw)
         noise = rng.normal(0.0, 1.0, p.beams) * p.noise_sigma
         dropout = rng.random(p.beams) < p.dropout_prob
         hit = exact <= p.range_max
@@ -156,23 +166,36 @@ class SonarRing:
         self._cos_specular = math.cos(min(params.specular_angle, 0.5 * math.pi))
         self._specular_on = params.specular_angle < 0.5 * math.pi
 
-    def cast(self, segments, discs, x, y, yaw):
-        """Per ray (count, rays_per_cone): exact range (inf = none) and |cos incidence|."""
-        n, m = self.params.count, len(self._offsets)
+    def rays(self, x, y, yaw):
+        """Every ray of every cone on a robot at (x, y, yaw): origins and unit directions
+        (count * rays_per_cone, 2), transducer-major, in the frame the pose is given in."""
+        m = len(self._offsets)
         c, s = math.cos(yaw), math.sin(yaw)
         ox = x + c * self._pos[:, 0] - s * self._pos[:, 1]
         oy = y + s * self._pos[:, 0] + c * self._pos[:, 1]
         a = (yaw + self._heading)[:, None] + self._offsets[None, :]
         origins = np.column_stack([np.repeat(ox, m), np.repeat(oy, m)])
         dirs = np.column_stack([np.cos(a).ravel(), np.sin(a).ravel()])
+        return origins, dirs
+
+    def cast(self, segments, discs, x, y, yaw):
+        """Per ray (count, rays_per_cone): exact range (inf = none) and |cos incidence|."""
+        n, m = self.params.count, len(self._offsets)
+        origins, dirs = self.rays(x, y, yaw)
         r, cos_inc = cast_rays(origins, dirs, segments, discs, max_range=self.params.range_max)
         return r.reshape(n, m), cos_inc.reshape(n, m)
 
     def measure(self, segments, discs, x, y, yaw, rng):
         """One firing of the ring: range per transducer [m], nan where no echo came back."""
+        r, cos_inc = self.cast(segments, discs, x, y, yaw)
+        return self.readings(r, cos_inc, rng)
+
+    def readings(self, r, cos_inc, rng):
+        """The sensor model on exact per-ray ranges r (count, rays_per_cone) [m] (inf = no
+        surface within range_max) and |cos incidence|: range per transducer [m], nan where no
+        echo came back. Whatever casts the rays (segments, an occupancy grid)."""
         p = self.params
         n = p.count
-        r, cos_inc = self.cast(segments, discs, x, y, yaw)
         u_multipath = rng.random(n)
         f_multipath = rng.uniform(p.multipath_factor_min, p.multipath_factor_max, n)
         noise = rng.normal(0.0, 1.0, n)

@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from .motion import (DriveParams, OdometryParams, People, PeopleParams, drive_world, ideal_odometry,
-                     integrate_odometry)
+from .motion import (DriveParams, OdometryParams, People, PeopleParams, drive, drive_world,
+                     ideal_odometry, integrate_odometry, wrap_angle)
 from .sensors import Laser, LaserParams, SonarParams, SonarRing, ideal_laser, ideal_sonar
 from .world import LASER, SONAR
 from .worlds import WORLDS, make_world
@@ -33,13 +33,31 @@ class SimConfig:
     sonar_format: str = "pointcloud"
     ideal: bool = False             # noise-free sensors and odometry
     start_time: float = 1000.0      # stamp of the first message [s]
+    # Floor-plan worlds (map_world.py): with map_file set, `world` is ignored.
+    map_file: str = ""              # map_server YAML, or an image
+    resolution: float = None        # [m/pixel] for a bare image (None: 0.05)
+    segmentation: str = ""          # room segmentation image -> place labels; "" = none
+    route: str = "tour"             # "tour" or "revisit"
+    clutter: float = 1.0            # furniture and people, per unit (0 = an empty building)
+    start: tuple = None             # (x, y[, yaw]) in "map" [m, rad]; None = the most open spot
+    robot_radius: float = 0.3       # the robot's footprint [m]
     laser: LaserParams = field(default_factory=LaserParams)
     sonar: SonarParams = field(default_factory=SonarParams)
     odometry: OdometryParams = field(default_factory=OdometryParams)
     people_params: PeopleParams = field(default_factory=PeopleParams)
 
     def validate(self):
-        if self.world not in WORLDS:
+        if self.map_file:
+            from .map_world import ROUTES
+            if self.route not in ROUTES:
+                return "route must be one of %s" % ", ".join(ROUTES)
+            if not (math.isfinite(self.clutter) and 0.0 <= self.clutter <= 10.0):
+                return "clutter must be in [0, 10]"
+            if not (0.05 <= self.robot_radius <= 2.0):
+                return "robot_radius must be in [0.05, 2] m"
+            if self.resolution is not None and not (math.isfinite(self.resolution) and self.resolution > 0.0):
+                return "resolution must be > 0"
+        elif self.world not in WORLDS:
             return "unknown world %r (have: %s)" % (self.world, ", ".join(sorted(WORLDS)))
         if not (0 <= self.seed < 2 ** 63):
             return "seed must be in [0, 2^63)"
@@ -97,8 +115,11 @@ class Recording:
     clock_ns: np.ndarray             # (C,)
 
 
-def simulate(config):
-    """Runs `config` (validate() it first) and returns a Recording."""
+def simulate(config, warn=None):
+    """Runs `config` (validate() it first) and returns a Recording. A floor-plan world can
+    raise occupancy.MapError (one line, for the user); `warn(text)` gets its warnings."""
+    if config.map_file:
+        return simulate_map(config, warn)
     world = make_world(config.world)
     drive_params = DriveParams(speed=config.speed)
     traj = drive_world(world, config.loops, config.duration, drive_params)
@@ -151,3 +172,58 @@ def simulate(config):
                      sonar=sonar, laser_ns=laser_ns, scans=scans,
                      truth=np.column_stack([lx, ly, lyaw]), labels=labels, sonar_ns=sonar_ns,
                      sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom, clock_ns=clock_ns)
+
+
+def simulate_map(config, warn=None):
+    """A floor-plan world (config.map_file): the route over its regions, the sensors cast on
+    its grid. Labels only with a segmentation (rec.labels is None without one)."""
+    from .map_world import (ClutterParams, GridPeople, build_map_world, cast_laser, cast_sonar,
+                            people_count)
+    world = build_map_world(config.map_file, config.resolution, config.segmentation or None,
+                            config.route, config.clutter, config.start, config.robot_radius,
+                            config.seed, warn=warn)
+    traj = drive(world.route.waypoints, world.route.start_yaw, config.loops, config.duration,
+                 DriveParams(speed=config.speed))
+    duration = float(traj.t[-1])
+    if config.duration > 0.0 and config.loops == 0:
+        duration = config.duration
+
+    laser_params = ideal_laser(config.laser) if config.ideal else config.laser
+    sonar_params = ideal_sonar(config.sonar) if config.ideal else config.sonar
+    odom_params = ideal_odometry() if config.ideal else config.odometry
+    people_rng, laser_rng, sonar_rng, odom_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(4))
+    clutter = ClutterParams()
+    n_people = people_count(world, config.clutter, clutter) if config.people < 0 else config.people
+    people = GridPeople(world.walkable, world.grid.resolution, n_people, duration, clutter, people_rng)
+
+    start_ns = int(round(config.start_time * 1e9))
+    laser = Laser(laser_params)
+    sonar = SonarRing(sonar_params)
+    laser_ns = _stamps_ns(start_ns, config.laser_rate, duration)
+    t_laser = (laser_ns - start_ns) * 1e-9
+    lx, ly, lyaw = traj.pose_at(t_laser)
+    scans = cast_laser(world, laser, people, lx, ly, lyaw, t_laser, laser_rng)
+    labels = world.label_names_at(lx, ly)
+
+    sonar_ns = _stamps_ns(start_ns, config.sonar_rate, duration)
+    t_sonar = (sonar_ns - start_ns) * 1e-9
+    sx, sy, syaw = traj.pose_at(t_sonar)
+    sonar_ranges = cast_sonar(world, sonar, people, sx, sy, syaw, t_sonar, sonar_rng)
+
+    odom_ns = _stamps_ns(start_ns, config.odom_rate, duration)
+    t_odom = (odom_ns - start_ns) * 1e-9
+    ox, oy, oyaw = traj.pose_at(t_odom, wrap=False)
+    odom = np.column_stack(integrate_odometry(ox, oy, oyaw, 1.0 / config.odom_rate, odom_params,
+                                              odom_rng))
+    clock_ns = (_stamps_ns(start_ns, config.clock_rate, duration) if config.clock_rate > 0
+                else np.zeros(0, dtype=np.int64))
+    mx, my, myaw = world.grid.to_map_frame(lx, ly, lyaw)
+    world.people = people.count
+    world.visited = world.regions_visited(traj.x, traj.y)
+    return Recording(config=config, world=world, duration=duration, distance=traj.distance,
+                     loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
+                     sonar=sonar, laser_ns=laser_ns, scans=scans,
+                     truth=np.column_stack([mx, my, wrap_angle(myaw)]), labels=labels,
+                     sonar_ns=sonar_ns, sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom,
+                     clock_ns=clock_ns)

@@ -302,23 +302,34 @@ class RoutePlanner:
             dist0, pred0 = dijkstra(graph, indices=s_node, return_predecessors=True)
         legs = []
         order = []
-        current, dist, pred = s_node, dist0, pred0
+        current = s_node
         left = set(reachable)
         points = [np.asarray(start, dtype=np.float64)]
         while left:
-            k = min(left, key=lambda r: (dist[node_of[r]], r))
+            k, pred = self._nearest(graph, current, left, node_of)
             left.discard(k)
             order.append(k)
             legs.append(self._path(pred, current, node_of[k], nodes, wc))
             current = node_of[k]
-            if left:
-                dist, pred = dijkstra(graph, indices=current, return_predecessors=True)
         # Back to the start along the first search's tree (the graph is symmetric).
         legs.append(self._path(pred0, s_node, current, nodes, wc)[::-1])
         route = self._assemble(points[0], legs, [visit[k] for k in order])
         seg = route[min(len(route) - 1, 3)] - route[0]
         start_yaw = math.atan2(seg[1], seg[0]) if np.hypot(*seg) > 1e-9 else 0.0
         return Route(route, start_yaw, order, sorted(reachable), sorted(unreachable), visit)
+
+    @staticmethod
+    def _nearest(graph, source, left, node_of, limit=40.0):
+        """The region of `left` nearest to `source` on the graph, and the search's predecessors.
+        Searches within a growing cost radius: the nearest region found within a radius is the
+        nearest of all, and most legs of a tour are short."""
+        while True:
+            dist, pred = dijkstra(graph, indices=source, return_predecessors=True, limit=limit)
+            found = [r for r in left if np.isfinite(dist[node_of[r]])]
+            if found or not np.isfinite(limit):
+                break
+            limit = limit * 4.0 if limit < 1e5 else np.inf
+        return min(found, key=lambda r: (dist[node_of[r]], r)), pred
 
     def _path(self, pred, source, target, nodes, wc):
         """Planning-cell centres from source to target (inclusive), as points [m]."""

@@ -39,7 +39,7 @@ class GridCaster:
             clear = ndimage.distance_transform_edt(~self.occupied)
         else:
             clear = np.full(self.occupied.shape, float(self.height + self.width))
-        # Safe jump in cells from anywhere in the cell; < 1 means "step cell by cell".
+        # Safe jump in cells from anywhere in the cell (<= 0 within sqrt(2) cells of a wall).
         self._jump = (clear - _SQRT2).astype(np.float64).ravel()
         smooth = ndimage.gaussian_filter(self.occupied.astype(np.float32), normal_sigma, mode="nearest")
         gy, gx = np.gradient(smooth)
@@ -92,13 +92,17 @@ class GridCaster:
             if not active.size:
                 break
             jump = self._jump[flat]
+            if not np.any(jump < 1.0):
+                t[active] = ta + jump
+                continue
             # Distance along the ray to the next vertical and horizontal cell boundary.
             # (A ray along an axis never meets the other axis's boundaries: inf, not 0 * inf.)
             ix, iy = inv_dx[active], inv_dy[active]
             bx = np.where(ix != 0.0, np.where(step_x[active], ci + 1.0 - px, ci - px) * ix, np.inf)
             by = np.where(iy != 0.0, np.where(step_y[active], cj + 1.0 - py, cj - py) * iy, np.inf)
             dda = np.minimum(np.abs(bx), np.abs(by)) + _NUDGE
-            t[active] = ta + np.where(jump >= 1.0, jump, dda)
+            # The safe jump is always allowed; the boundary step only when it goes further.
+            t[active] = ta + np.maximum(jump, dda)
         ranges[ranges > max_range] = np.inf
 
         cos_incidence = np.zeros(m)

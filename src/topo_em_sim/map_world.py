@@ -17,10 +17,8 @@ from .floorplan import (LABEL_NAMES, RouteParams, RoutePlanner, label_segmentati
 from .grid_cast import GridCaster
 from .motion import wrap_angle
 from .occupancy import MapError, load_map, white_mask
-from .world import cast_rays
 
 ROUTES = ("tour", "revisit")
-_NO_SEGMENTS = np.zeros((0, 4))
 
 
 @dataclass
@@ -193,11 +191,16 @@ class GridPeople:
         return len(self._knots)
 
     def discs_at(self, time):
-        if not self._knots:
-            return np.zeros((0, 3))
-        out = np.empty((len(self._knots), 3))
+        """(P, 3) rows x y radius at `time` [s]."""
+        return self.discs_at_times(np.array([time]))[0]
+
+    def discs_at_times(self, times):
+        """(T, P, 3): every person's disc at each of `times` [s]."""
+        out = np.empty((len(times), len(self._knots), 3))
         for i, (ts, xs, ys) in enumerate(self._knots):
-            out[i] = (np.interp(time, ts, xs), np.interp(time, ts, ys), self.radius)
+            out[:, i, 0] = np.interp(times, ts, xs)
+            out[:, i, 1] = np.interp(times, ts, ys)
+            out[:, i, 2] = self.radius
         return out
 
 
@@ -207,7 +210,10 @@ def build_map_world(map_file, resolution=None, segmentation=None, route="tour", 
     """Loads and prepares a floor-plan world. start: (x, y) or (x, y, yaw) in the "map" frame,
     or None. Raises MapError (one line) for unusable input. `warn(text)` gets the unreachable
     regions."""
-    grid = load_map(map_file, resolution)
+    full = load_map(map_file, resolution)
+    # Work on the known part of the map only (floor plans often have wide unknown margins).
+    box = full.known_box()
+    grid = full.cropped(box)
     res = grid.resolution
     free = grid.free
     if not free.any():
@@ -221,7 +227,7 @@ def build_map_world(map_file, resolution=None, segmentation=None, route="tour", 
 
     seg = None
     if segmentation:
-        white = white_mask(segmentation, grid.shape)
+        white = white_mask(segmentation, full.shape)[box]
         seg = label_segmentation(grid.white, white)
         regions, count = seg.regions, len(seg.kinds)
         kinds = {k: LABEL_NAMES[v] for k, v in seg.kinds.items()}
@@ -323,25 +329,59 @@ def people_count(world, level, params):
     return int(min(params.max_people, round(level * params.people_per_m2 * area)))
 
 
+def _cast_discs(origins, dirs, discs, max_range):
+    """Nearest hit of each ray with its scan's discs (as world.cast_rays does for discs).
+    origins, dirs: (B, M, 2); discs: (B, P, 3). Returns ranges (B, M) (inf = none) and
+    |cos incidence| (B, M)."""
+    fx = origins[:, :, None, 0] - discs[:, None, :, 0]      # (B, M, P)
+    fy = origins[:, :, None, 1] - discs[:, None, :, 1]
+    dx = dirs[:, :, None, 0]
+    dy = dirs[:, :, None, 1]
+    rad = discs[:, None, :, 2]
+    b = fx * dx + fy * dy
+    c = fx * fx + fy * fy - rad * rad
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        r = -b - np.sqrt(disc)
+    r = np.where(c <= 0.0, 1e-9, r)     # a sensor inside a disc is blocked at once
+    r = np.where((disc >= 0.0) & (r >= 1e-9) & (r <= max_range), r, np.inf)
+    k = np.argmin(r, axis=2)
+    best = np.take_along_axis(r, k[:, :, None], axis=2)[:, :, 0]
+    hx = fx + best[:, :, None] * dx
+    hy = fy + best[:, :, None] * dy
+    hx = np.take_along_axis(hx, k[:, :, None], axis=2)[:, :, 0]
+    hy = np.take_along_axis(hy, k[:, :, None], axis=2)[:, :, 0]
+    rk = np.take_along_axis(np.broadcast_to(rad, r.shape), k[:, :, None], axis=2)[:, :, 0]
+    with np.errstate(invalid="ignore"):
+        cos = np.minimum(np.abs(hx * dirs[:, :, 0] + hy * dirs[:, :, 1]) / rk, 1.0)
+    cos = np.where(np.isfinite(best), cos, 0.0)
+    return best, cos
+
+
+def _batched_rays(sensor, x, y, yaw, idx, per):
+    o = np.empty((len(idx), per, 2))
+    d = np.empty((len(idx), per, 2))
+    for row, k in enumerate(idx):
+        ok, dk = sensor.rays(x[k], y[k], yaw[k])
+        o[row] = ok
+        d[row] = dk
+    return o, d
+
+
 def cast_laser(world, laser, people, x, y, yaw, t, rng, batch=128):
     """Published scans (L, beams) float32 at grid-frame poses, people at times t."""
     p = laser.params
     out = np.empty((len(x), p.beams), dtype=np.float32)
     for b0 in range(0, len(x), batch):
-        idx = range(b0, min(b0 + batch, len(x)))
-        rays = [laser.rays(x[k], y[k], yaw[k]) for k in idx]
-        origins = np.vstack([np.broadcast_to(o, (p.beams, 2)) for o, _ in rays])
-        dirs = np.vstack([d for _, d in rays])
-        r, _ = world.laser_caster.cast(origins, dirs, p.range_max)
+        idx = np.arange(b0, min(b0 + batch, len(x)))
+        o, d = _batched_rays(laser, x, y, yaw, idx, p.beams)
+        r, _ = world.laser_caster.cast(o.reshape(-1, 2), d.reshape(-1, 2), p.range_max)
         r = r.reshape(len(idx), p.beams)
+        if people.count:
+            rd, _ = _cast_discs(o, d, people.discs_at_times(t[idx]), p.range_max)
+            r = np.minimum(r, rd)
         for row, k in enumerate(idx):
-            exact = r[row]
-            discs = people.discs_at(t[k])
-            if len(discs):
-                o, d = rays[row]
-                rd, _ = cast_rays(o, d, _NO_SEGMENTS, discs, max_range=p.range_max)
-                exact = np.minimum(exact, rd)
-            out[k] = laser.readings(exact, rng)
+            out[k] = laser.readings(r[row], rng)
     return out
 
 
@@ -351,23 +391,18 @@ def cast_sonar(world, sonar, people, x, y, yaw, t, rng, batch=256):
     n, m = p.count, len(sonar._offsets)
     out = np.empty((len(x), n))
     for b0 in range(0, len(x), batch):
-        idx = range(b0, min(b0 + batch, len(x)))
-        rays = [sonar.rays(x[k], y[k], yaw[k]) for k in idx]
-        origins = np.vstack([o for o, _ in rays])
-        dirs = np.vstack([d for _, d in rays])
-        r, c = world.sonar_caster.cast(origins, dirs, p.range_max)
+        idx = np.arange(b0, min(b0 + batch, len(x)))
+        o, d = _batched_rays(sonar, x, y, yaw, idx, n * m)
+        r, c = world.sonar_caster.cast(o.reshape(-1, 2), d.reshape(-1, 2), p.range_max)
         r = r.reshape(len(idx), n * m)
         c = c.reshape(len(idx), n * m)
+        if people.count:
+            rd, cd = _cast_discs(o, d, people.discs_at_times(t[idx]), p.range_max)
+            closer = rd < r
+            r = np.where(closer, rd, r)
+            c = np.where(closer, cd, c)
         for row, k in enumerate(idx):
-            rr, cc = r[row], c[row]
-            discs = people.discs_at(t[k])
-            if len(discs):
-                o, d = rays[row]
-                rd, cd = cast_rays(o, d, _NO_SEGMENTS, discs, max_range=p.range_max)
-                closer = rd < rr
-                rr = np.where(closer, rd, rr)
-                cc = np.where(closer, cd, cc)
-            out[k] = sonar.readings(rr.reshape(n, m), cc.reshape(n, m), rng)
+            out[k] = sonar.readings(r[row].reshape(n, m), c[row].reshape(n, m), rng)
     return out
 
 

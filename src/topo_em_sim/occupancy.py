@@ -59,6 +59,28 @@ class OccupancyMap:
     def shape(self):
         return self.cells.shape
 
+    def known_box(self, margin=2):
+        """(row slice, column slice) of the known (free or occupied) cells plus `margin` cells:
+        outside it a ray meets nothing and the robot cannot go."""
+        known = self.cells != UNKNOWN
+        rows = np.flatnonzero(known.any(axis=1))
+        cols = np.flatnonzero(known.any(axis=0))
+        if not rows.size:
+            return slice(0, self.cells.shape[0]), slice(0, self.cells.shape[1])
+        h, w = self.cells.shape
+        return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)),
+                slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)))
+
+    def cropped(self, box):
+        """The map cut to `box` (row slice, column slice), its origin moved to match."""
+        rs, cs = box
+        ox, oy, oyaw = self.origin
+        dx, dy = cs.start * self.resolution, rs.start * self.resolution
+        c, s = math.cos(oyaw), math.sin(oyaw)
+        return OccupancyMap(self.cells[rs, cs].copy(), self.resolution,
+                            (ox + c * dx - s * dy, oy + s * dx + c * dy, oyaw), self.source,
+                            None if self.white is None else self.white[rs, cs].copy())
+
     def to_map_frame(self, x, y, yaw=None):
         """Points (and headings) from the grid's own frame into "map" [m, rad]."""
         ox, oy, oyaw = self.origin

@@ -182,8 +182,9 @@ def simulate_map(config, warn=None):
     world = build_map_world(config.map_file, config.resolution, config.segmentation or None,
                             config.route, config.clutter, config.start, config.robot_radius,
                             config.seed, warn=warn)
+    # 20 ms steps (the polygon worlds take 10 ms): sensors interpolate between them anyway.
     traj = drive(world.route.waypoints, world.route.start_yaw, config.loops, config.duration,
-                 DriveParams(speed=config.speed))
+                 DriveParams(speed=config.speed, dt=0.02))
     duration = float(traj.t[-1])
     if config.duration > 0.0 and config.loops == 0:
         duration = config.duration

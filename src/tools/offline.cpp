@@ -68,6 +68,9 @@ parameters:
   --pose-topic TOPIC       --bag: nav_msgs/Odometry, geometry_msgs/PoseStamped or
                            PoseWithCovarianceStamped poses for --trajectory-out / --plot
   --viterbi                states from the Viterbi path (default: the localizer's forward filter)
+  --map-in FILE            localisation only: no mapping; the localizer runs on this saved map
+                           (a --map-out file of an earlier run, same features), as the localizer
+                           nodelet does with its map_file
 outputs:
   --map-out FILE           the final TopoMap (the map file format of the mapper and localizer)
   --states-out FILE        CSV index,stamp,state_id,posterior, one row per observation
@@ -92,7 +95,7 @@ struct Options {
   std::string label_topic = "place_label";
   std::string pose_topic;
   bool viterbi = false;
-  std::string map_out, states_out, features_out, trajectory_out, labels, plot;
+  std::string map_in, map_out, states_out, features_out, trajectory_out, labels, plot;
   bool progress = true;
 };
 
@@ -160,6 +163,8 @@ bool parseCommandLine(int argc, char** argv, Options* o, std::string* error) {
       if (!value(i, &o->pose_topic)) return false;
     } else if (a == "--viterbi") {
       o->viterbi = true;
+    } else if (a == "--map-in") {
+      if (!value(i, &o->map_in)) return false;
     } else if (a == "--map-out") {
       if (!value(i, &o->map_out)) return false;
     } else if (a == "--states-out") {
@@ -614,6 +619,14 @@ int run(int argc, char** argv) {
     std::cerr << "offline: " << pipeline.error() << "\n";
     return 2;
   }
+  core::TopoMap map_in;
+  if (!opt.map_in.empty()) {
+    if (!io::loadMap(opt.map_in, &map_in, &error) || !io::checkCompatible(map_in, pipeline.featureNames(), &error)) {
+      std::cerr << "offline: --map-in " << opt.map_in << ": " << error << "\n";
+      return 2;
+    }
+    pipeline.disableMapping();
+  }
   const auto start = std::chrono::steady_clock::now();
   ProgressBar bar(opt.progress);
   RunData data;
@@ -624,7 +637,7 @@ int run(int argc, char** argv) {
     return 1;
   }
   const auto read_done = std::chrono::steady_clock::now();
-  const PipelineResult result = pipeline.finish(opt.viterbi);
+  const PipelineResult result = opt.map_in.empty() ? pipeline.finish(opt.viterbi) : pipeline.localize(map_in, opt.viterbi);
   const auto end = std::chrono::steady_clock::now();
   const PipelineCounters& c = pipeline.counters();
   const auto& names = pipeline.featureNames();
@@ -650,7 +663,7 @@ int run(int argc, char** argv) {
     std::cerr << "offline: " << result.error << "\n";
     return 1;
   }
-  std::cout << "states: " << result.map.numStates() << "\n";
+  std::cout << "states: " << result.map.numStates() << (opt.map_in.empty() ? "" : " (from --map-in, localisation only)") << "\n";
   std::cout << "localizer: " << (opt.viterbi ? "viterbi" : "filter") << ", resets " << c.localizer_resets
             << ", unlikely observations " << c.unlikely_steps << "\n";
   std::snprintf(buf, sizeof buf, "time: %.1f ms (reading and mapping %.1f ms, final refit and localisation %.1f ms)\n",
@@ -660,7 +673,7 @@ int run(int argc, char** argv) {
   std::cout << buf;
 
   core::TopoMap map = result.map;
-  if (data.map_stamp_set) map.stamp = data.map_stamp;
+  if (data.map_stamp_set && opt.map_in.empty()) map.stamp = data.map_stamp;
   const std::string map_path = !opt.map_out.empty() ? opt.map_out : !opt.plot.empty() ? tempPath(".map.yaml") : "";
   if (!map_path.empty() && !io::saveMap(map, map_path, &error)) {
     std::cerr << "offline: " << error << "\n";

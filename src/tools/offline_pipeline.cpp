@@ -539,8 +539,9 @@ void OfflinePipeline::emit(double stamp) {
   ++counters_.observations;
   if (present == static_cast<int>(selection_.size())) ++counters_.complete_observations;
   if (present == 0) ++counters_.empty_observations;
-  mapper_->addObservation(rec.values, stamp);
   observations_.push_back(std::move(rec));
+  if (!mapping_) return;
+  mapper_->addObservation(observations_.back().values, stamp);
 
   // The mapper nodelet's worker loop, one observation per batch.
   if (schedule_.observe(stamp, config_.mapper.refit_period_observations, config_.mapper.refit_period)) refit();
@@ -577,6 +578,32 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     return result;
   }
   result.map = mapper_->map();
+  runLocalizer(viterbi, &result);
+  return result;
+}
+
+PipelineResult OfflinePipeline::localize(const core::TopoMap& map, bool viterbi) {
+  PipelineResult result;
+  if (!ok()) {
+    result.error = error_;
+    return result;
+  }
+  if (map.numStates() == 0) {
+    result.error = "the map has no state";
+    return result;
+  }
+  if (static_cast<std::size_t>(map.numFeatures()) != mapped_.size()) {
+    result.error = "the map has " + std::to_string(map.numFeatures()) + " features, the pipeline maps " +
+                   std::to_string(mapped_.size());
+    return result;
+  }
+  result.map = map;
+  runLocalizer(viterbi, &result);
+  return result;
+}
+
+void OfflinePipeline::runLocalizer(bool viterbi, PipelineResult* out) {
+  PipelineResult& result = *out;
   const std::size_t t_count = observations_.size();
   result.states.resize(t_count);
 
@@ -586,12 +613,12 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     const core::ViterbiResult path = core::viterbi(result.map, o, config_.localizer);
     if (!path.error.empty()) {
       result.error = "viterbi: " + path.error;
-      return result;
+      return;
     }
     const core::SmootherResult smoothed = core::smooth(result.map, o, config_.localizer);
     if (!smoothed.error.empty()) {
       result.error = "forward-backward: " + smoothed.error;
-      return result;
+      return;
     }
     counters_.unlikely_steps = path.unlikely_rows;
     for (std::size_t t = 0; t < t_count; ++t) {
@@ -607,7 +634,7 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     const std::string problem = filter.setMap(result.map);
     if (!problem.empty()) {
       result.error = "localizer: " + problem;
-      return result;
+      return;
     }
     for (std::size_t t = 0; t < t_count; ++t) {
       if (t > 0 && observations_[t].stamp < observations_[t - 1].stamp) {
@@ -625,7 +652,6 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     }
   }
   result.ok = true;
-  return result;
 }
 
 // ---------------------------------------------------------------------------------------------

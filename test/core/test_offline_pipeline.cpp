@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -349,6 +350,78 @@ TEST(OfflinePipeline, ThreeKnownPlacesGiveThreeStates) {
   std::vector<int> viterbi;
   for (const auto& s : path_result.states) viterbi.push_back(static_cast<int>(s.state_id));
   EXPECT_GT(topo_em::tools::adjustedRandIndex(viterbi, classes.codes), 0.97);
+}
+
+// Feeds both sensors at 10 Hz through `path`; returns the true place of each observation.
+std::vector<std::string> feedPlaces(OfflinePipeline* pipeline, const std::vector<Place>& path, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::vector<std::string> truth;
+  double t = 0.0;
+  for (const Place& p : path) {
+    const double end = t + p.seconds;
+    for (; t < end - 1e-9; t += 0.1) {
+      pipeline->addReading(1, t, reading(p.sonar_mean + p.sonar_std * noise(rng)));
+      if (pipeline->addReading(0, t + 0.01, reading(p.laser_mean + p.laser_std * noise(rng))).emitted)
+        truth.push_back(p.name);
+    }
+  }
+  return truth;
+}
+
+TEST(OfflinePipeline, LocalisationOnlyOnASavedMapOfAnotherDrive) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.extractor.window = 0.5;
+  config.mapper.features = {"laser_area_mean", "sonar_area_mean"};
+  const Place corridor{"corridor", 60.0, 3.0, 8.0, 0.5, 40.0};
+  const Place entrance{"entrance", 40.0, 12.0, 15.0, 3.0, 20.0};
+  const Place room{"room", 150.0, 4.0, 40.0, 1.5, 40.0};
+
+  OfflinePipeline mapping(config);
+  ASSERT_TRUE(mapping.ok()) << mapping.error();
+  const std::vector<std::string> tour = feedPlaces(&mapping, {corridor, entrance, room, entrance, corridor}, 7);
+  const topo_em::tools::PipelineResult mapped = mapping.finish(false);
+  ASSERT_TRUE(mapped.ok) << mapped.error;
+  ASSERT_EQ(mapped.map.numStates(), 3);
+  // The tour's majority mapping: state id -> place.
+  std::vector<int> tour_states;
+  for (const auto& s : mapped.states) tour_states.push_back(static_cast<int>(s.state_id));
+  const auto tour_classes = topo_em::tools::encodeLabels(tour);
+  const auto table = topo_em::tools::contingencyTable(tour_states, tour_classes.codes);
+  std::map<int, std::string> place_of;
+  for (const auto& [state, label] : topo_em::tools::majorityMapping(table))
+    place_of[state] = tour_classes.names[static_cast<std::size_t>(label)];
+  ASSERT_EQ(place_of.size(), 3u);
+
+  // Another drive, in another order and with other noise, localised on that map only.
+  OfflinePipeline localising(config);
+  localising.disableMapping();
+  const std::vector<std::string> revisit = feedPlaces(&localising, {room, entrance, corridor, entrance, room, entrance}, 8);
+  EXPECT_EQ(localising.counters().refits, 0u);
+  EXPECT_FALSE(localising.mapper().hasMap());
+  const topo_em::tools::PipelineResult located = localising.localize(mapped.map, false);
+  ASSERT_TRUE(located.ok) << located.error;
+  EXPECT_EQ(localising.counters().refits, 0u);
+  ASSERT_EQ(located.states.size(), revisit.size());
+  std::size_t right = 0;
+  for (std::size_t t = 0; t < revisit.size(); ++t) right += place_of[static_cast<int>(located.states[t].state_id)] == revisit[t];
+  // 6 changes of place, each mixing the 0.5 s window for a few observations: >= 97 % right.
+  EXPECT_GT(static_cast<double>(right) / static_cast<double>(revisit.size()), 0.97);
+
+  // A map of another feature set is refused, not used.
+  topo_em::core::TopoMap wrong = mapped.map;
+  wrong.feature_names.push_back("extra");
+  for (auto& s : wrong.states) {
+    s.mean.conservativeResize(3);
+    s.mean(2) = 0.0;
+    s.covariance.conservativeResize(3, 3);
+    s.covariance.row(2).setZero();
+    s.covariance.col(2).setZero();
+    s.covariance(2, 2) = 1.0;
+  }
+  const topo_em::tools::PipelineResult refused = localising.localize(wrong, false);
+  EXPECT_FALSE(refused.ok);
+  EXPECT_NE(refused.error.find("features"), std::string::npos) << refused.error;
 }
 
 TEST(OfflinePipeline, ObservationsFollowTheNodeletsRules) {

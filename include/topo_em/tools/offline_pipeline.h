@@ -162,6 +162,16 @@ class OfflinePipeline {
   /// Final refit, then the localizer over every observation with the final map.
   PipelineResult finish(bool viterbi);
 
+  /// Localisation only: no mapping while reading (call before the first reading; the mapper
+  /// then gets no observation and never refits), for localize().
+  void disableMapping() { mapping_ = false; }
+  bool mapping() const { return mapping_; }
+  /// Instead of finish(): the localizer over every observation with a given map (e.g. one
+  /// saved by an earlier run), as the localizer nodelet runs on a map_file. The map's features
+  /// must be the pipeline's (io::checkCompatible() says so by name); error otherwise. result.map
+  /// is `map`, final_fit is empty.
+  PipelineResult localize(const core::TopoMap& map, bool viterbi);
+
   const std::vector<ObservationRecord>& observations() const { return observations_; }
   const PipelineCounters& counters() const { return counters_; }
   const core::FeatureExtractor& extractor() const { return *extractor_; }
@@ -171,7 +181,9 @@ class OfflinePipeline {
   std::string setUp();  ///< "" or why the configuration is unusable
   void emit(double stamp);
   void refit();
+  void runLocalizer(bool viterbi, PipelineResult* result);  ///< fills states from result->map
 
+  bool mapping_ = true;
   PipelineConfig config_;
   std::string error_;
   std::unique_ptr<core::FeatureExtractor> extractor_;

@@ -230,4 +230,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_run_tests_target(pyunit test_simulator pyunit-test_simulator.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_simulator.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_simulator.xml"
     DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
+  # Floor-plan worlds (simulate --map); its last test runs the offline tool, built first.
+  catkin_run_tests_target(pyunit test_floorplan pyunit-test_floorplan.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_floorplan.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_floorplan.xml"
+    DEPENDENCIES ${PROJECT_NAME}_generate_messages_py topo_em_offline_tool)
 endif()

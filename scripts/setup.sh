@@ -12,7 +12,7 @@ packages=(
   libdiagnostic-updater-dev libmessage-filters-dev libangles-dev
   libtf2-eigen-dev libtf2-geometry-msgs-dev libtf2-sensor-msgs-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
-  libyaml-cpp-dev zlib1g-dev python3-numpy python3-matplotlib python3-pil python3-yaml python3-setuptools
+  libyaml-cpp-dev zlib1g-dev python3-numpy python3-scipy python3-matplotlib python3-pil python3-yaml python3-setuptools
   xvfb imagemagick clang-14 libclang-rt-14-dev
 )
 if [ "${TOPO_EM_BENCH_DEPS:-0}" = 1 ]; then

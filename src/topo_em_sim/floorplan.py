@@ -305,14 +305,18 @@ class RoutePlanner:
         current = s_node
         left = set(reachable)
         points = [np.asarray(start, dtype=np.float64)]
+        here = points[0]
         while left:
             k, pred = self._nearest(graph, current, left, node_of)
             left.discard(k)
             order.append(k)
-            legs.append(self._path(pred, current, node_of[k], nodes, wc))
-            current = node_of[k]
+            # From the exact point left to the exact visit point (the search runs between the
+            # planning cells holding them).
+            target = np.asarray(visit[k], dtype=np.float64)
+            legs.append(np.vstack([here, self._path(pred, current, node_of[k], nodes, wc), target]))
+            current, here = node_of[k], target
         # Back to the start along the first search's tree (the graph is symmetric).
-        legs.append(self._path(pred0, s_node, current, nodes, wc)[::-1])
+        legs.append(np.vstack([here, self._path(pred0, s_node, current, nodes, wc)[::-1], points[0]]))
         route = self._assemble(points[0], legs, [visit[k] for k in order])
         seg = route[min(len(route) - 1, 3)] - route[0]
         start_yaw = math.atan2(seg[1], seg[0]) if np.hypot(*seg) > 1e-9 else 0.0

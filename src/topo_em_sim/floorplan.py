@@ -361,7 +361,7 @@ class RoutePlanner:
             hi = np.minimum(idx + half + 1, len(pts))
             avg = (c[hi] - c[lo]) / (hi - lo)[:, None]
             avg[0], avg[-1] = pts[0], pts[-1]
-            good = self.clear_at(avg) >= self.params.robot_radius + 0.5 * self.params.margin
+            good = self.clear_at(avg) >= self.need
             pts = np.where(good[:, None], avg, pts)
         return _resample(pts, self.params.spacing)
 
@@ -374,18 +374,18 @@ class RoutePlanner:
             return None
         side = 1.0 if turn > 0 else -1.0
         sweep = abs(turn)
-        rc = min(self.params.loop_radius,
-                 float(self.clear_at(np.array([centre]))[0]) - self.params.robot_radius - 0.05)
-        while rc >= 0.3:
+        rc = self.params.loop_radius
+        # The driver cuts a tight arc by up to ~0.1 m: loops keep that much more clearance.
+        while rc >= 0.5:
             normal = np.array([-math.sin(h_in), math.cos(h_in)]) * side
             c = centre + rc * normal
             a0 = math.atan2(centre[1] - c[1], centre[0] - c[0])
             n = max(3, int(math.ceil(sweep * rc / self.params.spacing)))
             a = a0 + side * np.linspace(0.0, sweep, n + 1)
             arc = np.column_stack([c[0] + rc * np.cos(a), c[1] + rc * np.sin(a)])
-            if (self.clear_at(arc) >= self.params.robot_radius).all():
+            if (self.clear_at(arc) >= self.need + 0.1).all():
                 return arc
-            rc *= 0.7
+            rc *= 0.8
         return None
 
     def _assemble(self, start, legs, visits):
@@ -408,7 +408,7 @@ class RoutePlanner:
                     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(leg, axis=0).T))])
                     joined = False
                     for m in np.flatnonzero(along >= 0.5):
-                        if d[m] < 1.5 and self.segment_clear(end, leg[m], self.params.robot_radius):
+                        if d[m] < 1.5 and self.segment_clear(end, leg[m], self.need):
                             out.append(arc[1:])
                             leg = leg[m:]
                             joined = True

@@ -174,6 +174,13 @@ def simulate(config, warn=None):
                      sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom, clock_ns=clock_ns)
 
 
+def map_drive_params(speed):
+    """The driver on floor plans: the polygon worlds' pure pursuit with a 0.3 m carrot (it cuts
+    the planned curves by ~4 cm, not ~10: the paths keep the robot's radius + 5 cm) and 20 ms
+    steps (10 ms there; the sensors interpolate between steps anyway)."""
+    return DriveParams(speed=speed, lookahead=0.3, dt=0.02)
+
+
 def simulate_map(config, warn=None):
     """A floor-plan world (config.map_file): the route over its regions, the sensors cast on
     its grid. Labels only with a segmentation (rec.labels is None without one)."""
@@ -182,9 +189,8 @@ def simulate_map(config, warn=None):
     world = build_map_world(config.map_file, config.resolution, config.segmentation or None,
                             config.route, config.clutter, config.start, config.robot_radius,
                             config.seed, warn=warn)
-    # 20 ms steps (the polygon worlds take 10 ms): sensors interpolate between them anyway.
     traj = drive(world.route.waypoints, world.route.start_yaw, config.loops, config.duration,
-                 DriveParams(speed=config.speed, dt=0.02))
+                 map_drive_params(config.speed))
     duration = float(traj.t[-1])
     if config.duration > 0.0 and config.loops == 0:
         duration = config.duration

@@ -24,7 +24,8 @@ from PIL import Image  # noqa: E402
 from topo_em_sim.floorplan import CORRIDOR, DOORWAY, ROOM, UNLABELLED, label_segmentation  # noqa: E402
 from topo_em_sim.grid_cast import GridCaster  # noqa: E402
 from topo_em_sim.map_world import build_map_world  # noqa: E402
-from topo_em_sim.motion import DriveParams, drive  # noqa: E402
+from topo_em_sim.motion import drive  # noqa: E402
+from topo_em_sim.simulation import map_drive_params  # noqa: E402
 from topo_em_sim.occupancy import FREE, OCCUPIED, UNKNOWN, MapError, load_map  # noqa: E402
 from topo_em_sim.world import cast_rays  # noqa: E402
 
@@ -254,7 +255,7 @@ class TourTest(unittest.TestCase):
                 self.assertEqual(kinds, {"corridor", "room"})
                 self.assertEqual(len(w.route.reachable), 3)
                 self.assertEqual([w.region_kinds[k] for k in w.route.unreachable], ["room"])  # room C
-                traj = drive(w.route.waypoints, w.route.start_yaw, 1, 0.0, DriveParams(speed=0.8, dt=0.02))
+                traj = drive(w.route.waypoints, w.route.start_yaw, 1, 0.0, map_drive_params(0.8))
                 self.assertEqual(len(traj.loop_end_times), 1)
                 self.assertTrue(set(w.route.reachable) <= set(w.regions_visited(traj.x, traj.y)))
                 # The robot keeps its radius from walls and furniture everywhere it drives.

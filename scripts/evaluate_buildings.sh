@@ -65,8 +65,10 @@ one() {  # one building: simulate tour + revisit, offline on both, score
   local start end
   start=$(date +%s)
   for route in tour revisit; do
+    # No /clock and 10 Hz odometry: the offline tool reads neither (bag time, sonar in
+    # base_link), and they are most of the bag's messages; scans and sonar stay at 10 Hz.
     if ! rosrun topo_em simulate --map "$map" --segmentation "$seg" --route "$route" --seed 1 \
-         --out "$out/$name.$route.bag" >"$out/$name.$route.sim.txt" 2>&1; then
+         --clock-rate 0 --odom-rate 10 --out "$out/$name.$route.bag" >"$out/$name.$route.sim.txt" 2>&1; then
       echo "{\"name\": \"$name\", \"error\": \"simulate failed: $(tail -1 "$out/$name.$route.sim.txt")\"}" >"$out/$name.json"
       return 0
     fi
@@ -123,19 +125,22 @@ if [ -d "$data/carmen" ]; then
   fi
 fi
 total=$(( $(date +%s) - started ))
+times >"$out/times.txt"   # (no pipe: a subshell has its own counts)
+cpu=$(tail -1 "$out/times.txt")   # user and system time of every process this script waited for
 
 files=()
 for n in "${names[@]}"; do files+=("$out/$n.json"); done
-"$python" - "$total" "${#files[@]}" "${files[@]}" "${real[@]}" <<'PY'
-import json, math, sys
-total, n = int(sys.argv[1]), int(sys.argv[2])
-rows = [json.loads(open(p).read()) for p in sys.argv[3:3 + n]]
-real = [json.loads(open(p).read()) for p in sys.argv[3 + n:]]
+"$python" - "$total" "$cpu" "${#files[@]}" "${files[@]}" "${real[@]}" <<'PY'
+import json, math, re, sys
+total, cpu, n = int(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+used = sum(int(m) * 60 + float(s) for m, s in re.findall(r"(\d+)m([0-9.]+)s", cpu))
+rows = [json.loads(open(p).read()) for p in sys.argv[4:4 + n]]
+real = [json.loads(open(p).read()) for p in sys.argv[4 + n:]]
 methods = (("topo_em", "topo_em (shipped parameters)"), ("gmm", "scikit-learn GaussianMixture, BIC"),
            ("hmm", "hmmlearn GaussianHMM, BIC, Viterbi"))
 def f(v, fmt):
     return fmt % v if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)) else "-"
-print("buildings: %d, wall time %d s; features %s" % (len(rows), total,
+print("buildings: %d, wall time %d s, CPU time %.0f s (children, user + system); features %s" % (len(rows), total, used,
       next((" ".join(r["features"]) for r in rows if "features" in r), "?")))
 print("%-13s %9s %9s %6s %6s" % ("building", "regions", "visited", "tour_s", "scans"))
 for r in rows:

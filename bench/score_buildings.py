@@ -3,8 +3,10 @@
 and the peers a user would try instead, fitted on the very feature vectors topo_em mapped
 (`offline --features-out`):
 
-  gmm  scikit-learn GaussianMixture, full covariances, N = 1..12 by BIC, predict();
-  hmm  hmmlearn GaussianHMM, full covariances, N = 1..12 by BIC, Viterbi states.
+  gmm  scikit-learn GaussianMixture, full covariances, N = 1..12 by BIC, predict() (its
+       defaults otherwise: one k-means initialisation, 100 iterations);
+  hmm  hmmlearn GaussianHMM, full covariances, N = 1..12 by BIC, Viterbi states (20 EM
+       iterations at most, tolerance 0.01: hmmlearn's defaults are 10 and 0.01).
 
 Rows scored: the observations with every feature present and a label (GaussianMixture cannot
 marginalise a missing feature), the same rows for every method. Features are standardised
@@ -103,7 +105,7 @@ def accuracy(mapping, truth, pred):
 def fit_gmm(x, seed):
     best = None
     for n in range(1, min(MAX_COMPONENTS, len(x)) + 1):
-        g = GaussianMixture(n_components=n, covariance_type="full", random_state=seed, n_init=3)
+        g = GaussianMixture(n_components=n, covariance_type="full", random_state=seed)
         g.fit(x)
         bic = g.bic(x)
         if best is None or bic < best[0]:
@@ -116,7 +118,7 @@ def fit_hmm(x, seed):
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)   # "Model is not converging" notes
     best = None
     for n in range(1, min(MAX_COMPONENTS, len(x) // 10) + 1):
-        m = GaussianHMM(n_components=n, covariance_type="full", n_iter=50, tol=1e-3,
+        m = GaussianHMM(n_components=n, covariance_type="full", n_iter=20, tol=1e-2,
                         random_state=seed, min_covar=1e-3)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

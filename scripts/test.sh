@@ -28,7 +28,7 @@ catkin_make -C "$ws" -j1 run_tests -k >"$log" 2>&1 || true
 # Fuzz smoke: each libFuzzer target ~10 s on its corpus; one JUnit case per target (a build
 # failure, clang missing included, writes failing cases).
 mkdir -p "$results/topo_em"
-progress "fuzz smoke run (4 targets, about 2 minutes)"
+progress "fuzz smoke run (4 targets of ~10 s each, with their clang build: a few minutes)"
 bash "$repo/scripts/fuzz.sh" --smoke --junit "$results/topo_em/fuzz-smoke.xml" >>"$log" 2>&1 || true
 
 progress "counting the results"

@@ -20,8 +20,9 @@ export PATH=/usr/bin:$PATH
 source "$repo/ws/devel/setup.bash"
 mkdir -p "$out"
 
-# The simulator takes ~3 s of CPU per 120 s of robot time; the offline pipeline ~1-3 s per 300 s.
-progress "simulating the paper world (seed $seed, $duration s of robot time, about $(( (duration + 39) / 40 )) s; log: $out/simulate.txt)"
+# The simulator takes a few seconds to start and ~3 s of CPU per 120 s of robot time; the
+# offline pipeline ~1-3 s per 300 s (more on a busy machine).
+progress "simulating the paper world (seed $seed, $duration s of robot time, about $((5 + duration / 20)) s; log: $out/simulate.txt)"
 rosrun topo_em simulate --world paper --seed "$seed" --duration "$duration" --out "$out/paper.bag" \
   --sonar-yaml "$out/sonar.yaml" >"$out/simulate.txt"
 progress "mapping and scoring (offline pipeline: features, dynamic EM, HMM filter, scores against the labels, plot; log: $out/offline.log)"

@@ -16,7 +16,11 @@
 # (the tour's majority mapping). Needs the workspace built (scripts/build.sh). Installs the
 # peers if missing (python3-sklearn from Debian; hmmlearn, not packaged by Debian, with pip into
 # /usr/bin/python3). Env: TOPO_EM_DATA_DIR (default <repo>/../shared/data), OUT (outputs, kept;
-# default a new temporary directory), JOBS (buildings in parallel, default the core count).
+# default a new temporary directory), JOBS (buildings in parallel, default the core count),
+# FEATURES_PARAMS (the features file, default the shipped launch/config/features.yaml; e.g.
+# launch/config/robots/laser_only.yaml or sonar_only.yaml for one sensor set: the simulated robot
+# still carries both sensors), REUSE_BAGS=1 (keep the tour/revisit bags and simulator logs already
+# in OUT: they do not depend on the features), REAL_LOGS=0 (skip the CARMEN logs).
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export PATH=/usr/bin:$PATH
@@ -59,12 +63,15 @@ one() {  # one building: simulate tour + revisit, offline on both, score
     echo "{\"name\": \"$name\", \"error\": \"no map or segmentation in $plans\"}" >"$out/$name.json"
     return 0
   fi
-  local params=(--features-params "$repo/launch/config/features.yaml"
+  local params=(--features-params "$features_params"
                 --mapper-params "$repo/launch/config/mapper.yaml"
                 --localizer-params "$repo/launch/config/localizer.yaml")
   local start end
   start=$(date +%s)
   for route in tour revisit; do
+    if [ "$reuse_bags" = 1 ] && [ -s "$out/$name.$route.bag" ] && [ -s "$out/$name.$route.sim.txt" ]; then
+      continue
+    fi
     # No /clock and 10 Hz odometry: the offline tool reads neither (bag time, sonar in
     # base_link), and they are most of the bag's messages; scans and sonar stay at 10 Hz.
     if ! rosrun topo_em simulate --map "$map" --segmentation "$seg" --route "$route" --seed 1 \
@@ -105,14 +112,17 @@ PY
   echo "evaluate_buildings: $name done in $((end - start)) s" >&2
 }
 export -f one
-export repo out plans python
+features_params="${FEATURES_PARAMS:-$repo/launch/config/features.yaml}"
+features_params=$(cd "$(dirname "$features_params")" && pwd)/$(basename "$features_params")
+reuse_bags="${REUSE_BAGS:-0}"
+export repo out plans python features_params reuse_bags
 
 started=$(date +%s)
 printf '%s\n' "${names[@]}" | xargs -P "$jobs" -I{} bash -c 'one "$@"' _ {}
 
 # The labelled CARMEN logs, through their own script, then scored as the buildings are.
 real=()
-if [ -d "$data/carmen" ]; then
+if [ -d "$data/carmen" ] && [ "${REAL_LOGS:-1}" != 0 ]; then
   if OUT="$out/real" bash "$repo/scripts/evaluate_real_logs.sh" >"$out/real_logs.txt" 2>&1; then
     for entry in "intel intel_scan_labels.csv" "fr101 fr101_scan_labels.csv"; do
       read -r log labels <<<"$entry"

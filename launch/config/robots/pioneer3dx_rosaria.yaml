@@ -30,9 +30,11 @@ min_publish_interval: 0.1
 # Readings go to the windows in stamp order, not arrival order (a sonar message stamped just
 # before a scan may arrive just after it): each waits until every other sensor has delivered a
 # newer one, or until a reading stamped sync_slop later has come (stamp time: bag time under
-# rosbag play, whatever its rate), or sync_timeout of wall time (every sensor stopped). Data
-# more than sync_slop behind the newest is late: counted on /diagnostics, used for later
-# observations only. 0.05: two periods of a 40 Hz laser, half of a 10 Hz one; 0 = arrival order.
+# rosbag play, whatever its rate) and it has waited sync_slop of wall time too, or
+# sync_timeout of wall time (every sensor stopped). A scan's Observation holds every reading
+# stamped up to the scan's stamp. Data more than sync_slop behind the newest is late: counted
+# on /diagnostics, used for later observations only. 0.05: two periods of a 40 Hz laser, half
+# of a 10 Hz one; 0 = arrival order.
 sync_slop: 0.05            # [s]
 sync_timeout: 0.5          # [s, wall]
 

@@ -36,6 +36,7 @@ add_library(topo_em_core
   src/core/gaussian.cpp
   src/core/topo_map.cpp
   src/core/em.cpp
+  src/core/em_kernels.cpp
   src/core/dynamic_em.cpp
   src/core/transitions.cpp
   src/core/online_mapper.cpp
@@ -180,7 +181,7 @@ if(CATKIN_ENABLE_TESTING)
   endfunction()
 
   # Core (no ROS).
-  foreach(t gaussian em dynamic_em online_mapper transitions hmm free_area features worker_priority)
+  foreach(t gaussian em em_kernels dynamic_em online_mapper transitions hmm free_area features worker_priority)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_core)
   endforeach()

@@ -24,7 +24,7 @@ build() {  # build OUTPUT EXTRA_FLAGS...
   local exe="$1"; shift
   # shellcheck disable=SC2046
   g++ -std=c++17 -O3 -DNDEBUG "$@" -I"$repo/include" $(pkg-config --cflags eigen3 opencv4) \
-    "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" \
+    "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" "$repo/src/core/em_kernels.cpp" \
     "$repo/src/core/dynamic_em.cpp" "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
 }
 # The -O3 build is what the catkin Release build gives: em.cpp's kernels pick SSE2, AVX2 or

@@ -10,6 +10,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "topo_em/core/em_kernels.h"
 #include "topo_em/core/gaussian.h"
 
 namespace topo_em {
@@ -18,14 +19,16 @@ namespace core {
 namespace {
 
 constexpr double kLog2Pi = 1.8378770664093454836;  // log(2 pi)
-// Rows per block of the complete-data kernel: a block's M feature columns, N log-density
+// Rows per block of the kernels (em_kernels.h): a block's M feature columns, N log-density
 // columns and the M-step temporaries stay in L1/L2 while every state visits it.
-constexpr Eigen::Index kBlock = 256;
+constexpr Eigen::Index kBlock = em_kernels::kBlock;
+constexpr Eigen::Index kColumn = em_kernels::kColumn;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 // A term exp(l_ij - max_j l_ij) below e^-70 = 4e-31 is set to exactly 0: it cannot change the
 // row's sum (>= 1) nor any statistic visibly, and it keeps w_ij (and its float copy in the
-// ring, >= 4e-31 / N) out of the subnormal range, where arithmetic is ~100x slower.
-constexpr double kNegligibleLog = -70.0;
+// ring, >= 4e-31 / N) out of the subnormal range, where arithmetic is ~100x slower. The
+// kernels apply it (em_kernels::kNegligibleLog).
+static_assert(em_kernels::kNegligibleLog == -70.0, "see above");
 // Smallest ratio of a floored covariance's eigenvalues (floorCovariance): 1e-12 keeps the
 // condition number at 1e12, so Cholesky's rounding (~M eps times it, 2e-3 at M = 10) cannot
 // make the rebuilt matrix indefinite. Only a floored state 1e12 times wider along one direction
@@ -107,298 +110,14 @@ struct Stats {
   Eigen::MatrixXd cond_mass;          // [pattern, state]: sum of w_ij over the pattern's rows
 };
 
-// The kernels of the complete-data E- and M-step (every loop over observations) are also
-// compiled for AVX2 and AVX-512 and the CPU's best version is picked at load time (GCC function
-// multi-versioning), as numpy and OpenBLAS do; the portable -O3 build otherwise only gets SSE2.
-// Results are then per-CPU deterministic. They are plain loops over arrays (no Eigen
-// expressions: Eigen picks its SSE2 packets at compile time, whatever the clone).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define TOPO_EM_VECTOR_CLONES __attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")))
-#else
-#define TOPO_EM_VECTOR_CLONES
-#endif
-#if defined(__GNUC__)
-#define TOPO_EM_ALWAYS_INLINE __attribute__((always_inline)) inline
-#define TOPO_EM_PREFETCH_FOR_WRITE(address) __builtin_prefetch((address), 1)
-#else
-#define TOPO_EM_ALWAYS_INLINE inline
-#define TOPO_EM_PREFETCH_FOR_WRITE(address) static_cast<void>(address)
-#endif
-
-// Rows per inner loop of the kernels: the inner loop (fixed length) is the one the compiler
-// vectorises, the outer one issues one prefetch per chunk.
-constexpr int kChunk = 16;
-// The kernels keep explicit partial sums in kLanes lanes (row i goes to lane i mod kLanes)
-// and combine them in a fixed order: the compiler may then vectorise the sums without
-// reassociating them, and every clone adds the same numbers in the same order.
-constexpr int kLanes = 8;
+// The per-block kernels (every loop over observations: log-densities, exp and normalisation,
+// the delta ring, the moments, conditional expectations) are em_kernels.h's, one body compiled
+// per instruction set and chosen at load time; an Engine keeps the kernels it started with.
+using em_kernels::kLanes;
 
 template <class T>
 T laneSum(const T* a) {  // a[0 .. kLanes), pairwise
   return ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
-}
-
-// One 64-byte line of [next, end) per step(): the kernels of one block step it once per
-// chunk, prefetching the next block's ring while this block's arithmetic runs. The ring
-// (L t N floats, 9.6 MB at t = 1e5, N = 8, L = 3) does not stay in cache from one iteration
-// to the next: read on demand it made the delta kernel wait on memory for a third of the
-// iteration, and prefetched in one burst it made the kernel issuing the burst wait instead.
-struct LinePrefetch {
-  const char* next = nullptr;
-  const char* end = nullptr;
-  TOPO_EM_ALWAYS_INLINE void step() {
-    if (next < end) {
-      TOPO_EM_PREFETCH_FOR_WRITE(next);  // the current slot is written; the others it does not hurt
-      next += 64;
-    }
-  }
-};
-
-// log c_j + log N(x_i; mu_j, R_j) of row i (feature k at x[k * ld + i]); w = L^-1 column-major.
-template <int kM>
-TOPO_EM_ALWAYS_INLINE double logDensityRow(const double* x, Eigen::Index ld, Eigen::Index i, const double* mu,
-                                           const double* w, double log_const) {
-  double d[kM];
-#pragma GCC unroll 16
-  for (int k = 0; k < kM; ++k) d[k] = x[k * ld + i] - mu[k];
-  double maha = 0.0;
-#pragma GCC unroll 16
-  for (int k = 0; k < kM; ++k) {
-    double z = 0.0;
-#pragma GCC unroll 16
-    for (int l = 0; l <= k; ++l) z += w[k + l * kM] * d[l];
-    maha += z * z;
-  }
-  return log_const - 0.5 * maha;
-}
-
-// logDensityRow for nb rows of a column-major block. With kM fixed the feature loops unroll
-// completely, so what is left, the row loop, is the one the compiler vectorises (otherwise it
-// vectorises the short l loop instead).
-template <int kM>
-TOPO_EM_ALWAYS_INLINE void logDensityBlock(const double* x, Eigen::Index ld, Eigen::Index nb, const double* mean,
-                                           const double* whiten, double log_const, double* out, LinePrefetch* prefetch) {
-  // Local copies: the compiler then knows they do not alias `out` and keeps them in registers.
-  double w[kM * kM], mu[kM];
-  for (int k = 0; k < kM * kM; ++k) w[k] = whiten[k];
-  for (int k = 0; k < kM; ++k) mu[k] = mean[k];
-  LinePrefetch pf = *prefetch;
-  Eigen::Index i0 = 0;
-  for (; i0 + kChunk <= nb; i0 += kChunk) {
-    pf.step();
-    for (int q = 0; q < kChunk; ++q) out[i0 + q] = logDensityRow<kM>(x, ld, i0 + q, mu, w, log_const);
-  }
-  for (; i0 < nb; ++i0) out[i0] = logDensityRow<kM>(x, ld, i0, mu, w, log_const);
-  *prefetch = pf;
-}
-
-void logDensityBlockDynamic(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const double* mean,
-                            const double* whiten, double log_const, double* out, std::vector<double>* scratch) {
-  std::vector<double>& d = *scratch;
-  d.resize(static_cast<std::size_t>(m));
-  for (Eigen::Index i = 0; i < nb; ++i) {
-    for (int k = 0; k < m; ++k) d[k] = x[k * ld + i] - mean[k];
-    double maha = 0.0;
-    for (int k = 0; k < m; ++k) {
-      double z = 0.0;
-      for (int l = 0; l <= k; ++l) z += whiten[k + l * m] * d[l];
-      maha += z * z;
-    }
-    out[i] = log_const - 0.5 * maha;
-  }
-}
-
-// log c + log N(x_i; mu, R) for nb rows of m features (feature k of row i at x[k * ld + i]),
-// w = L^-1 (R = L L^T) column-major, log_const = log c - (m log 2pi + log|R|) / 2.
-TOPO_EM_VECTOR_CLONES
-void logDensity(const double* x, Eigen::Index ld, Eigen::Index nb, int m, const double* mu, const double* w,
-                double log_const, double* out, std::vector<double>* scratch, LinePrefetch* prefetch) {
-  switch (m) {
-    case 1: logDensityBlock<1>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 2: logDensityBlock<2>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 3: logDensityBlock<3>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 4: logDensityBlock<4>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 5: logDensityBlock<5>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 6: logDensityBlock<6>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 7: logDensityBlock<7>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    case 8: logDensityBlock<8>(x, ld, nb, mu, w, log_const, out, prefetch); break;
-    default: logDensityBlockDynamic(x, ld, nb, m, mu, w, log_const, out, scratch);
-  }
-}
-
-// Row maxima m_i = max_j l_ij of one block (column j of l at l + j * ld). Returns whether
-// some m_i is not finite (a row no state can explain).
-TOPO_EM_VECTOR_CLONES
-bool rowMax(const double* l, Eigen::Index ld, int n, Eigen::Index nb, double* mx) {
-  for (Eigen::Index i = 0; i < nb; ++i) mx[i] = l[i];
-  for (int j = 1; j < n; ++j) {
-    const double* lj = l + j * ld;
-    for (Eigen::Index i = 0; i < nb; ++i) mx[i] = mx[i] < lj[i] ? lj[i] : mx[i];
-  }
-  bool bad = false;
-  for (Eigen::Index i = 0; i < nb; ++i) bad |= !(std::abs(mx[i]) <= std::numeric_limits<double>::max());
-  return bad;
-}
-
-// exp(l - m) of one term, 0 below e^kNegligibleLog; adds it to *sum.
-TOPO_EM_ALWAYS_INLINE double expTerm(double l, double m, double* sum) {
-  double a = l - m;
-  a = a < -708.0 ? -708.0 : a;  // expNonPositiveOne's range; flushed to 0 below anyway
-  const double e = expNonPositiveOne(a);
-  const double w = a < kNegligibleLog ? 0.0 : e;
-  *sum += w;
-  return w;
-}
-
-// E-step (7) of one block in the log domain, in place: l_ij = log c_j + log N(x_i; mu_j, R_j)
-// becomes w_ij = exp(l_ij - m_i) / sum_j exp(l_ij - m_i) with m_i = mx[i] (finite); sum[i]
-// gets sum_j exp(l_ij - m_i), for L(S); inv is scratch.
-TOPO_EM_VECTOR_CLONES
-void normalise(double* l, Eigen::Index ld, int n, Eigen::Index nb, const double* mx, double* sum, double* inv,
-               LinePrefetch* prefetch) {
-  LinePrefetch pf = *prefetch;
-  for (Eigen::Index i = 0; i < nb; ++i) sum[i] = 0.0;
-  for (int j = 0; j < n; ++j) {
-    double* lj = l + j * ld;
-    Eigen::Index i0 = 0;
-    for (; i0 + kChunk <= nb; i0 += kChunk) {
-      pf.step();
-      for (int q = 0; q < kChunk; ++q) lj[i0 + q] = expTerm(lj[i0 + q], mx[i0 + q], &sum[i0 + q]);
-    }
-    for (; i0 < nb; ++i0) lj[i0] = expTerm(lj[i0], mx[i0], &sum[i0]);
-  }
-  for (Eigen::Index i = 0; i < nb; ++i) inv[i] = 1.0 / sum[i];
-  for (int j = 0; j < n; ++j)
-    for (Eigen::Index i = 0; i < nb; ++i) l[j * ld + i] *= inv[i];
-  *prefetch = pf;
-}
-
-// delta of eq. (11) over one block, and w(k) stored: ring holds the block's [slot][state][row]
-// floats (row stride kBlock); w(k) goes to slot `cur` and sum_j sum_l |w_ij(k) - w_ij(k - l)|
-// is taken over the lags' slots old[0 .. lags). In float, like the ring: a lane sums
-// <= kBlock / 16 terms in [0, 1], far below any useful Delta_delta * t in error. wf is scratch
-// (kBlock floats).
-TOPO_EM_VECTOR_CLONES
-double ringBlock(const double* w, Eigen::Index ldw, int n, Eigen::Index nb, float* ring, int cur, const int* old,
-                 int lags, float* wf) {
-  constexpr int kFloatLanes = 2 * kLanes;
-  double d = 0.0;
-  for (int j = 0; j < n; ++j) {
-    const double* wj = w + j * ldw;
-    for (Eigen::Index i = 0; i < nb; ++i) wf[i] = static_cast<float>(wj[i]);
-    // The lag L slot is the current one: read before it is overwritten.
-    for (int lag = 0; lag < lags; ++lag) {
-      const float* o = ring + (static_cast<Eigen::Index>(old[lag]) * n + j) * kBlock;
-      float acc[kFloatLanes] = {};
-      Eigen::Index i = 0;
-      for (; i + kFloatLanes <= nb; i += kFloatLanes)
-        for (int q = 0; q < kFloatLanes; ++q) acc[q] += std::abs(wf[i + q] - o[i + q]);
-      for (; i < nb; ++i) acc[i % kFloatLanes] += std::abs(wf[i] - o[i]);
-      for (int q = 0; q < kLanes; ++q) acc[q] += acc[q + kLanes];
-      d += static_cast<double>(laneSum(acc));
-    }
-    float* c = ring + (static_cast<Eigen::Index>(cur) * n + j) * kBlock;
-    for (Eigen::Index i = 0; i < nb; ++i) c[i] = wf[i];
-  }
-  return d;
-}
-
-// Ghahramani & Jordan: the missing features of nb rows by their conditional expectation given
-// the observed ones, E[x_m | x_o] = mu_m + B (x_o - mu_o), into column mis[b] of fill (stride
-// kBlock); obs holds the k observed features (stride kBlock), B = regression (nm x k,
-// column-major), mu the state's full mean.
-TOPO_EM_VECTOR_CLONES
-void conditionalMean(const double* obs, int k, Eigen::Index nb, const double* mu_o, const int* mis, int nm,
-                     const double* mu, const double* regression, double* fill) {
-  for (int b = 0; b < nm; ++b) {
-    double* f = fill + mis[b] * kBlock;
-    for (Eigen::Index i = 0; i < nb; ++i) f[i] = 0.0;
-    for (int a = 0; a < k; ++a) {
-      const double r = regression[b + a * nm], m = mu_o[a];
-      const double* xa = obs + a * kBlock;
-      for (Eigen::Index i = 0; i < nb; ++i) f[i] += r * (xa[i] - m);
-    }
-    const double m = mu[mis[b]];
-    for (Eigen::Index i = 0; i < nb; ++i) f[i] += m;
-  }
-}
-
-// Row i of a block into lane q of the moment sums acc (see momentsBlockFixed).
-template <int kM>
-TOPO_EM_ALWAYS_INLINE void momentsRow(double (*acc)[kLanes], int q, double w, const double* x, Eigen::Index ld,
-                                      Eigen::Index i) {
-  acc[0][q] += w;
-  int c = 1 + kM;
-#pragma GCC unroll 16
-  for (int k = 0; k < kM; ++k) {
-    const double wx = w * x[k * ld + i];
-    acc[1 + k][q] += wx;
-#pragma GCC unroll 16
-    for (int l = 0; l <= k; ++l) acc[c++][q] += wx * x[l * ld + i];
-  }
-}
-
-// M-step sufficient statistics of one block, every state: with z_i = [1, x_ik, x_ik x_il
-// (l <= k)] (kz = 1 + M + M(M+1)/2 entries), lanes[(j kz + p) kLanes + q] += sum of w_ij z_ip
-// over the block's rows i = q mod kLanes. x: column-major (feature k of row i at k ld + i),
-// w: column j at w + j ldw. The block's partial sums start at 0 and are added to lanes at
-// the end, so a lane is a sum of per-block sums (error growth ~ blocks, not rows). The lane
-// loop is the innermost one (not unrolled) so that it is the loop the compiler vectorises.
-template <int kM>
-TOPO_EM_ALWAYS_INLINE void momentsBlockFixed(const double* x, Eigen::Index ld, const double* w, Eigen::Index ldw,
-                                             int n, Eigen::Index nb, double* lanes, LinePrefetch* prefetch) {
-  constexpr int kz = 1 + kM + kM * (kM + 1) / 2;
-  const Eigen::Index nb_full = nb - nb % kLanes;
-  LinePrefetch pf = *prefetch;
-  for (int j = 0; j < n; ++j) {
-    const double* wj = w + j * ldw;
-    double acc[kz][kLanes] = {};
-    for (Eigen::Index i = 0; i < nb_full; i += kLanes) {
-      pf.step();
-      for (int q = 0; q < kLanes; ++q) momentsRow<kM>(acc, q, wj[i + q], x, ld, i + q);
-    }
-    for (Eigen::Index i = nb_full; i < nb; ++i) momentsRow<kM>(acc, static_cast<int>(i - nb_full), wj[i], x, ld, i);
-    double* dst = lanes + static_cast<Eigen::Index>(j) * kz * kLanes;
-    for (int p = 0; p < kz; ++p)
-      for (int q = 0; q < kLanes; ++q) dst[p * kLanes + q] += acc[p][q];
-  }
-  *prefetch = pf;
-}
-
-void momentsBlockDynamic(const double* x, Eigen::Index ld, int m, const double* w, Eigen::Index ldw, int n,
-                         Eigen::Index nb, double* lanes) {
-  const int kz = 1 + m + m * (m + 1) / 2;
-  for (int j = 0; j < n; ++j) {
-    const double* wj = w + j * ldw;
-    double* dst = lanes + static_cast<Eigen::Index>(j) * kz * kLanes;
-    for (Eigen::Index i = 0; i < nb; ++i) {
-      const int q = static_cast<int>(i % kLanes);
-      const double wv = wj[i];
-      dst[q] += wv;
-      int c = 1 + m;
-      for (int k = 0; k < m; ++k) {
-        const double wx = wv * x[k * ld + i];
-        dst[(1 + k) * kLanes + q] += wx;
-        for (int l = 0; l <= k; ++l) dst[(c++) * kLanes + q] += wx * x[l * ld + i];
-      }
-    }
-  }
-}
-
-TOPO_EM_VECTOR_CLONES
-void momentsBlock(const double* x, Eigen::Index ld, int m, const double* w, Eigen::Index ldw, int n, Eigen::Index nb,
-                  double* lanes, LinePrefetch* prefetch) {
-  switch (m) {
-    case 1: momentsBlockFixed<1>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 2: momentsBlockFixed<2>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 3: momentsBlockFixed<3>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 4: momentsBlockFixed<4>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 5: momentsBlockFixed<5>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 6: momentsBlockFixed<6>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 7: momentsBlockFixed<7>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    case 8: momentsBlockFixed<8>(x, ld, w, ldw, n, nb, lanes, prefetch); break;
-    default: momentsBlockDynamic(x, ld, m, w, ldw, n, nb, lanes);
-  }
 }
 
 // Everything one EM run needs, in standardised units.
@@ -414,7 +133,8 @@ class Engine {
         n_(num_states),
         m_(static_cast<int>(floor_std.size())),
         nc_(complete.rows()),
-        nu_(complete.rows() + incomplete.rows()) {
+        nu_(complete.rows() + incomplete.rows()),
+        kernels_(em_kernels::kernels()) {
     // Complete rows go through the general code as one more pattern (all observed) when the
     // fast path is off.
     for (std::size_t p = 0; p + 1 < pattern_begin.size(); ++p)
@@ -480,6 +200,23 @@ class Engine {
         }
       }
     }
+    means_.clear();
+    whitens_.clear();
+    log_consts_.clear();
+    for (const StdState& s : states_) {
+      means_.push_back(s.mean.data());
+      whitens_.push_back(s.whiten.data());
+      log_consts_.push_back(s.log_const);
+    }
+    pattern_means_.clear();
+    pattern_whitens_.clear();
+    pattern_log_consts_.clear();
+    for (const std::vector<PatternState>& group : pattern_states_)
+      for (const PatternState& ps : group) {
+        pattern_means_.push_back(ps.mean.data());
+        pattern_whitens_.push_back(ps.whiten.data());
+        pattern_log_consts_.push_back(ps.log_const);
+      }
     return repairs;
   }
 
@@ -504,11 +241,9 @@ class Engine {
     lag_slots_.resize(static_cast<std::size_t>(ps.lags));
     for (int l = 1; l <= ps.lags; ++l) lag_slots_[static_cast<std::size_t>(l - 1)] = (iteration - l) % window;
     if (iteration >= 0) ensureRing();
-    buf_.resize(kBlock, n_);
+    buf_.resize(kColumn, n_);
     mx_.resize(kBlock);
     sum_.resize(kBlock);
-    inv_.resize(kBlock);
-    wf_.resize(static_cast<std::size_t>(kBlock));
     const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
     if (stats) {
       lanes_.assign(static_cast<std::size_t>(kz) * static_cast<std::size_t>(n_) * kLanes, 0.0);
@@ -644,34 +379,32 @@ class Engine {
     double loglik = 0.0;
   };
 
-  // The ring block after the one holding used row u, to prefetch while u's block is computed.
-  LinePrefetch nextRing(const Pass& ps, Eigen::Index u) {
-    LinePrefetch pf;
+  // The ring block after the one holding used row u (null if none), for the kernels to prefetch
+  // while u's block is computed, and its size.
+  const float* nextRing(const Pass& ps, Eigen::Index u) {
     const Eigen::Index next = (u / kBlock + 1) * kBlock;
-    if (ps.iteration >= 0 && next < nu_) {
-      pf.next = reinterpret_cast<const char*>(ringBlockOf(next));
-      pf.end = pf.next + sizeof(float) * static_cast<std::size_t>(params_.stability_window * n_ * kBlock);
-    }
-    return pf;
+    return ps.iteration >= 0 && next < nu_ ? ringBlockOf(next) : nullptr;
+  }
+  std::ptrdiff_t ringBlockBytes() const {
+    return static_cast<std::ptrdiff_t>(sizeof(float)) * params_.stability_window * n_ * kBlock;
   }
 
   // E-step (7) for nb used rows u0 .. u0 + nb (inside one ring block) whose log-densities
-  // log c_j + log N_j are in buf_: responsibilities in place, L(S), delta and w(k) in the ring,
-  // responsibilities out.
-  void eStepBlock(Pass* ps, Eigen::Index u0, Eigen::Index nb, LinePrefetch* prefetch) {
+  // log c_j + log N_j and their row maxima are in buf_ and mx_: responsibilities in place,
+  // L(S), delta and w(k) in the ring, responsibilities out.
+  void eStepBlock(Pass* ps, Eigen::Index u0, Eigen::Index nb) {
     double* l = buf_.data();
     // A row whose every log-density is -inf (no state can explain it) would give 0/0: it
     // is computed with zeros (w = 1/N, L(S) term log N), then given the prior c_j and its
     // L(S) term removed.
     unexplained_.clear();
-    if (rowMax(l, kBlock, n_, nb, mx_.data()))
-      for (Eigen::Index i = 0; i < nb; ++i)
-        if (!std::isfinite(mx_[i])) {
-          unexplained_.push_back(i);
-          for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
-          mx_[i] = 0.0;
-        }
-    normalise(l, kBlock, n_, nb, mx_.data(), sum_.data(), inv_.data(), prefetch);
+    for (Eigen::Index i = 0; i < nb; ++i)
+      if (!(std::abs(mx_[i]) <= std::numeric_limits<double>::max())) {
+        unexplained_.push_back(i);
+        for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
+        mx_[i] = 0.0;
+      }
+    kernels_.normalise(l, n_, nb, mx_.data(), sum_.data());
     // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
     if (ps->resp) ps->loglik += (mx_.head(nb) + sum_.head(nb).log()).sum();
     for (Eigen::Index i : unexplained_) {
@@ -680,8 +413,8 @@ class Engine {
       for (int j = 0; j < n_; ++j) buf_(i, j) = states_[static_cast<std::size_t>(j)].weight;
     }
     if (ps->iteration >= 0)
-      ps->delta += ringBlock(l, kBlock, n_, nb, ringBlockOf(u0) + u0 % kBlock,
-                             ps->iteration % params_.stability_window, lag_slots_.data(), ps->lags, wf_.data());
+      ps->delta += kernels_.ring_delta(l, n_, nb, ringBlockOf(u0) + u0 % kBlock, ps->iteration % params_.stability_window,
+                                       lag_slots_.data(), ps->lags);
     if (ps->resp)
       for (int j = 0; j < n_; ++j)
         for (Eigen::Index i = 0; i < nb; ++i) (*ps->resp)((*ps->resp_rows)[static_cast<std::size_t>(u0 + i)], j) = buf_(i, j);
@@ -692,14 +425,10 @@ class Engine {
     const double* x0 = complete_.data();
     for (Eigen::Index r0 = 0; r0 < nc_; r0 += kBlock) {
       const Eigen::Index nb = std::min(kBlock, nc_ - r0);
-      LinePrefetch next_ring = nextRing(*ps, r0);
-      for (int j = 0; j < n_; ++j) {
-        const StdState& s = states_[static_cast<std::size_t>(j)];
-        logDensity(x0 + r0, nc_, nb, m_, s.mean.data(), s.whiten.data(), s.log_const, buf_.data() + j * kBlock,
-                   &scratch_, &next_ring);
-      }
-      eStepBlock(ps, r0, nb, &next_ring);
-      if (ps->stats) momentsBlock(x0 + r0, nc_, m_, buf_.data(), kBlock, n_, nb, lanes_.data(), &next_ring);
+      kernels_.log_densities(x0 + r0, nc_, nb, m_, n_, means_.data(), whitens_.data(), log_consts_.data(), buf_.data(),
+                             mx_.data(), nextRing(*ps, r0), ringBlockBytes());
+      eStepBlock(ps, r0, nb);
+      if (ps->stats) kernels_.moments(x0 + r0, nc_, m_, buf_.data(), kColumn, n_, nb, lanes_.data());
     }
   }
 
@@ -716,36 +445,34 @@ class Engine {
     const int nm = static_cast<int>(mis.size());
     const std::vector<PatternState>& pst = pattern_states_[g];
     const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
-    obs_.resize(static_cast<std::size_t>(k * kBlock));
-    if (ps->stats && nm > 0) fill_.resize(static_cast<std::size_t>(m_ * kBlock));
+    obs_.resize(static_cast<std::size_t>(k * kColumn));
+    if (ps->stats && nm > 0) fill_.resize(static_cast<std::size_t>(m_ * kColumn));
     const Eigen::Index rows = grp.end - grp.begin;
     for (Eigen::Index done = 0; done < rows;) {
       const Eigen::Index u0 = grp.ring_offset + done;
       const Eigen::Index nb = std::min(rows - done, kBlock - u0 % kBlock);
       const Eigen::Index r0 = grp.begin + done;
       for (int a = 0; a < k; ++a)
-        std::copy_n(x.col(o[static_cast<std::size_t>(a)]).data() + r0, nb, obs_.data() + a * kBlock);
-      LinePrefetch next_ring = nextRing(*ps, u0);
-      for (int j = 0; j < n_; ++j) {
-        const PatternState& pj = pst[static_cast<std::size_t>(j)];
-        logDensity(obs_.data(), kBlock, nb, k, pj.mean.data(), pj.whiten.data(), pj.log_const, buf_.data() + j * kBlock,
-                   &scratch_, &next_ring);
-      }
-      eStepBlock(ps, u0, nb, &next_ring);
+        std::copy_n(x.col(o[static_cast<std::size_t>(a)]).data() + r0, nb, obs_.data() + a * kColumn);
+      const std::size_t gs = g * static_cast<std::size_t>(n_);
+      kernels_.log_densities(obs_.data(), kColumn, nb, k, n_, pattern_means_.data() + gs, pattern_whitens_.data() + gs,
+                             pattern_log_consts_.data() + gs, buf_.data(), mx_.data(), nextRing(*ps, u0),
+                             ringBlockBytes());
+      eStepBlock(ps, u0, nb);
       if (ps->stats) {
         if (nm == 0) {  // o = 0 .. M-1: obs_ is the block in feature order
-          momentsBlock(obs_.data(), kBlock, m_, buf_.data(), kBlock, n_, nb, lanes_.data(), &next_ring);
+          kernels_.moments(obs_.data(), kColumn, m_, buf_.data(), kColumn, n_, nb, lanes_.data());
         } else {
           for (int a = 0; a < k; ++a)
-            std::copy_n(obs_.data() + a * kBlock, nb, fill_.data() + o[static_cast<std::size_t>(a)] * kBlock);
+            std::copy_n(obs_.data() + a * kColumn, nb, fill_.data() + o[static_cast<std::size_t>(a)] * kColumn);
           for (int j = 0; j < n_; ++j) {
             const PatternState& pj = pst[static_cast<std::size_t>(j)];
-            conditionalMean(obs_.data(), k, nb, pj.mean.data(), mis.data(), nm,
-                            states_[static_cast<std::size_t>(j)].mean.data(), pj.regression.data(), fill_.data());
-            const double* wj = buf_.data() + j * kBlock;
-            momentsBlock(fill_.data(), kBlock, m_, wj, kBlock, 1, nb,
-                         lanes_.data() + static_cast<std::size_t>(j) * static_cast<std::size_t>(kz) * kLanes,
-                         &next_ring);
+            kernels_.conditional_mean(obs_.data(), k, nb, pj.mean.data(), mis.data(), nm,
+                                      states_[static_cast<std::size_t>(j)].mean.data(), pj.regression.data(),
+                                      fill_.data());
+            const double* wj = buf_.data() + j * kColumn;
+            kernels_.moments(fill_.data(), kColumn, m_, wj, kColumn, 1, nb,
+                             lanes_.data() + static_cast<std::size_t>(j) * static_cast<std::size_t>(kz) * kLanes);
             ps->stats->cond_mass(static_cast<Eigen::Index>(g), j) += Eigen::Map<const Eigen::ArrayXd>(wj, nb).sum();
           }
         }
@@ -765,14 +492,17 @@ class Engine {
   std::vector<std::vector<PatternState>> pattern_states_;
   std::unique_ptr<float[]> ring_;
   std::size_t ring_size_ = 0;
-  Eigen::ArrayXXd buf_;  // kBlock x N: log-densities, then responsibilities of a block
-  Eigen::ArrayXd mx_, sum_, inv_;
+  Eigen::ArrayXXd buf_;  // kColumn x N (rows kBlock ..: padding): log-densities, then responsibilities of a block
+  Eigen::ArrayXd mx_, sum_;
+  // The kernels' view of the prepared states: per state (complete rows) and per group and
+  // state (group g's state j at g N + j) pointers to mu, L^-1 and log c - ...
+  std::vector<const double*> means_, whitens_, pattern_means_, pattern_whitens_;
+  std::vector<double> log_consts_, pattern_log_consts_;
   std::vector<double> lanes_;  // momentsBlock's partial sums: [state][moment][lane]
   std::vector<int> lag_slots_;
-  std::vector<float> wf_;
-  std::vector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kBlock
-  std::vector<double> scratch_;
+  std::vector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kColumn
   std::vector<Eigen::Index> unexplained_;
+  const em_kernels::Kernels& kernels_;  // one fit, one set of kernels
 };
 
 }  // namespace

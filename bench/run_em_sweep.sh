@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The 420-case old-vs-new EM sweep (bench/em_sweep.cpp): builds em_sweep against src/core of
+# this tree and of a base revision (default: the commit before the kernel rewrite of issue 17,
+# 5b914e5), runs both, and compares them (bench/compare_em_sweep.py: same iteration counts and
+# convergence, parameters equal to 1e-12 relative); then runs this tree's build with every
+# kernel the CPU offers (TOPO_EM_EM_KERNEL) against the scalar reference. Not a CI test (about
+# a minute of CPU); exits non-zero when anything differs.
+#   bench/run_em_sweep.sh [--base REV] [--tol 1e-12]
+# Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(dirname "$here")"
+base=5b914e5
+tol=1e-12
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --base) base="$2"; shift ;;
+    --tol) tol="$2"; shift ;;
+    *) echo "usage: $0 [--base REV] [--tol T]" >&2; exit 2 ;;
+  esac
+  shift
+done
+out="${TOPO_EM_BENCH_DIR:-/tmp/topo_em_bench}/em_sweep"
+rm -rf "$out/base"
+mkdir -p "$out/base"
+git -C "$repo" archive "$base" src/core include | tar -x -C "$out/base"
+build() {  # build ROOT OUTPUT [STD]: the sweep against ROOT's core (whatever .cpp it has of these)
+  local root="$1" exe="$2" std="${3:-c++17}" srcs=()
+  for f in gaussian topo_map em em_kernels; do
+    [ -f "$root/src/core/$f.cpp" ] && srcs+=("$root/src/core/$f.cpp")
+  done
+  # shellcheck disable=SC2046
+  g++ -std="$std" -O3 -DNDEBUG -I"$root/include" $(pkg-config --cflags eigen3) "${srcs[@]}" "$here/em_sweep.cpp" -o "$exe"
+}
+build "$out/base" "$out/em_sweep_base"
+build "$out/base" "$out/em_sweep_base_gnu" gnu++17
+build "$repo" "$out/em_sweep_new"
+"$out/em_sweep_base" >"$out/base.txt"
+"$out/em_sweep_base_gnu" >"$out/base_gnu.txt"
+"$out/em_sweep_new" >"$out/new.txt"
+status=0
+echo "base $base (load-time kernel choice) vs this tree:"
+/usr/bin/python3 "$here/compare_em_sweep.py" "$out/base.txt" "$out/new.txt" --tol "$tol" || status=1
+# The rounding noise of the base itself: the same sources built -std=gnu++17 (catkin's: GCC then
+# contracts a*b + c into FMAs) against -std=c++17 (no contraction). Informational.
+echo "base $base, -std=c++17 vs -std=gnu++17 (the base's own build-to-build rounding, for scale):"
+/usr/bin/python3 "$here/compare_em_sweep.py" "$out/base.txt" "$out/base_gnu.txt" --tol "$tol" || true
+TOPO_EM_EM_KERNEL=scalar "$out/em_sweep_new" >"$out/scalar.txt"
+for k in sse2 avx2 avx512; do
+  TOPO_EM_EM_KERNEL=$k "$out/em_sweep_new" >"$out/$k.txt" 2>"$out/$k.err"
+  if [ -s "$out/$k.err" ]; then echo "kernel $k: $(cat "$out/$k.err") (not compared)"; continue; fi
+  echo "kernel scalar vs $k:"
+  /usr/bin/python3 "$here/compare_em_sweep.py" "$out/scalar.txt" "$out/$k.txt" --tol "$tol" || status=1
+done
+exit $status

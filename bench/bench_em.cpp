@@ -5,7 +5,9 @@
 // scikit-learn BIC sweep over N = 1..12. Not a test: it prints one table.
 //
 // Usage: bench_em --peers bench/bench_em_peers.py --dir /tmp/topo_em_bench [--iterations 20]
-//        [--native "MS GFLOPS MEXP_PER_S"]   (figures of an -march=native build, shown too)
+//        [--native "MS GFLOPS MEXP_PER_S KERNEL"]   (figures of an -march=native build, shown too)
+//        [--kernel scalar|sse2|avx2|avx512]   (force EM's kernels; default: the load-time choice,
+//                                              which TOPO_EM_EM_KERNEL also forces)
 //        bench_em --ours-only [--iterations 20]     (prints those figures and exits)
 // bench/run_em_bench.sh builds both (-O3, and -O3 -march=native) and runs them.
 //
@@ -31,6 +33,7 @@
 
 #include "topo_em/core/dynamic_em.h"
 #include "topo_em/core/em.h"
+#include "topo_em/core/em_kernels.h"
 #include "topo_em/core/gaussian.h"
 
 using topo_em::core::DynamicEm;
@@ -131,7 +134,7 @@ double gemmRate() {
 }
 
 // exp rate of this build [exp/s]: best of 5 over 256 passes of 4096 arguments in [-30, 0], the
-// faster of Eigen's vectorised exp and expNonPositive (gaussian.h, what the E-step uses). The
+// faster of Eigen's vectorised exp and the running kernel's (em_kernels.h: what the E-step uses). The
 // arrays (2 x 32 KB) stay in cache, as the E-step's blocks do: the rate of the arithmetic, not
 // of memory (one pass over 8 MB arrays, as this measured before, ran 15-25 % slower here).
 double expRate() {
@@ -146,7 +149,7 @@ double expRate() {
     }
   }).first;
   const double ours_ms = best(5, [&] {
-    for (int p = 0; p < passes; ++p) topo_em::core::expNonPositive(a.data(), c.data(), n);
+    for (int p = 0; p < passes; ++p) topo_em::core::em_kernels::kernels().exp_non_positive(a.data(), c.data(), n);
   }).first;
   if (!std::isfinite(b.sum()) || (b - c).abs().maxCoeff() > 1e-15) std::cerr << "exp implementations disagree\n";
   return static_cast<double>(n) * passes / (std::min(eigen_ms, ours_ms) * 1e-3);
@@ -197,7 +200,7 @@ Bound bound() {
 }
 
 int main(int argc, char** argv) {
-  std::string peers = "bench/bench_em_peers.py", dir = "/tmp/topo_em_bench", native;
+  std::string peers = "bench/bench_em_peers.py", dir = "/tmp/topo_em_bench", native, kernel;
   int iterations = 20;
   bool ours_only = false;
   for (int a = 1; a < argc; ++a) {
@@ -208,7 +211,14 @@ int main(int argc, char** argv) {
     else if (k == "--dir") dir = v, ++a;
     else if (k == "--native") native = v, ++a;
     else if (k == "--iterations") iterations = std::max(2, std::stoi(v)), ++a;
+    else if (k == "--kernel") kernel = v, ++a;
   }
+  // The E-/M-step kernels: the load-time choice (TOPO_EM_EM_KERNEL forces one), or --kernel.
+  if (!kernel.empty() && !topo_em::core::em_kernels::setKernels(kernel)) {
+    std::cerr << "bench_em: kernel '" << kernel << "' not available here\n";
+    return 2;
+  }
+  const std::string kernel_name = topo_em::core::em_kernels::kernelName();
   cv::setNumThreads(1);
 
   Eigen::MatrixXd x;
@@ -226,7 +236,7 @@ int main(int argc, char** argv) {
   const double ours_ms = ours_t.first / iterations;
   const Bound b = bound();
   if (ours_only) {
-    std::printf("%.3f %.3f %.1f\n", ours_ms, b.gemm * 1e-9, b.exp_rate * 1e-6);
+    std::printf("%.3f %.3f %.1f %s\n", ours_ms, b.gemm * 1e-9, b.exp_rate * 1e-6, kernel_name.c_str());
     return 0;
   }
   writeFiles(dir, x, init);
@@ -276,13 +286,20 @@ int main(int argc, char** argv) {
 
   std::printf("\nEM benchmark: t=%d M=%d N=%d full covariance, %d iterations from the same start, one thread each\n",
               kT, kM, kN, iterations);
+  std::string available;
+  for (const std::string& k : topo_em::core::em_kernels::availableKernels()) available += " " + k;
+  std::printf("kernel that ran: %s (this CPU runs:%s; TOPO_EM_EM_KERNEL or --kernel forces one)\n", kernel_name.c_str(),
+              available.c_str());
   std::printf("%-46s %10s %10s %9s  %s\n", "implementation", "cpu ms/it", "wall ms/it", "ratio", "mean log-lik [nats/obs]");
-  std::printf("%-46s %10.3f %10.3f %9s  %.9f\n", "topo_em ExpectationMaximization (-O3)", ours_ms,
-              ours_t.second / iterations, "1.00x", ours.report.log_likelihood / kT);
+  std::printf("%-46s %10.3f %10.3f %9s  %.9f\n", ("topo_em ExpectationMaximization (-O3, " + kernel_name + ")").c_str(),
+              ours_ms, ours_t.second / iterations, "1.00x", ours.report.log_likelihood / kT);
   double native_ms = NAN, native_gemm = NAN, native_exp = NAN;
-  if (!native.empty() && std::sscanf(native.c_str(), "%lf %lf %lf", &native_ms, &native_gemm, &native_exp) == 3)
-    std::printf("%-46s %10.3f %10s %8.2fx\n", "topo_em ExpectationMaximization (-march=native)", native_ms, "",
-                native_ms / ours_ms);
+  char native_kernel[32] = "?";
+  if (!native.empty() &&
+      std::sscanf(native.c_str(), "%lf %lf %lf %31s", &native_ms, &native_gemm, &native_exp, native_kernel) >= 3)
+    std::printf("%-46s %10.3f %10s %8.2fx\n",
+                ("topo_em ExpectationMaximization (-march=native, " + std::string(native_kernel) + ")").c_str(),
+                native_ms, "", native_ms / ours_ms);
   std::printf("%-46s %10.3f %10.3f %8.2fx  %.9f\n", "OpenCV 4.6 cv::ml::EM (COV_MAT_GENERIC)", cv_ms,
               cv_t.second / iterations, cv_ms / ours_ms, cv_loglik / kT);
   std::printf("%-46s %10.3f %10.3f %8.2fx  %s\n", ("scikit-learn " + get("sklearn_version") + " GaussianMixture").c_str(),
@@ -299,17 +316,21 @@ int main(int argc, char** argv) {
   std::printf("  one core: GEMM %.2f GFLOP/s, exp %.0f M/s (-O3 build: %.2f GFLOP/s, %.0f M/s); sklearn BLAS threads: %s\n",
               machine.gemm * 1e-9, machine.exp_rate * 1e-6, b.gemm * 1e-9, b.exp_rate * 1e-6,
               get("sklearn_threads").c_str());
-  std::printf("  -O3: topo_em/bound %.2f (target <= 3), sklearn/topo_em %.1f (>= 10), opencv/topo_em %.1f (>= 2)\n",
-              ours_ms / machine.ms(), sk_ms / ours_ms, cv_ms / ours_ms);
+  // The ratios with what they were measured against: the kernel and this machine's rates.
+  std::printf("  -O3 [%s kernel]: topo_em/bound %.2f (target <= 1.5), sklearn/topo_em %.1f (>= 25), opencv/topo_em %.1f "
+              "(>= 2); bound at GEMM %.1f GFLOP/s, exp %.0f M/s\n",
+              kernel_name.c_str(), ours_ms / machine.ms(), sk_ms / ours_ms, cv_ms / ours_ms, machine.gemm * 1e-9,
+              machine.exp_rate * 1e-6);
   if (std::isfinite(native_ms))
-    std::printf("  -march=native: topo_em/bound %.2f, sklearn/topo_em %.1f, opencv/topo_em %.1f\n",
-                native_ms / machine.ms(), sk_ms / native_ms, cv_ms / native_ms);
+    std::printf("  -march=native [%s kernel]: topo_em/bound %.2f, sklearn/topo_em %.1f, opencv/topo_em %.1f\n",
+                native_kernel, native_ms / machine.ms(), sk_ms / native_ms, cv_ms / native_ms);
   std::printf("%-46s %10s %10s %9s\n", "choosing N (same data)", "cpu s", "wall s", "N");
   std::printf("%-46s %10.2f %10.2f %9d  (%d stabilisations)\n", "topo_em DynamicEm::refit (N0 = 1, -O3)",
               dyn_t.first * 1e-3, dyn_t.second * 1e-3, fr.num_states, fr.outer_steps);
   std::printf("%-46s %10s %10s %9s  (12 fits, k-means init, default tol)\n", "scikit-learn BIC sweep N = 1..12",
               get("sklearn_bic_sweep_cpu_s").c_str(), get("sklearn_bic_sweep_wall_s").c_str(),
               get("sklearn_bic_best_n").c_str());
-  std::printf("em_ms_per_iteration topo_em=%.3f sklearn=%.3f opencv=%.3f\n", ours_ms, sk_ms, cv_ms);
+  std::printf("em_ms_per_iteration topo_em=%.3f sklearn=%.3f opencv=%.3f kernel=%s gemm_gflops=%.2f exp_mps=%.0f\n",
+              ours_ms, sk_ms, cv_ms, kernel_name.c_str(), machine.gemm * 1e-9, machine.exp_rate * 1e-6);
   return 0;
 }

@@ -2,7 +2,9 @@
 # Builds and runs bench_em (topo_em vs OpenCV vs scikit-learn, one core). Installs the peers
 # from Debian if they are missing. Usage: bench/run_em_bench.sh [--ours-only] [--iterations K]
 # --ours-only: topo_em alone, both builds, no peers (for iterating on em.cpp): one line per
-# build, "ms_per_iteration gemm_gflops exp_million_per_s".
+# build, "ms_per_iteration gemm_gflops exp_million_per_s kernel".
+# TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx512 forces EM's kernels in both builds (em_kernels.h);
+# default: the best this CPU runs, printed as "kernel that ran".
 # Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
 # for the main build; by default -O3 only, like the catkin Release build).
 set -euo pipefail
@@ -27,8 +29,8 @@ build() {  # build OUTPUT EXTRA_FLAGS...
     "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" "$repo/src/core/em_kernels.cpp" \
     "$repo/src/core/dynamic_em.cpp" "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
 }
-# The -O3 build is what the catkin Release build gives: em.cpp's kernels pick SSE2, AVX2 or
-# AVX-512 at load time (as numpy/OpenBLAS do), the rest (Eigen) is SSE2. The -march=native one
+# The -O3 build is what the catkin Release build gives: EM's kernels (em_kernels.cpp) pick
+# SSE2, AVX2 or AVX-512 at load time (as numpy/OpenBLAS do), the rest (Eigen) is SSE2. The -march=native one
 # compiles everything for this CPU (GCC's tuning for it may then prefer 256-bit vectors).
 # shellcheck disable=SC2086
 build "$out/bench_em" ${BENCH_CXXFLAGS:-}

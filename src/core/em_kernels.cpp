@@ -130,8 +130,9 @@ TOPO_EM_TARGET_BEGIN("avx2,fma")
 namespace avx2 {
 struct Simd {
   static constexpr const char* kName = "avx2";
-  // 16 registers: a 2 x 6 moment tile is 12 accumulators, 2 weights and one z.
-  static constexpr int kWidth = 4, kFloatWidth = 8, kTileStates = 2, kTileMoments = 6;
+  // 16 registers: a 2 x 5 moment tile is 10 accumulators, 2 weights and one z (M = 4: kz = 15
+  // = 3 tiles of 5).
+  static constexpr int kWidth = 4, kFloatWidth = 8, kTileStates = 2, kTileMoments = 5;
   using V = __m256d;
   using Vf = __m256;
   static V load(const double* p) { return _mm256_loadu_pd(p); }

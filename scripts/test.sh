@@ -69,4 +69,4 @@ done
 summary="$total_p passed, $total_f failed"
 [ "$total_s" -gt 0 ] && summary="$summary, $total_s skipped"
 echo "$summary"
-[ "$rc" -eq 0 ] && [ "$src" -eq 0 ]
+[ "$rc" -eq 0 ] && [ "$src" -eq 0 ] && [ "$total_f" -eq 0 ]

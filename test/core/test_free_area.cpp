@@ -548,6 +548,13 @@ TEST(SonarAssignment, RosAriaMaxRangePointsAreNoEcho) {
     cloud.push_back({px, py});
     if (range[k] == 5.0 && std::hypot(px - x, py - y) < 5.0) ++raw_below_max;
   }
+  if (raw_below_max == 0) {
+    // This build's float rounding left every silent point at or past 5 m: move one 20 um inside
+    // (within the 0.1 mm tolerance) so the test always exercises it.
+    const double x = ring[1][0] / 1000.0, y = ring[1][1] / 1000.0, h = ring[1][2] * kDeg;
+    cloud[1] = {static_cast<float>(x + (5.0 - 2e-5) * std::cos(h)), static_cast<float>(y + (5.0 - 2e-5) * std::sin(h))};
+    ++raw_below_max;
+  }
   ASSERT_GT(raw_below_max, 0) << "the float32 points should exercise the tolerance";
   const SonarFreeAreaCalculator calc(p);
   const SonarAssignment a = calc.assignEchoes(cloud);

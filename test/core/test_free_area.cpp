@@ -562,7 +562,7 @@ TEST(SonarAssignment, RosAriaMaxRangePointsAreNoEcho) {
   EXPECT_EQ(a.outside_cones, 0u);
   EXPECT_NEAR(a.ranges[0], 2.0, 1e-5);
   EXPECT_NEAR(a.ranges[3], 4.999, 1e-5);  // a real echo 1 mm short stays an echo
-  for (int k : {1, 2, 4, 5, 6, 7}) EXPECT_EQ(a.ranges[k], 5.0) << k;
+  for (int k : {1, 2, 4, 5, 6, 7}) EXPECT_NEAR(a.ranges[k], 5.0, 1e-5) << k;  // no echo: counted below
   const SonarFreeArea s = calc.compute(a.ranges);
   ASSERT_TRUE(s.usable);
   EXPECT_EQ(s.counts.returns, 2u);

@@ -7,10 +7,14 @@
   <arg name="rviz" default="false"/>
   <arg name="rate" default="1.0"/>       <!-- playback speed factor -->
   <arg name="map_file" default=""/>      <!-- where the mapper saves the map on shutdown ("" = not saved) -->
-  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>
+  <!-- The demo is the paper's experiment: it runs the paper preset (the paper's 4-vector and
+       mapper settings); config_dir:=$(find topo_em)/launch/config runs the shipped files. -->
+  <arg name="config_dir" default="$(find topo_em)/launch/config/paper"/>
+  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml"/>
 
   <include file="$(find topo_em)/launch/pipeline.launch">
     <arg name="use_sim_time" value="true"/>
+    <arg name="config_dir" value="$(arg config_dir)"/>
     <arg name="mapper_config" value="$(arg mapper_config)"/>
   </include>
   <param name="topo_mapper/map_file" value="$(arg map_file)"/>

@@ -4,9 +4,12 @@
   <arg name="manager" default="topo_em_manager"/>
   <arg name="scan" default="scan"/>                 <!-- sensor_msgs/LaserScan -->
   <arg name="sonar" default="sonar"/>               <!-- sonar: PointCloud / PointCloud2 / Range, per features.yaml -->
-  <arg name="features_config" default="$(find topo_em)/launch/config/features.yaml"/>
-  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>
-  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml"/>
+  <!-- The directory of the three nodelets' files: the shipped launch/config, or a preset with the
+       same three files (launch/config/paper: the paper's 4-vector and its mapper settings). -->
+  <arg name="config_dir" default="$(find topo_em)/launch/config"/>
+  <arg name="features_config" default="$(arg config_dir)/features.yaml"/>
+  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml"/>
+  <arg name="localizer_config" default="$(arg config_dir)/localizer.yaml"/>
   <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
   <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
   <arg name="use_sim_time" default="false"/>

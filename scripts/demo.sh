@@ -12,6 +12,9 @@ source "$repo/scripts/progress.sh"
 seed=${TOPO_EM_DEMO_SEED:-1}
 duration=${TOPO_EM_DEMO_DURATION:-300}
 out="$repo/out/demo"
+# The demo is the paper's experiment: the paper preset's three files (launch/config/paper);
+# TOPO_EM_CONFIG_DIR=launch/config runs the shipped ones instead.
+config="${TOPO_EM_CONFIG_DIR:-$repo/launch/config/paper}"
 
 bash "$repo/scripts/setup.sh"
 bash "$repo/scripts/build.sh"
@@ -27,9 +30,9 @@ rosrun topo_em simulate --world paper --seed "$seed" --duration "$duration" --ou
   --sonar-yaml "$out/sonar.yaml" >"$out/simulate.txt"
 progress "mapping and scoring (offline pipeline: features, dynamic EM, HMM filter, scores against the labels, plot; log: $out/offline.log)"
 if ! rosrun topo_em offline --bag "$out/paper.bag" \
-    --features-params "$repo/launch/config/features.yaml" \
-    --mapper-params "$repo/launch/config/mapper.yaml" \
-    --localizer-params "$repo/launch/config/localizer.yaml" \
+    --features-params "$config/features.yaml" \
+    --mapper-params "$config/mapper.yaml" \
+    --localizer-params "$config/localizer.yaml" \
     --pose-topic /ground_truth_pose \
     --map-out "$out/map.yaml" --states-out "$out/states.csv" --plot "$out/plot.png" \
     --no-progress >"$out/summary.txt" 2>"$out/offline.log"; then

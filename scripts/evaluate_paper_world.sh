@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # The demo's acceptance check over seeds: simulates the paper's experiment for each seed (as
-# scripts/demo.sh does), runs the offline tool with the shipped parameter files, and prints one
+# scripts/demo.sh does), runs the offline tool with the paper preset's parameter files
+# (launch/config/paper: the paper's 4-vector and mapper settings, as the demo), and prints one
 # row per seed: states found, accuracy after majority mapping (= purity), ARI, NMI, and where
 # the entrance's observations went.
 #   scripts/evaluate_paper_world.sh [first_seed [last_seed]]     (default 1 10)
 # Needs the workspace built (scripts/build.sh). Outputs are kept in $OUT (default a temp dir).
+# CONFIG_DIR: the directory of the three files (default launch/config/paper; launch/config for
+# the shipped ones).
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export PATH=/usr/bin:$PATH
@@ -14,15 +17,18 @@ first=${1:-1}
 last=${2:-10}
 duration=${TOPO_EM_DEMO_DURATION:-300}
 out="${OUT:-$(mktemp -d /tmp/topo_em_paper_world.XXXXXX)}"
+config="${CONFIG_DIR:-$repo/launch/config/paper}"
+config=$(cd "$config" && pwd)
+echo "configuration: $config"
 mkdir -p "$out"
 printf '%-5s %7s %9s %7s %7s  %s\n' seed states accuracy ARI NMI "entrance observations by state (state: entrance/total)"
 for seed in $(seq "$first" "$last"); do
   bag="$out/paper_$seed.bag"
   rosrun topo_em simulate --world paper --seed "$seed" --duration "$duration" --out "$bag" >/dev/null
   rosrun topo_em offline --bag "$bag" --no-progress \
-    --features-params "$repo/launch/config/features.yaml" \
-    --mapper-params "$repo/launch/config/mapper.yaml" \
-    --localizer-params "$repo/launch/config/localizer.yaml" >"$out/paper_$seed.txt"
+    --features-params "$config/features.yaml" \
+    --mapper-params "$config/mapper.yaml" \
+    --localizer-params "$config/localizer.yaml" >"$out/paper_$seed.txt"
   /usr/bin/python3 - "$seed" "$out/paper_$seed.txt" <<'PY'
 import re, sys
 seed, path = sys.argv[1], sys.argv[2]

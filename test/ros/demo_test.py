@@ -106,14 +106,14 @@ class DemoTest(unittest.TestCase):
         self.assertGreaterEqual(accuracy, 0.9)
         self.assertEqual(set(mapping.values()) >= {"corridor", "room"}, True, mapping)
 
-        # scripts/demo.sh's path (the offline tool, same core code and parameter files) agrees.
+        # scripts/demo.sh's path (the offline tool, same core code and the paper preset's files) agrees.
         share = subprocess.check_output(["rospack", "find", "topo_em"]).decode().strip()
         map_path = os.path.join(self.tmp, "map.yaml")
         out = subprocess.check_output([
             "rosrun", "topo_em", "offline", "--bag", self.bag, "--no-progress", "--map-out", map_path,
-            "--features-params", os.path.join(share, "launch/config/features.yaml"),
-            "--mapper-params", os.path.join(share, "launch/config/mapper.yaml"),
-            "--localizer-params", os.path.join(share, "launch/config/localizer.yaml")]).decode()
+            "--features-params", os.path.join(share, "launch/config/paper/features.yaml"),
+            "--mapper-params", os.path.join(share, "launch/config/paper/mapper.yaml"),
+            "--localizer-params", os.path.join(share, "launch/config/paper/localizer.yaml")]).decode()
         states_line = re.search(r"^states: (\d+)", out, re.M)
         self.assertIsNotNone(states_line, out)
         self.assertEqual(int(states_line.group(1)), 3, out)

@@ -679,9 +679,16 @@ std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* con
   f.publish_rate = 0.0;
   f.extractor.window = options.window_scans;
   f.extractor.min_count = options.min_count;
-  f.extractor.features = options.features.empty()
-                             ? std::vector<std::string>{laser->name + "_area_mean", laser->name + "_area_variance"}
-                             : options.features;
+  std::vector<std::string> features = options.features;
+  if (features.empty() && config->has_features_section) {
+    // The file's features of this laser (a CARMEN log has a front laser only), so a robot's
+    // features file (the shipped one) means the same on a CARMEN log as on a bag.
+    const std::string prefix = laser->name + "_";
+    for (const std::string& name : f.extractor.features)
+      if (name.compare(0, prefix.size(), prefix) == 0) features.push_back(name);
+  }
+  if (features.empty()) features = {laser->name + "_area_mean", laser->name + "_area_variance"};
+  f.extractor.features = features;
   const std::string problem = f.extractor.validate();
   return problem.empty() ? "" : "features for the CARMEN log: " + problem;
 }

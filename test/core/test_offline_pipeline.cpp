@@ -577,6 +577,40 @@ features:
             "no laser sensor is configured (features/sensors)");
 }
 
+TEST(OfflineCarmen, FeaturesComeFromTheFileLaserOnly) {
+  // A features file's laser features reach --carmen; its sonar features (never fed) do not.
+  PipelineConfig config = parse(R"(
+features:
+  features: [sonar_area_mean, front_range_std, front_max_range_ratio]
+  sensors:
+    - {name: front, type: laser, max_range: 30}
+    - {name: sonar, type: sonar_pointcloud, transducers: [{x: 0, y: 0, yaw: 0}]}
+)");
+  ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &config), "");
+  EXPECT_EQ(config.features.extractor.features, (std::vector<std::string>{"front_range_std", "front_max_range_ratio"}));
+  EXPECT_EQ(config.features.publish_on, "front");
+  // --features wins; a file without laser features falls back to the laser's area pair.
+  topo_em::tools::CarmenOptions options;
+  options.features = {"front_area_mean"};
+  PipelineConfig chosen = parse(R"(
+features:
+  features: [front_range_std]
+  sensors: [{name: front, type: laser}]
+)");
+  ASSERT_EQ(topo_em::tools::configureForCarmen(options, &chosen), "");
+  EXPECT_EQ(chosen.features.extractor.features, (std::vector<std::string>{"front_area_mean"}));
+  PipelineConfig sonar_features = parse(R"(
+features:
+  features: [sonar_area_mean]
+  sensors:
+    - {name: front, type: laser}
+    - {name: sonar, type: sonar_pointcloud, transducers: [{x: 0, y: 0, yaw: 0}]}
+)");
+  ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &sonar_features), "");
+  EXPECT_EQ(sonar_features.features.extractor.features,
+            (std::vector<std::string>{"front_area_mean", "front_area_variance"}));
+}
+
 // ---------------------------------------------------------------------------------------------
 
 class TempDir : public ::testing::Test {

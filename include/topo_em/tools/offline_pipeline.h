@@ -214,8 +214,9 @@ class OfflinePipeline {
 struct CarmenOptions {
   double window_scans = 5.0;  ///< features window [scans]: the statistics of the last 5 scans
   int min_count = 3;          ///< usable scans the window needs [scans]
-  /// Features to compute; empty = "<laser>_area_mean,<laser>_area_variance" of the first laser
-  /// sensor (these logs have no sonar, so the sonar features would always be missing).
+  /// Features to compute; empty = the features file's features of the first laser sensor (with
+  /// a features section that names any), else "<laser>_area_mean,<laser>_area_variance" (these
+  /// logs have no sonar, so the sonar features would always be missing).
   std::vector<std::string> features;
 };
 

@@ -15,4 +15,6 @@ uint32 em_iterations        # EM iterations of the last stabilisation
 float64 log_likelihood      # L(S) of eq. (4) over the store [nats]
 float64 delta               # stopping quantity delta of eq. (12) at the last iteration [1]
 bool converged              # true: delta < Delta_delta; false: stopped at the iteration cap
+float64 autocorrelation_time    # tau: integrated autocorrelation time of the residuals the number of states was chosen with (mapper ~sample_size) [observations], >= 1; 1 = every observation counted independent
+float64 effective_observations  # observations_used / autocorrelation_time: the independent observations the store is worth [observations]
 string entropy_mode         # which reading of eq. (13) gave each state's entropy: "paper" or "normalized"

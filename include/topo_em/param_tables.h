@@ -239,6 +239,7 @@ template <class Source>
 bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error) {
   std::string entropy_mode = core::toString(p->entropy_mode);
   std::string new_state_init = core::toString(p->new_state_init);
+  std::string sample_size = core::toString(p->sample_size);
   int store_capacity = static_cast<int>(p->store_capacity);
   int min_observations = static_cast<int>(p->min_observations);
   int seed = static_cast<int>(p->seed);
@@ -247,6 +248,7 @@ bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error)
   if (!(src.get("initial_states", &p->initial_states, error) && src.get("max_states", &p->max_states, error) &&
         src.get("entropy_mode", &entropy_mode, error) && src.get("entropy_threshold", &p->entropy_threshold, error) &&
         src.get("new_state_init", &new_state_init, error) && src.get("penalty_factor", &p->penalty_factor, error) &&
+        src.get("sample_size", &sample_size, error) &&
         src.get("oscillation_interval", &p->oscillation_interval, error) &&
         src.get("oscillation_threshold", &p->oscillation_threshold, error) &&
         src.get("max_outer_steps", &p->max_outer_steps, error) && src.get("search_period", &p->search_period, error) &&
@@ -265,6 +267,8 @@ bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error)
   std::string problem = param_tables::fromString("entropy_mode", entropy_mode, kModes, true, &p->entropy_mode);
   if (problem.empty())
     problem = param_tables::fromString("new_state_init", new_state_init, kInits, true, &p->new_state_init);
+  static constexpr core::SampleSize kSizes[] = {core::SampleSize::Effective, core::SampleSize::Independent};
+  if (problem.empty()) problem = param_tables::fromString("sample_size", sample_size, kSizes, true, &p->sample_size);
   if (problem.empty() && (store_capacity < 1 || min_observations < 0 || seed < 0))
     problem = "store_capacity must be >= 1, min_observations and seed >= 0";
   if (!problem.empty()) return param_tables::validated(src, problem, error);

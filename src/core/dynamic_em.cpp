@@ -9,6 +9,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "topo_em/core/autocorrelation.h"
 #include "topo_em/core/gaussian.h"
 #include "topo_em/core/state_matching.h"
 
@@ -20,6 +21,13 @@ namespace {
 // An observation is novel when every state produces one at least as far from its mean with
 // probability below this (outside every state's 99.9 % region).
 constexpr double kNoveltyTail = 1e-3;
+// SampleSize::Effective (dynamic_em.h): a search that ended with more states than the model tau
+// was estimated from searches again when tau re-estimated from its result is below tau / this,
+// at most kTauRefineRounds times. 1.25: the estimate's own spread for a store of a few
+// thousand observations is ~10 %, so a smaller ratio would re-search on noise; the rounds are
+// bounded because each costs a full search.
+constexpr double kTauRefineRatio = 1.25;
+constexpr int kTauRefineRounds = 2;
 
 double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
@@ -134,6 +142,8 @@ Eigen::MatrixXd chiSquareTails(const Eigen::MatrixXd& x, Eigen::Index first, con
 }  // namespace
 
 std::string toString(EntropyMode mode) { return mode == EntropyMode::Paper ? "paper" : "normalized"; }
+
+std::string toString(SampleSize size) { return size == SampleSize::Independent ? "independent" : "effective"; }
 
 std::string toString(NewStateInit init) {
   switch (init) {
@@ -275,8 +285,20 @@ FitResult DynamicEm::refit() {
   }
   const ExpectationMaximization em(params_.em);
   const int m = dimension();
-  const double log_t = std::log(static_cast<double>(t));
   const bool paper = params_.entropy_mode == EntropyMode::Paper;
+  const bool effective = params_.sample_size == SampleSize::Effective;
+  // tau of the comparisons (dynamic_em.h "Correlated observations"): the last search's until this
+  // refit's search estimates it; fixed within one search.
+  double tau = effective ? tau_ : 1.0;
+  const AutocorrelationParams tau_params;
+  auto clampTau = [&](double v) {  // a tau from a larger store must still leave t / tau >= 10
+    return std::clamp(v, 1.0, std::max(1.0, static_cast<double>(t) / tau_params.min_effective_observations));
+  };
+  tau = clampTau(tau);
+  auto score = [&](double log_likelihood, int num_states) {
+    return -2.0 * log_likelihood / tau +
+           params_.penalty_factor * mixtureParameterCount(num_states, m) * std::log(static_cast<double>(t) / tau);
+  };
 
   auto stabilise = [&](const Mixture& init) {
     Model md;
@@ -286,8 +308,7 @@ FitResult DynamicEm::refit() {
     md.em = r.report;
     // The store holds no all-missing row (addObservation drops them), so every row counts.
     md.entropy = paper ? paperEntropy(md.resp) : normalizedEntropy(md.resp);
-    md.bic = -2.0 * md.em.log_likelihood +
-             params_.penalty_factor * mixtureParameterCount(md.numStates(), m) * log_t;
+    md.bic = score(md.em.log_likelihood, md.numStates());
     res.covariance_floors += md.em.covariance_floors;
     res.empty_state_updates += md.em.empty_state_updates;
     res.state_count_history.push_back(md.numStates());
@@ -333,6 +354,17 @@ FitResult DynamicEm::refit() {
     search = res.novel_observations >= params_.novelty_observations;
   }
   res.searched = search;
+  // tau of the residuals of md's states, for the comparisons that follow (autocorrelation.h).
+  auto estimateTau = [&](const Model& md) {
+    ++res.autocorrelation_estimates;
+    const Eigen::MatrixXd z = standardisedResiduals(x, md.mixture, md.resp);
+    return clampTau(integratedAutocorrelationTime(z, tau_params).tau);
+  };
+  int tau_states = cur.numStates();  // states of the model tau came from
+  if (search && effective) {
+    tau = estimateTau(cur);
+    cur.bic = score(cur.em.log_likelihood, cur.numStates());
+  }
 
   std::vector<int> window;  // N of the trials since the last accepted change
   bool removal_tried = false;
@@ -346,6 +378,31 @@ FitResult DynamicEm::refit() {
     cur = std::move(md);
     window.clear();
     removal_tried = false;
+  };
+  // When the search would stop: the states tau came from may lack a place, whose unexplained
+  // observations inflate tau. tau from the richest model this search fitted (the result or a
+  // refused addition trial without a state at or below H_min; dynamic_em.h); true = that lowered
+  // tau markedly, search on with it.
+  int tau_rounds = 0;
+  Model richest;  // mixture and resp only
+  auto noteTrial = [&](const Model& md) {
+    if (effective && md.numStates() > std::max(richest.numStates(), cur.numStates()) && lowEntropy(md) < 0) {
+      richest.mixture = md.mixture;
+      richest.resp = md.resp;
+    }
+  };
+  auto refineTau = [&]() {
+    const Model& from = richest.numStates() > cur.numStates() ? richest : cur;
+    if (!effective || tau_rounds >= kTauRefineRounds || from.numStates() <= tau_states) return false;
+    ++tau_rounds;
+    const double refined = estimateTau(from);
+    tau_states = from.numStates();
+    if (!(refined * kTauRefineRatio < tau)) return false;
+    tau = refined;
+    cur.bic = score(cur.em.log_likelihood, cur.numStates());
+    window.clear();
+    removal_tried = false;
+    return true;
   };
 
   while (search) {
@@ -376,6 +433,7 @@ FitResult DynamicEm::refit() {
       }
       ++res.rejected_removals;
       if (settled()) {
+        if (refineTau()) continue;
         res.stopped_by_oscillation = true;
         break;
       }
@@ -491,6 +549,7 @@ FitResult DynamicEm::refit() {
         if (wide.bic < trial.bic) trial = std::move(wide);
       }
       window.push_back(trial.numStates());
+      noteTrial(trial);
       if (trial.bic < cur.bic && lowEntropy(trial) < 0) {
         ++res.accepted_additions;
         accept(std::move(trial));
@@ -499,6 +558,7 @@ FitResult DynamicEm::refit() {
       ++res.rejected_additions;
     }
     if (!tried || settled()) {
+      if (refineTau()) continue;
       res.stopped_by_oscillation = true;
       break;
     }
@@ -538,6 +598,7 @@ FitResult DynamicEm::refit() {
   res.removed_ids = match.removed_ids;
   lineage_ = match.lineage;
   if (search) {
+    if (effective) tau_ = tau;
     refits_since_search_ = 0;
     searched_version_ = store_version_;
     searched_mixture_ = cur.mixture;
@@ -564,6 +625,10 @@ FitResult DynamicEm::refit() {
   res.report.log_likelihood = cur.em.log_likelihood;
   res.report.delta = cur.em.delta;
   res.report.converged = cur.em.converged;
+  res.autocorrelation_time = tau;
+  res.effective_observations = static_cast<double>(t) / tau;
+  res.report.autocorrelation_time = res.autocorrelation_time;
+  res.report.effective_observations = res.effective_observations;
   last_fit_ = res;
   return res;
 }

@@ -236,6 +236,14 @@ core::TopoMap parseMap(const YAML::Node& root, std::size_t text_size) {
   map.report.log_likelihood = p.toDouble(p.field(report, "log_likelihood", "report"), "report.log_likelihood");
   map.report.delta = p.toDouble(p.field(report, "delta", "report"), "report.delta");
   map.report.converged = p.toBool(p.field(report, "converged", "report"), "report.converged");
+  // Written since the state-count rule of issue 15; a file without them (older) loads with the
+  // defaults (tau 1: observations counted independent, effective observations unknown = 0).
+  if (report.IsMap() && report["autocorrelation_time"].IsDefined())
+    map.report.autocorrelation_time =
+        p.toDouble(p.field(report, "autocorrelation_time", "report"), "report.autocorrelation_time");
+  if (report.IsMap() && report["effective_observations"].IsDefined())
+    map.report.effective_observations =
+        p.toDouble(p.field(report, "effective_observations", "report"), "report.effective_observations");
 
   const YAML::Node states = p.field(root, "states", top);
   if (!states.IsSequence()) fail("states", "expected a list of states");
@@ -290,6 +298,8 @@ std::string mapToYaml(const core::TopoMap& map) {
   out << YAML::Key << "log_likelihood" << YAML::Value << formatDouble(map.report.log_likelihood);
   out << YAML::Key << "delta" << YAML::Value << formatDouble(map.report.delta);
   out << YAML::Key << "converged" << YAML::Value << map.report.converged;
+  out << YAML::Key << "autocorrelation_time" << YAML::Value << formatDouble(map.report.autocorrelation_time);
+  out << YAML::Key << "effective_observations" << YAML::Value << formatDouble(map.report.effective_observations);
   out << YAML::EndMap;
   out << YAML::Key << "states" << YAML::Value << YAML::BeginSeq;
   for (const core::MapState& s : map.states) {

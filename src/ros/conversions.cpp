@@ -170,6 +170,8 @@ TopoMap toMsg(const core::TopoMap& map) {
   msg.log_likelihood = std::isfinite(map.report.log_likelihood) ? map.report.log_likelihood : 0.0;
   msg.delta = std::isfinite(map.report.delta) ? map.report.delta : 0.0;
   msg.converged = map.report.converged;
+  msg.autocorrelation_time = std::isfinite(map.report.autocorrelation_time) ? map.report.autocorrelation_time : 1.0;
+  msg.effective_observations = std::isfinite(map.report.effective_observations) ? map.report.effective_observations : 0.0;
   msg.entropy_mode = map.entropy_mode;
   return msg;
 }
@@ -217,6 +219,8 @@ bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error) {
   out.report.log_likelihood = msg.log_likelihood;
   out.report.delta = msg.delta;
   out.report.converged = msg.converged;
+  out.report.autocorrelation_time = msg.autocorrelation_time;
+  out.report.effective_observations = msg.effective_observations;
   out.entropy_mode = msg.entropy_mode;
   out.stamp = msg.header.stamp.toSec();
   const std::string problem = out.validate();

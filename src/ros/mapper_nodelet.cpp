@@ -231,6 +231,8 @@ class MapperNodelet : public nodelet::Nodelet {
     last_fit_message_.clear();
     if (result.hit_outer_cap || !result.report.converged) ++refits_unconverged_;
     if (result.searched) ++refits_searched_;
+    autocorrelation_time_ = result.autocorrelation_time;
+    effective_observations_ = result.effective_observations;
     num_states_ = mapper_->map().numStates();
     map_pub_.publish(toMsg(mapper_->map()));
     NODELET_DEBUG("re-fit: %d states, %d EM iterations, %.1f ms", result.num_states, result.report.em_iterations, ms);
@@ -323,6 +325,8 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("re-fit thread scheduling", worker_scheduling_);
     status.add("last refit [ms]", last_refit_ms_);
     status.add("states", num_states_);
+    status.add("autocorrelation time [observations]", autocorrelation_time_);
+    status.add("effective observations", effective_observations_);
   }
 
   static constexpr std::size_t kMaxQueued = 100000;
@@ -344,6 +348,7 @@ class MapperNodelet : public nodelet::Nodelet {
   std::string worker_scheduling_ = "not started";  // what the re-fit thread runs at
   core::RefitSchedule schedule_;  // worker only
   int num_states_ = 0;
+  double autocorrelation_time_ = 1.0, effective_observations_ = 0.0;  // of the last re-fit (FitResult)
   std::string last_fit_message_;
   double last_refit_ms_ = 0.0;
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;

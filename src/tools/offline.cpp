@@ -753,6 +753,10 @@ int run(int argc, char** argv) {
     return 1;
   }
   std::cout << "states: " << result.map.numStates() << (opt.map_in.empty() ? "" : " (from --map-in, localisation only)") << "\n";
+  std::snprintf(buf, sizeof buf, "sample size: autocorrelation time %.2f observations, effective observations %.1f of %zu\n",
+                result.map.report.autocorrelation_time, result.map.report.effective_observations,
+                result.map.report.observations_used);
+  std::cout << buf;
   std::cout << "localizer: " << (opt.viterbi ? "viterbi" : "filter") << ", resets " << c.localizer_resets
             << ", unlikely observations " << c.unlikely_steps << "\n";
   std::snprintf(buf, sizeof buf, "time: %.1f ms (reading and mapping %.1f ms, final refit and localisation %.1f ms)\n",

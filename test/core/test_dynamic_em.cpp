@@ -1,9 +1,11 @@
 // Dynamic EM (dynamic_em.h): number of states, ids, store, init modes, entropy modes, determinism.
 #include "topo_em/core/dynamic_em.h"
+#include "topo_em/core/features.h"
 #include "topo_em/core/online_mapper.h"
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -791,4 +793,115 @@ TEST(DynamicEm, SetMapAndSetParamsForceASearch) {
   d.requestSearch();  // the offline tool's final map
   EXPECT_TRUE(d.refit().searched);
   EXPECT_FALSE(d.refit().searched);
+}
+
+// ---- the state count for correlated observations (issue 15, SampleSize) --------------------
+
+namespace {
+
+// A robot dwelling in and moving between 3 places, read at 10 Hz: a scalar reading (a free
+// area [m^2]) whose level, noise and a slow drift (the robot moving inside the place) follow
+// the place; 1.5 s ramps between places (a door). 6 visits of 30-50 s, ~4 min.
+struct Reading {
+  double stamp, value;
+};
+
+std::vector<Reading> threePlaceReadings(std::uint64_t seed) {
+  const double level[3] = {20.0, 45.0, 70.0}, noise[3] = {3.0, 5.0, 7.0};
+  const int order[6] = {0, 1, 2, 1, 0, 2};
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> dwell(30.0, 50.0);
+  std::vector<Reading> out;
+  double t = 0.0;
+  auto emit = [&](double lvl, double sd, double drift) {
+    out.push_back({t, lvl + drift + sd * g(rng)});
+    t += 0.1;
+  };
+  for (int v = 0; v < 6; ++v) {
+    const int p = order[v];
+    const double len = dwell(rng), phase = 6.283185307179586 * dwell(rng) / 50.0;
+    for (double s = 0.0; s < len; s += 0.1) emit(level[p], noise[p], 2.0 * std::sin(0.3 * s + phase));
+    if (v + 1 < 6) {
+      const int q = order[v + 1];
+      for (double s = 0.0; s < 1.5; s += 0.1) {
+        const double a = s / 1.5;
+        emit((1 - a) * level[p] + a * level[q], (1 - a) * noise[p] + a * noise[q], 0.0);
+      }
+    }
+  }
+  return out;
+}
+
+// The observations of those readings: windowed mean and variance over `window` [s] after every
+// reading (10 Hz), every `decimate`-th of them kept; fed to DynamicEm with a re-fit every 20 s
+// of sensor time, then requestSearch() and the final re-fit (as the offline tool ends).
+FitResult mapReadings(const std::vector<Reading>& readings, double window, int decimate, SampleSize rule,
+                      double penalty_factor, TopoMap* map = nullptr) {
+  DynamicEmParams p;
+  p.feature_lower = Eigen::Vector2d(0.0, 0.0);
+  p.feature_upper = Eigen::Vector2d(100.0, 2500.0);
+  p.sample_size = rule;
+  p.penalty_factor = penalty_factor;
+  DynamicEm d(p);
+  WindowedStatistic::Params wp;
+  wp.window = window;
+  wp.min_count = 3;
+  WindowedStatistic stat(wp);
+  double next_refit = 20.0;
+  for (std::size_t i = 0; i < readings.size(); ++i) {
+    stat.add(readings[i].stamp, readings[i].value);
+    if (!stat.ready(readings[i].stamp) || i % static_cast<std::size_t>(decimate) != 0) continue;
+    const WindowedStatistic::Moments m = stat.moments(readings[i].stamp);
+    d.addObservation(Eigen::Vector2d(m.mean, m.variance), readings[i].stamp);
+    if (readings[i].stamp >= next_refit) {
+      d.refit();
+      next_refit += 20.0;
+    }
+  }
+  d.requestSearch();
+  const FitResult r = d.refit();
+  if (map) *map = d.map();
+  return r;
+}
+
+}  // namespace
+
+// The issue's requirement: the same stream at 10 Hz and decimated to 2 Hz, with windows of 1 s
+// and 4 s, gives the same number of states. tau follows the rate and the window (about the
+// window in observations plus the drift), so t / tau, and with it the comparisons, barely move.
+// The states are the 3 places and the door: the windows straddling two places (3-8 % of the
+// observations) lie between the places' levels with a high variance and are a cluster of their own at every
+// rate and window, as the paper's "entrance, mainly noise" (measured: 4 states in all four
+// variants; plain BIC 8 and 24 at 10 Hz, 4 at 2 Hz).
+TEST(DynamicEm, EffectiveSampleSizeGivesTheSameStatesAtAnyRateAndWindow) {
+  const std::vector<Reading> readings = threePlaceReadings(21);
+  int old_rule_wrong = 0;
+  for (double window : {1.0, 4.0}) {
+    for (int decimate : {1, 5}) {
+      TopoMap map;
+      const FitResult r = mapReadings(readings, window, decimate, SampleSize::Effective, 1.0, &map);
+      ASSERT_TRUE(r.fitted);
+      ASSERT_EQ(r.num_states, 4) << "window " << window << " s, " << 10 / decimate << " Hz";
+      // The door: its windowed means spread over the levels it joins, a std > 3x any place's
+      // (15 against <= 2.5 m^2); the others one per place, at its level.
+      std::vector<MapState> st = map.states;
+      auto spread = [](const MapState& a) { return std::sqrt(a.covariance(0, 0)); };
+      std::sort(st.begin(), st.end(), [&](const MapState& a, const MapState& b) { return spread(a) < spread(b); });
+      EXPECT_GT(spread(st[3]), 3.0 * spread(st[2]));
+      std::sort(st.begin(), st.begin() + 3, [](const MapState& a, const MapState& b) { return a.mean[0] < b.mean[0]; });
+      for (int p = 0; p < 3; ++p) EXPECT_NEAR(st[static_cast<std::size_t>(p)].mean[0], 20.0 + 25.0 * p, 1.5) << p;
+      EXPECT_GT(r.autocorrelation_time, 1.0);
+      EXPECT_NEAR(r.effective_observations * r.autocorrelation_time, r.report.observations_used, 1e-6);
+      EXPECT_DOUBLE_EQ(r.report.autocorrelation_time, r.autocorrelation_time);
+      const FitResult old = mapReadings(readings, window, decimate, SampleSize::Independent, 1.0);
+      ASSERT_TRUE(old.fitted);
+      EXPECT_EQ(old.autocorrelation_time, 1.0);
+      if (old.num_states != 4) ++old_rule_wrong;
+      std::printf("window %.0f s, %2d Hz: t %zu, tau %.1f, states %d (every observation independent: %d)\n", window,
+                  10 / decimate, r.report.observations_used, r.autocorrelation_time, r.num_states, old.num_states);
+    }
+  }
+  // What the test guards against: plain BIC (penalty 1) over-splits this stream.
+  EXPECT_GE(old_rule_wrong, 1);
 }

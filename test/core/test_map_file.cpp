@@ -79,6 +79,8 @@ TopoMap awkwardMap(std::uint64_t seed) {
   map.report.log_likelihood = -12345.678901234567;
   map.report.delta = 1e-300;
   map.report.converged = true;
+  map.report.autocorrelation_time = 7.123456789012345;
+  map.report.effective_observations = 17331364.25;
   map.entropy_mode = "paper";
   map.stamp = 1715242342.123456789;
   return map;
@@ -100,6 +102,8 @@ void expectSameMap(const TopoMap& a, const TopoMap& b) {
   EXPECT_EQ(bits(a.report.log_likelihood), bits(b.report.log_likelihood));
   EXPECT_EQ(bits(a.report.delta), bits(b.report.delta));
   EXPECT_EQ(a.report.converged, b.report.converged);
+  EXPECT_EQ(bits(a.report.autocorrelation_time), bits(b.report.autocorrelation_time));
+  EXPECT_EQ(bits(a.report.effective_observations), bits(b.report.effective_observations));
   ASSERT_EQ(a.states.size(), b.states.size());
   for (std::size_t j = 0; j < a.states.size(); ++j) {
     EXPECT_EQ(a.states[j].id, b.states[j].id);
@@ -240,6 +244,26 @@ TEST(MapFile, VersionOneFilesAreRead) {
   EXPECT_EQ(back.numStates(), 2);
   EXPECT_EQ(back.transitions.rows(), 2);
   EXPECT_EQ(back.transition_counts.size(), 0);
+}
+
+// Files written before issue 15 have no autocorrelation_time / effective_observations in the
+// report: they load, with tau 1 (observations counted independent) and 0 effective observations.
+TEST(MapFile, FilesWithoutTheSampleSizeReportAreRead) {
+  TopoMap map = smallMap();
+  map.report.autocorrelation_time = 4.5;
+  map.report.effective_observations = 12.0;
+  std::string text = mapToYaml(map);
+  ASSERT_NE(text.find("autocorrelation_time: 4.5"), std::string::npos) << text;
+  text = replaced(text, "  autocorrelation_time: 4.5\n", "");
+  text = replaced(text, "  effective_observations: 12\n", "");
+  ASSERT_EQ(text.find("autocorrelation_time"), std::string::npos) << text;
+  ASSERT_EQ(text.find("effective_observations"), std::string::npos) << text;
+  TopoMap back;
+  std::string error;
+  ASSERT_TRUE(mapFromYaml(text, &back, &error)) << error << "\n" << text;
+  EXPECT_EQ(back.report.autocorrelation_time, 1.0);
+  EXPECT_EQ(back.report.effective_observations, 0.0);
+  EXPECT_EQ(back.numStates(), 2);
 }
 
 TEST(MapFile, NoTransitionsRoundTrip) {

@@ -121,6 +121,10 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   // The one deliberate departure: overlapping 2 s windows at 10 Hz (see mapper.yaml).
   EXPECT_DOUBLE_EQ(m.penalty_factor, 20.0);
   EXPECT_DOUBLE_EQ(d.penalty_factor, 1.0);
+  // ... with it, every observation counted independent (plain BIC), where the code's default
+  // counts t / tau (issue 15); penalty_factor 20 stands in for tau.
+  EXPECT_EQ(m.sample_size, topo_em::core::SampleSize::Independent);
+  EXPECT_EQ(d.sample_size, topo_em::core::SampleSize::Effective);
   EXPECT_EQ(m.oscillation_interval, d.oscillation_interval);
   EXPECT_EQ(m.search_period, d.search_period);
   EXPECT_DOUBLE_EQ(m.search_fraction, d.search_fraction);

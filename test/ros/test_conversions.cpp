@@ -40,6 +40,8 @@ core::TopoMap twoStateMap() {
   map.report.log_likelihood = -123.5;
   map.report.delta = 0.002;
   map.report.converged = true;
+  map.report.autocorrelation_time = 6.5;
+  map.report.effective_observations = 40.0 / 6.5;
   map.stamp = 1000.25;
   return map;
 }
@@ -62,6 +64,9 @@ TEST(Conversions, TopoMapRoundTripIsExact) {
   core::TopoMap back;
   std::string error;
   ASSERT_TRUE(fromMsg(msg, &back, &error)) << error;
+  EXPECT_EQ(msg.autocorrelation_time, 6.5);
+  EXPECT_EQ(back.report.autocorrelation_time, 6.5);
+  EXPECT_EQ(back.report.effective_observations, 40.0 / 6.5);
   EXPECT_EQ(back.feature_names, map.feature_names);
   for (int k = 0; k < 2; ++k) {
     EXPECT_EQ(back.states[k].id, map.states[k].id);

@@ -25,6 +25,31 @@
 // of splitting one Gaussian place does not grow with t, so the number of states does not grow
 // with the amount of data. penalty_factor > 1 is the paper's "low accuracy" knob.
 //
+// Correlated observations (issue 15, DynamicEmParams::sample_size): BIC assumes t independent
+// observations. The mapper's are windowed statistics of a slowly moving robot, so consecutive
+// ones share most of their samples and t overstates the evidence for a split by the
+// integrated autocorrelation time tau of what the map does not explain (autocorrelation.h).
+// With SampleSize::Effective (the default) models are compared on t_eff = t / tau effective
+// observations: score = -2 L(S) / tau + penalty_factor * p log(t / tau). Both terms change:
+// dividing only log t by tau would lower the penalty and split more. tau is estimated at the
+// start of each search from the standardised residuals of the warm-stabilised current states
+// (autocorrelation.h standardisedResiduals, each observation against its MAP state) and kept
+// fixed while that search compares models, so that every comparison within it uses one scale
+// (each model's own tau would compare likelihoods in different units, and a model that
+// explains more would also get a smaller tau, a second reward for the same split). The
+// residuals, not the raw features: tau of the raw features also counts the time the robot
+// spends in one place (issue 15 measured that it collapses every map to one state). Because
+// the current states can lack a place (the first fit from N_0 states, a place entered since, two
+// places merged by an earlier fit), whose unexplained observations inflate tau and would then
+// refuse the very split that explains them, a search about to stop re-estimates tau from the
+// richest model it fitted (its result, or a refused addition trial with no state at or below
+// H_min) when that has more states than the model tau came from, and, when the new tau is
+// smaller by more than kTauRefineRatio (dynamic_em.cpp), searches on from its current model
+// with that tau (at most kTauRefineRounds times). This is how quasi-likelihood model selection
+// treats its dispersion factor: QAIC and the F test of nested GLMs take it from the most
+// general model considered. SampleSize::Independent is tau = 1, plain BIC, the rule of the
+// paper preset (launch/config/mapper.yaml with penalty_factor 20).
+//
 // Why this reading of section 3.2 (README text):
 //   (13) as printed, H_j = sum_i w_ij log w_ij, is <= 0 and is ~0 both for a state that
 //   explains no observation and for one that explains thousands with certainty, so a threshold
@@ -67,6 +92,11 @@ namespace topo_em {
 namespace core {
 
 enum class EntropyMode { Normalized, Paper };
+/// How many observations the add/remove check counts (see "Correlated observations" above).
+enum class SampleSize {
+  Effective,    ///< t / tau, tau estimated from the residuals at each search (default)
+  Independent,  ///< t: every stored observation independent, plain BIC (the paper preset)
+};
 /// Section 3.3's initialisations of a new state's mean.
 enum class NewStateInit {
   Combination,        ///< random convex combination of 2..N-1 current means (2 when N = 2; N = 1 falls back)
@@ -76,6 +106,7 @@ enum class NewStateInit {
 
 std::string toString(EntropyMode mode);  ///< "normalized" / "paper" (TopoMap::entropy_mode)
 std::string toString(NewStateInit init);  ///< "combination" / "uniform" / "poorly_represented"
+std::string toString(SampleSize size);    ///< "effective" / "independent"
 
 struct DynamicEmParams {
   /// Physical limits of each feature [feature units], size M (this sets M), lower < upper,
@@ -91,7 +122,12 @@ struct DynamicEmParams {
   /// must represent (default log 20). Paper: a threshold on sum_i w_ij log w_ij, <= 0.
   double entropy_threshold = 2.995732273553991;
   NewStateInit new_state_init = NewStateInit::PoorlyRepresented;
-  double penalty_factor = 1.0;  ///< multiplies BIC's p log t [1], > 0
+  double penalty_factor = 1.0;  ///< multiplies BIC's p log t (p log(t / tau) with Effective) [1], > 0
+  /// Effective: compare models on t / tau observations, tau the residuals' autocorrelation
+  /// time estimated at each search; Independent: on t (plain BIC). Why Effective is the
+  /// default: it is right for any observation rate, window and speed, where Independent needs
+  /// penalty_factor re-tuned to each (issue 15; the rate-invariance test in test_dynamic_em).
+  SampleSize sample_size = SampleSize::Effective;
   int oscillation_interval = 4; ///< trials over which N must stay put before stopping [trials]
   int oscillation_threshold = 1;///< allowed |N_trial - N| in that interval [states]
   int max_outer_steps = 40;     ///< cap on stabilisations per refit (reported when hit)
@@ -127,7 +163,16 @@ struct FitResult {
   FitReport report;             ///< of the final stabilisation (topo_map.h)
   EmReport last_em;             ///< full report of the final stabilisation
   int num_states = 0;
-  double bic = 0.0;             ///< -2 L + penalty_factor p log t of the final model [nats]
+  /// Score of the final model the search compared: -2 L / tau + penalty_factor p log(t / tau)
+  /// (tau = 1 with SampleSize::Independent: BIC) [nats].
+  double bic = 0.0;
+  /// tau the comparisons used: estimated at this refit's search, else the last search's (1
+  /// before any and with SampleSize::Independent) [observations]; also in report.
+  double autocorrelation_time = 1.0;
+  /// t / autocorrelation_time [observations]; also in report.
+  double effective_observations = 0.0;
+  /// Estimates of tau this refit made (0 without a search; 2+ when the search was refined).
+  int autocorrelation_estimates = 0;
   int outer_steps = 0;          ///< stabilisations run
   bool searched = false;        ///< steps 2-4 ran (see DynamicEmParams::search_period)
   /// Observations stored since the last search outside every state's 99.9 % region, counted
@@ -254,6 +299,7 @@ class DynamicEm {
   bool search_due_ = true;
   std::uint64_t searched_version_ = 0;
   Mixture searched_mixture_;  // the states the last search settled on
+  double tau_ = 1.0;          // autocorrelation time of the last search (SampleSize::Effective)
   std::size_t received_ = 0, dropped_ = 0, evicted_ = 0, non_finite_ = 0, out_of_bounds_ = 0, out_of_range_ = 0;
   std::size_t covariance_floors_ = 0;
 };

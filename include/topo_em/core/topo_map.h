@@ -29,6 +29,11 @@ struct FitReport {
   double log_likelihood = 0.0;        ///< L(S), eq. (4) [nats]
   double delta = 0.0;                 ///< delta, eq. (12)
   bool converged = false;             ///< delta < Delta_delta before the iteration cap
+  /// Integrated autocorrelation time tau of the residuals the state count was chosen with
+  /// (dynamic_em.h, SampleSize) [observations], >= 1; 1 = observations counted independent.
+  double autocorrelation_time = 1.0;
+  /// t / tau, the independent observations the store is worth [observations].
+  double effective_observations = 0.0;
 };
 
 /// One line of a re-fit's lineage: where the stored observations of a state of the previous map

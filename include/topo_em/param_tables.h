@@ -20,6 +20,7 @@
 //   bool lookup(const std::string& key, const std::string& param, Source* out, std::string* error) const;
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -180,11 +181,14 @@ bool readSensor(const Source& v, SensorInput* in, core::SensorConfig* sc, std::s
     if (!(v.get("max_range", &sc->max_range, error) && v.get("field_of_view", &field_of_view, error) &&
           v.get("min_valid_beams", &in->laser.min_valid_beams, error) &&
           v.get("min_valid_fraction", &in->laser.min_valid_fraction, error) &&
-          v.get("nan_is_no_return", &in->laser.nan_is_no_return, error)))
+          v.get("nan_is_no_return", &in->laser.nan_is_no_return, error) &&
+          v.get("place_range", &in->laser.place_range, error)))
       return false;
     in->laser.max_range = sc->max_range;
-    sc->max_area = core::laserMaxFreeArea(field_of_view, sc->max_range);
     problem = in->laser.validate();
+    // The feature bounds: the place cap's when one is set (the features cannot exceed it).
+    if (in->laser.place_range > 0.0) sc->max_range = std::min(sc->max_range, in->laser.place_range);
+    sc->max_area = core::laserMaxFreeArea(field_of_view, sc->max_range);
   } else {
     // transducers_param names a parameter holding the list (e.g. one the simulator wrote); it
     // wins over an inline `transducers`.

@@ -17,6 +17,12 @@ enum Scalar : int {
   kMaxRangeRatio,
   kCompactness,
   kDiscontinuityRatio,
+  kPerimeter,
+  kJumpMean,
+  kJumpStd,
+  kCappedRatio,
+  kElongation,        // shape: NaN (left out of the window) when !shape_defined
+  kCentroidDistance,  // shape
   kNumScalars
 };
 
@@ -28,6 +34,12 @@ double scalarOf(const FreeAreaReading& r, int scalar) {
     case kMaxRangeRatio: return r.max_range_ratio;
     case kCompactness: return r.compactness;
     case kDiscontinuityRatio: return r.discontinuity_ratio;
+    case kPerimeter: return r.perimeter;
+    case kJumpMean: return r.jump_mean;
+    case kJumpStd: return r.jump_std;
+    case kCappedRatio: return r.capped_ratio;
+    case kElongation: return r.shape_defined ? r.elongation : std::numeric_limits<double>::quiet_NaN();
+    case kCentroidDistance: return r.shape_defined ? r.centroid_distance : std::numeric_limits<double>::quiet_NaN();
     default: return 0.0;
   }
 }
@@ -35,7 +47,7 @@ double scalarOf(const FreeAreaReading& r, int scalar) {
 enum Statistic : int { kMean = 0, kVariance = 1 };
 
 // Upper bound of a feature from the sensor's limits.
-enum class Bound { kArea, kAreaVariance, kRange, kHalfRange, kUnit };
+enum class Bound { kArea, kAreaVariance, kRange, kHalfRange, kUnit, kPerimeter };
 
 struct KeyDefinition {
   const char* key;
@@ -64,6 +76,18 @@ const KeyDefinition kKeys[] = {
      "window mean of 4 pi area / perimeter^2 of the free region (1 = disc)"},
     {"discontinuity_ratio", "1", kDiscontinuityRatio, kMean, true, false, Bound::kUnit,
      "window mean of the share of neighbouring beams whose ranges jump (sharpness)"},
+    {"perimeter", "m", kPerimeter, kMean, true, false, Bound::kPerimeter,
+     "window mean of the free polygon's perimeter"},
+    {"elongation", "1", kElongation, kMean, true, false, Bound::kUnit,
+     "window mean of 1 - sqrt(lambda_min / lambda_max) of the free polygon's second moments (0 = disc)"},
+    {"centroid_distance", "m", kCentroidDistance, kMean, true, false, Bound::kRange,
+     "window mean of the distance of the free polygon's centroid from the sensor"},
+    {"jump_mean", "m", kJumpMean, kMean, true, false, Bound::kRange,
+     "window mean of each scan's mean |r_i - r_i+1| between neighbouring beams"},
+    {"jump_std", "m", kJumpStd, kMean, true, false, Bound::kHalfRange,
+     "window mean of each scan's standard deviation of |r_i - r_i+1|"},
+    {"capped_ratio", "1", kCappedRatio, kMean, true, false, Bound::kUnit,
+     "window mean of the share of beams at the place cap (no return, or at or beyond place_range)"},
 };
 
 const KeyDefinition* findKey(const std::string& key, SensorKind kind) {
@@ -73,6 +97,21 @@ const KeyDefinition* findKey(const std::string& key, SensorKind kind) {
   return nullptr;
 }
 
+// The boundary of the sector a laser's free polygon is inscribed in [m]: the field of view
+// fov = 2 max_area / max_range^2 (laserMaxFreeArea), arc fov r plus the two radii of an open fan.
+double sectorPerimeter(const SensorConfig& s) {
+  constexpr double kTwoPi = 6.283185307179586;
+  const double r = s.max_range;
+  const double fov = std::min(kTwoPi, 2.0 * s.max_area / (r * r));
+  return fov * r + (fov < kTwoPi * (1.0 - 1e-9) ? 2.0 * r : 0.0);
+}
+
+// The perimeter of a polygon inscribed in a sector has no bound without the beam count (a
+// jagged scan, neighbours alternating near and far, adds up to one range per beam), so its
+// feature bound is nominal: this many sector boundaries. Measured maxima of the window mean
+// (README, features nodelet): below it on every simulated building and real log.
+constexpr double kPerimeterBoundFactor = 4.0;
+
 double upperBound(Bound b, const SensorConfig& s) {
   switch (b) {
     case Bound::kArea: return s.max_area;
@@ -80,6 +119,7 @@ double upperBound(Bound b, const SensorConfig& s) {
     case Bound::kRange: return s.max_range;
     case Bound::kHalfRange: return 0.5 * s.max_range;
     case Bound::kUnit: return 1.0;
+    case Bound::kPerimeter: return kPerimeterBoundFactor * sectorPerimeter(s);
   }
   return 0.0;
 }
@@ -209,7 +249,7 @@ std::string FeatureExtractor::Params::validate() const {
       std::string keys;
       for (const KeyDefinition& d : kKeys) keys += std::string(keys.empty() ? "" : ", ") + d.key;
       return "unknown feature '" + features[f] + "': expected <sensor>_<key> with a configured sensor and key in {" +
-             keys + "} (discontinuity_ratio: lasers only)";
+             keys + "} (discontinuity_ratio and the keys after it: lasers only)";
     }
   }
   if (!positiveFinite(window)) return "window must be > 0 s";
@@ -230,6 +270,7 @@ FeatureExtractor::FeatureExtractor(const Params& params) : params_(params) {
   WindowedStatistic::Params wp;
   wp.window = params_.window;
   wp.min_count = params_.min_count;
+  for (SensorState& st : state_) st.readings = WindowedStatistic(wp);
   for (const std::string& name : params_.features) {
     const Resolved r = resolve(name, params_.sensors).front();
     const SensorConfig& s = params_.sensors[r.sensor];
@@ -378,7 +419,13 @@ AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, doub
   }
   ++c.usable;
   st.last_usable_stamp = stamp;
-  for (std::size_t w = 0; w < st.windows.size(); ++w) st.windows[w].add(stamp, scalarOf(reading, st.scalars[w]));
+  st.readings.add(stamp, 0.0);
+  if (kind == SensorKind::kLaser && !reading.shape_defined) ++c.shape_undefined;
+  for (std::size_t w = 0; w < st.windows.size(); ++w) {
+    // An undefined scalar (the shape of a polygon without area) is NaN: not in its window.
+    const double v = scalarOf(reading, st.scalars[w]);
+    if (std::isfinite(v)) st.windows[w].add(stamp, v);
+  }
   return status;
 }
 
@@ -402,7 +449,7 @@ Observation FeatureExtractor::observe(double stamp) const {
       s = SensorStatus::kTimedOut;
     } else if (!st.last_usable) {
       s = SensorStatus::kUnusable;
-    } else if (!st.windows.empty() && !st.windows.front().ready(stamp)) {
+    } else if (!st.readings.ready(stamp)) {
       s = SensorStatus::kTooFewSamples;
     } else {
       s = SensorStatus::kOk;
@@ -415,6 +462,8 @@ Observation FeatureExtractor::observe(double stamp) const {
     if (obs.sensor_status[b.sensor] != SensorStatus::kOk) continue;
     const SensorState& st = state_[b.sensor];
     const WindowedStatistic::Moments mo = st.windows[b.window].moments(stamp);
+    // A window that left undefined readings out (shape keys) may hold fewer than the sensor's.
+    if (mo.count < static_cast<std::size_t>(params_.min_count)) continue;
     const double v = b.statistic == kMean ? mo.mean : mo.variance;
     if (!std::isfinite(v)) continue;  // cannot happen with finite readings; stay missing rather than NaN-poison
     obs.values[static_cast<Eigen::Index>(f)] = v;
@@ -432,6 +481,7 @@ void FeatureExtractor::reset() {
     st.last_usable = false;
     st.last_usable_stamp = 0.0;
     for (WindowedStatistic& w : st.windows) w.clear();
+    st.readings.clear();
   }
 }
 

@@ -85,7 +85,48 @@ void clearScalars(FreeAreaReading* r) {
   r->usable = false;
   r->area = r->perimeter = r->compactness = 0.0;
   r->range_mean = r->range_std = r->max_range_ratio = r->discontinuity_ratio = 0.0;
+  r->jump_mean = r->jump_std = r->capped_ratio = 0.0;
+  r->shape_defined = false;
+  r->elongation = r->centroid_distance = 0.0;
 }
+
+// Area moments of a fan of triangles (origin, p, q), the free polygon of a laser scan
+// (free_area.h, LaserFreeAreaCalculator): exact sums, see the class comment.
+struct FanMoments {
+  double c = 0.0;                      // sum of the cross products: twice the area
+  double sx = 0.0, sy = 0.0;           // 6 int x dA, 6 int y dA
+  double sxx = 0.0, syy = 0.0;         // 12 int x^2 dA, 12 int y^2 dA
+  double sxy = 0.0;                    // 24 int x y dA
+  void add(double px, double py, double qx, double qy) {
+    const double w = px * qy - qx * py;
+    c += w;
+    sx += w * (px + qx);
+    sy += w * (py + qy);
+    sxx += w * (px * px + px * qx + qx * qx);
+    syy += w * (py * py + py * qy + qy * qy);
+    sxy += w * (2.0 * px * py + px * qy + qx * py + 2.0 * qx * qy);
+  }
+  // Elongation and centroid distance into *r (shape_defined false when the fan has no area).
+  void shape(double place_range, FreeAreaReading* r) const {
+    r->shape_defined = false;
+    r->elongation = r->centroid_distance = 0.0;
+    // Below this area [m^2, relative to the cap^2] the moments are rounding noise.
+    if (!(c > 2e-9 * place_range * place_range) || !std::isfinite(sxx + syy + sxy)) return;
+    const double cx = sx / (3.0 * c), cy = sy / (3.0 * c);
+    const double vxx = sxx / (6.0 * c) - cx * cx;
+    const double vyy = syy / (6.0 * c) - cy * cy;
+    const double vxy = sxy / (12.0 * c) - cx * cy;
+    // Eigenvalues of [[vxx, vxy], [vxy, vyy]] (closed form: a 2x2 needs no Eigen solver).
+    const double mid = 0.5 * (vxx + vyy);
+    const double half = std::hypot(0.5 * (vxx - vyy), vxy);
+    const double lmax = mid + half;
+    const double lmin = std::max(0.0, mid - half);
+    if (!(lmax > 0.0) || !std::isfinite(lmax)) return;
+    r->shape_defined = true;
+    r->elongation = std::min(1.0, std::max(0.0, 1.0 - std::sqrt(std::min(1.0, lmin / lmax))));
+    r->centroid_distance = std::min(place_range, std::hypot(cx, cy));
+  }
+};
 
 // ---- sector union (Green's theorem) -------------------------------------------------------
 
@@ -372,6 +413,8 @@ std::string LaserFreeAreaCalculator::Params::validate() const {
   if (!(min_valid_fraction >= 0.0 && min_valid_fraction <= 1.0)) return "min_valid_fraction must be in [0, 1]";
   if (min_returns < 0) return "min_returns must be >= 0";
   if (!(jump_threshold > 0.0) || !std::isfinite(jump_threshold)) return "jump_threshold must be > 0";
+  if (!std::isfinite(place_range) || place_range < 0.0 || place_range > kMaxRange)
+    return "place_range must be in [0, 3.4e38] m (0 = off: max_range)";
   return "";
 }
 
@@ -408,24 +451,29 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
   if (scan.angle_increment < 0.0) out.geometry = ScanGeometryStatus::kNegativeIncrement;
 
   const double cap = params_.max_range > 0.0 ? params_.max_range : scan.range_max;
+  const double place = params_.place_range > 0.0 ? std::min(params_.place_range, cap) : cap;
   out.max_range = cap;
+  out.place_range = place;
   const bool full_circle = static_cast<double>(n + 1) * inc >= kTwoPi * (1.0 - 1e-9);
   const double cos_inc = std::cos(inc);
   const double sin_inc = std::sin(inc);
 
-  RangeMoments moments;
+  RangeMoments moments, jump_moments;
+  FanMoments fan;
   double area2 = 0.0;  // twice the area
   double perimeter = 0.0;
-  std::size_t jumps = 0, pairs = 0;
+  std::size_t jumps = 0, pairs = 0, capped = 0;
   bool have_prev = false;
   std::size_t first_i = 0, prev_i = 0;
   double first_r = 0.0, prev_r = 0.0;
+  double prev_x = 0.0, prev_y = 0.0;  // end point of beam prev_i, bearing prev_i * inc [m]
 
-  // Fan triangle / chord between used beams i < j with ranges ri, rj.
-  auto join = [&](std::size_t i, double ri, std::size_t j, double rj) {
+  // Fan triangle / chord between used beams i < j with ranges ri, rj; (xi, yi), (xj, yj) their
+  // end points (bearings from beam 0: the shape is rotation invariant).
+  auto join = [&](std::size_t i, double ri, double xi, double yi, std::size_t j, double rj, double xj, double yj) {
     const std::size_t steps = j - i;
     double s, c;
-    if (steps == 1) {  // the common case: no trigonometry per beam
+    if (steps == 1) {  // the common case: no trigonometry per pair
       s = sin_inc;
       c = cos_inc;
     } else {
@@ -439,6 +487,7 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     }
     area2 += ri * rj * s;
     perimeter += std::sqrt(std::max(0.0, ri * ri + rj * rj - 2.0 * ri * rj * c));
+    fan.add(xi, yi, xj, yj);
   };
 
   RangeCounts& k = out.counts;
@@ -446,11 +495,19 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     const double r = scan.ranges[i];
     double used;
     if (!classifyReading(r, scan.range_min, scan.range_max, cap, params_.nan_is_no_return, &k, &used)) continue;
+    if (used >= place) {
+      used = place;
+      ++capped;
+    }
+    const double bearing = static_cast<double>(i) * inc;
+    const double x = used * std::cos(bearing), y = used * std::sin(bearing);
     moments.add(used);
     if (have_prev) {
-      join(prev_i, prev_r, i, used);
+      join(prev_i, prev_r, prev_x, prev_y, i, used, x, y);
       ++pairs;
-      if (std::abs(used - prev_r) > params_.jump_threshold) ++jumps;
+      const double jump = std::abs(used - prev_r);
+      jump_moments.add(jump);
+      if (jump > params_.jump_threshold) ++jumps;
     } else {
       first_i = i;
       first_r = used;
@@ -458,6 +515,8 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     }
     prev_i = i;
     prev_r = used;
+    prev_x = x;
+    prev_y = y;
   }
 
   const std::size_t used_count = k.used();
@@ -469,7 +528,9 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
   }
   if (full_circle) {
     // Beam first_i + n sits one turn after first_i: the gap across the end of the array.
-    join(prev_i, prev_r, first_i + n, first_r);
+    const double bearing = static_cast<double>(first_i + n) * inc;
+    join(prev_i, prev_r, prev_x, prev_y, first_i + n, first_r, first_r * std::cos(bearing),
+         first_r * std::sin(bearing));
   } else {
     perimeter += prev_r + first_r;
   }
@@ -482,6 +543,10 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
   out.range_std = moments.stddev();
   out.max_range_ratio = static_cast<double>(k.no_return) / static_cast<double>(used_count);
   out.discontinuity_ratio = pairs > 0 ? static_cast<double>(jumps) / static_cast<double>(pairs) : 0.0;
+  out.jump_mean = std::min(place, jump_moments.mean);
+  out.jump_std = std::min(0.5 * place, jump_moments.stddev());
+  out.capped_ratio = static_cast<double>(capped) / static_cast<double>(used_count);
+  fan.shape(place, &out);
   return out;
 }
 

@@ -56,6 +56,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     ros::Subscriber sub;
     std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, malformed_clouds = 0, tf_failures = 0;
     std::size_t non_finite_points = 0, points_outside_cones = 0;
+    std::size_t shapeless_scans = 0;  // usable scans without polygon area (LaserFreeArea::shape_defined)
   };
 
   void onInit() override {
@@ -150,6 +151,12 @@ class FeaturesNodelet : public nodelet::Nodelet {
         NODELET_WARN_THROTTLE(5.0, "%s: scan rejected (%s: %zu beams, angles %.4f..%.4f step %.6f) [%zu so far]",
                               s.input.name.c_str(), core::toString(geometry), msg.ranges.size(), msg.angle_min,
                               msg.angle_max, msg.angle_increment, s.geometry_errors);
+      }
+      if (reading.usable && !reading.shape_defined) {
+        ++s.shapeless_scans;
+        NODELET_WARN_THROTTLE(10.0, "%s: the scan's free polygon has no area (every end point at the sensor or on "
+                              "one line through it): no elongation / centroid_distance from it [%zu so far]",
+                              s.input.name.c_str(), s.shapeless_scans);
       }
       add(k, msg.header.stamp, reading);
     } catch (const std::exception& e) {
@@ -331,6 +338,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       status.add(p + "messages", sc.messages);
       status.add(p + "input rate [Hz, wall]", static_cast<double>(sc.messages) / elapsed);
       status.add(p + "unusable readings", sc.unusable);
+      if (s.input.kind == core::SensorKind::kLaser) status.add(p + "scans whose free polygon has no area", sc.shape_undefined);
       status.add(p + "duplicate stamps", sc.duplicate);
       status.add(p + "out-of-order stamps", sc.out_of_order);
       status.add(p + "time resets", sc.time_resets);

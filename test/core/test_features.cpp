@@ -255,7 +255,90 @@ TEST(FeatureExtractor, RegistrySwitchesFeaturesOnByName) {
 
   const std::vector<std::string> laser_keys = FeatureExtractor::availableKeys(SensorKind::kLaser);
   const std::vector<std::string> sonar_keys = FeatureExtractor::availableKeys(SensorKind::kSonar);
-  EXPECT_EQ(laser_keys.size(), sonar_keys.size() + 1);  // discontinuity_ratio: lasers only
+  // discontinuity_ratio and the scan-geometry keys: lasers only.
+  EXPECT_EQ(laser_keys.size(), sonar_keys.size() + 7);
+}
+
+FreeAreaReading geometryReading(double elongation, bool shape_defined = true) {
+  FreeAreaReading r = reading(5.0);
+  r.perimeter = 12.0;
+  r.jump_mean = 0.4;
+  r.jump_std = 0.3;
+  r.capped_ratio = 0.25;
+  r.shape_defined = shape_defined;
+  r.elongation = shape_defined ? elongation : 0.0;
+  r.centroid_distance = shape_defined ? 2.0 * elongation : 0.0;
+  return r;
+}
+
+TEST(FeatureExtractor, ScanGeometryKeysWithUnitsAndBounds) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"laser_perimeter", "laser_elongation", "laser_centroid_distance", "laser_jump_mean",
+                "laser_jump_std", "laser_capped_ratio"};
+  p.min_count = 1;
+  FeatureExtractor fx(p);
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  const std::vector<std::string> units = {"m", "1", "m", "m", "m", "1"};
+  EXPECT_EQ(fx.featureUnits(), units);
+  const auto b = fx.featureBounds();
+  // The laser: max_range 10 m, max_area 100 m^2 = a 2 rad fan; its boundary 2 x 10 + 2 x 10 m,
+  // the nominal perimeter bound 4 times that.
+  EXPECT_DOUBLE_EQ(b.second[0], 160.0);
+  EXPECT_EQ(b.second[1], 1.0);
+  EXPECT_EQ(b.second[2], 10.0);
+  EXPECT_EQ(b.second[3], 10.0);
+  EXPECT_EQ(b.second[4], 5.0);
+  EXPECT_EQ(b.second[5], 1.0);
+  for (int k = 0; k < 6; ++k) EXPECT_EQ(b.first[k], 0.0);
+  // A full-circle laser: the circle, no radii.
+  FeatureExtractor::Params full = p;
+  full.sensors[0].max_area = 3.14159265358979323846 * 100.0;
+  EXPECT_NEAR(FeatureExtractor(full).featureBounds().second[0], 4.0 * 2.0 * 3.14159265358979323846 * 10.0, 1e-9);
+
+  fx.addLaser("laser", 1.0, geometryReading(0.5));
+  fx.addLaser("laser", 1.1, geometryReading(0.7));
+  const Observation o = fx.observe(1.1);
+  EXPECT_DOUBLE_EQ(o.values[0], 12.0);
+  EXPECT_DOUBLE_EQ(o.values[1], 0.6);
+  EXPECT_DOUBLE_EQ(o.values[2], 1.2);
+  EXPECT_DOUBLE_EQ(o.values[3], 0.4);
+  EXPECT_DOUBLE_EQ(o.values[4], 0.3);
+  EXPECT_DOUBLE_EQ(o.values[5], 0.25);
+
+  // Sonars keep their own keys.
+  for (const char* key : {"perimeter", "elongation", "centroid_distance", "jump_mean", "jump_std", "capped_ratio"}) {
+    FeatureExtractor::Params q = twoSensors();
+    q.features = {std::string("sonar_") + key};
+    EXPECT_NE(q.validate().find("unknown feature"), std::string::npos) << key;
+  }
+}
+
+TEST(FeatureExtractor, ShapelessScansLeaveTheShapeWindowsAndAreCounted) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"laser_elongation", "laser_jump_mean", "laser_centroid_distance"};
+  FeatureExtractor fx(p);
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  fx.addLaser("laser", 1.0, geometryReading(0.2));
+  fx.addLaser("laser", 1.1, geometryReading(0.0, false));  // a polygon without area
+  fx.addLaser("laser", 1.2, geometryReading(0.8));
+  Observation o = fx.observe(1.2);
+  // Three usable scans: the sensor is ok and jump_mean present; its shape windows hold two,
+  // fewer than min_count 3: missing, never a value made up from the shapeless scan.
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kOk);
+  EXPECT_TRUE(o.missing[0] && o.missing[2]);
+  EXPECT_TRUE(std::isnan(o.values[0]) && std::isnan(o.values[2]));
+  EXPECT_FALSE(o.missing[1]);
+  EXPECT_DOUBLE_EQ(o.values[1], 0.4);
+  EXPECT_EQ(fx.counters().sensors[0].shape_undefined, 1u);
+  EXPECT_EQ(fx.counters().sensors[0].usable, 3u);
+  fx.addLaser("laser", 1.3, geometryReading(0.5));
+  o = fx.observe(1.3);
+  EXPECT_FALSE(o.missing[0]);
+  EXPECT_DOUBLE_EQ(o.values[0], 0.5);  // (0.2 + 0.8 + 0.5) / 3
+  EXPECT_DOUBLE_EQ(o.values[2], 1.0);
+  // Sonar readings never define a shape and are not counted as shapeless.
+  fx.addSonar("sonar", 1.3, reading(1.0));
+  EXPECT_EQ(fx.counters().sensors[1].shape_undefined, 0u);
 }
 
 TEST(FeatureExtractor, InvalidParamsSayWhatIsWrong) {

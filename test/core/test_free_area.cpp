@@ -1,9 +1,11 @@
 // Free area of laser scans and sonar rings against exact geometry.
 #include "topo_em/core/free_area.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -334,6 +336,333 @@ SonarTransducer cone(double x, double y, double yaw, double aperture, double max
   t.min_range = 0.05;
   t.max_range = max_range;
   return t;
+}
+
+// ---- scan geometry (place cap, jumps, shape) -----------------------------------------------
+
+// Range from the sensor at the origin to the walls of the rectangle [x0, x1] x [y0, y1] around
+// it, along bearing t.
+double rectangleRange(double t, double x0, double x1, double y0, double y1) {
+  const double c = std::cos(t), s = std::sin(t);
+  const double tx = c > 1e-15 ? x1 / c : c < -1e-15 ? x0 / c : std::numeric_limits<double>::infinity();
+  const double ty = s > 1e-15 ? y1 / s : s < -1e-15 ? y0 / s : std::numeric_limits<double>::infinity();
+  return std::min(tx, ty);
+}
+
+std::vector<float> rectangleScan(int n, double angle_min, double inc, double x0, double x1, double y0, double y1) {
+  std::vector<float> r(n);
+  for (int i = 0; i < n; ++i) r[i] = static_cast<float>(rectangleRange(angle_min + inc * i, x0, x1, y0, y1));
+  return r;
+}
+
+TEST(LaserScanGeometry, RectangleRoomFromItsCentre) {
+  // 2 sqrt(3) x 2 room: its corners at +-30 and +-150 degrees fall on beams of a 1-degree scan,
+  // so the polygon of the end points is the rectangle itself.
+  const double L = std::sqrt(3.0), W = 1.0;
+  const std::vector<float> r = rectangleScan(360, -kPi, kDeg, -L, L, -W, W);
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(r, -kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable);
+  ASSERT_TRUE(a.shape_defined);
+  // Float ranges (~1e-7 relative) bound the agreement.
+  EXPECT_NEAR(a.area, 4.0 * L * W, 1e-5);
+  EXPECT_NEAR(a.perimeter, 4.0 * (L + W), 1e-5);
+  // Central moments (2L)^2 / 12 and (2W)^2 / 12: elongation 1 - W / L.
+  EXPECT_NEAR(a.elongation, 1.0 - W / L, 1e-5);
+  EXPECT_NEAR(a.centroid_distance, 0.0, 1e-5);
+  EXPECT_EQ(a.capped_ratio, 0.0);
+  EXPECT_EQ(a.place_range, 30.0);
+}
+
+TEST(LaserScanGeometry, SquareRoomOffCentre) {
+  // The square [-sqrt 3, 1]^2 around the sensor: corners at 45, 150, 225 and 300 degrees, all
+  // on beams. A square's moments are isotropic; its centroid is ((1 - sqrt 3) / 2) (1, 1).
+  const double s3 = std::sqrt(3.0);
+  const std::vector<float> r = rectangleScan(360, 0.0, kDeg, -s3, 1.0, -s3, 1.0);
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(r, 0.0, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable && a.shape_defined);
+  EXPECT_NEAR(a.area, (1.0 + s3) * (1.0 + s3), 1e-5);
+  EXPECT_NEAR(a.elongation, 0.0, 1e-5);
+  EXPECT_NEAR(a.centroid_distance, (s3 - 1.0) / std::sqrt(2.0), 1e-5);
+  // The room turned by 10 degrees around the sensor (the scan shifted by 10 beams, another beam
+  // first): the same shape.
+  std::vector<float> rotated = r;
+  std::rotate(rotated.begin(), rotated.begin() + 10, rotated.end());
+  const LaserFreeArea b = LaserFreeAreaCalculator().compute(view(rotated, 0.0, kDeg, 0.05, 30.0));
+  EXPECT_NEAR(b.area, a.area, 1e-9);
+  EXPECT_NEAR(b.elongation, a.elongation, 1e-9);
+  EXPECT_NEAR(b.centroid_distance, a.centroid_distance, 1e-9);
+}
+
+TEST(LaserScanGeometry, LongCorridor) {
+  // A closed corridor 2 L x 2 with L = 1 / tan(5 deg) = 11.43 m: corners at +-5 and +-175
+  // degrees, on beams. Elongation 1 - tan(5 deg) = 0.9125.
+  const double W = 1.0, L = W / std::tan(5.0 * kDeg);
+  const std::vector<float> r = rectangleScan(360, -kPi, kDeg, -L, L, -W, W);
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(r, -kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable && a.shape_defined);
+  EXPECT_NEAR(a.area, 4.0 * L * W, 1e-4);
+  EXPECT_NEAR(a.elongation, 1.0 - W / L, 1e-5);
+  EXPECT_NEAR(a.centroid_distance, 0.0, 1e-5);
+
+  // The same corridor under a place cap of 2 m: only the beams that meet a wall nearer than 2 m
+  // (|sin t| > 1/2: 30 < |t| < 150 degrees, 2 x 119 beams) are not capped; the polygon is the strip
+  // |y| <= 1 in the 2 m disc, less elongated.
+  LaserFreeAreaCalculator::Params p;
+  p.place_range = 2.0;
+  const LaserFreeArea c = LaserFreeAreaCalculator(p).compute(view(r, -kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(c.usable && c.shape_defined);
+  EXPECT_EQ(c.place_range, 2.0);
+  EXPECT_EQ(c.max_range, 30.0);
+  EXPECT_EQ(c.counts.returns, 360u);  // returns all the same: the sensor's cap decides them
+  EXPECT_EQ(c.max_range_ratio, 0.0);
+  EXPECT_NEAR(c.capped_ratio, (360.0 - 2.0 * 119.0) / 360.0, 1e-12);
+  EXPECT_LT(c.elongation, a.elongation);
+  EXPECT_LE(c.range_mean, 2.0);
+  // The wall meets the 2 m circle on the beams at +-30 and +-150 degrees: wall wedges are exact,
+  // the 2 x 60 arc wedges are chords (deficit 0.5 R^2 (d - sin d) each).
+  EXPECT_NEAR(c.area, stripDisc(1.0, 2.0) - 120 * 0.5 * 4.0 * (kDeg - std::sin(kDeg)), 1e-5);
+}
+
+TEST(LaserScanGeometry, CircleAndSemicircle) {
+  // Circle from its centre: the regular 360-gon: isotropic, centred.
+  std::vector<float> ring(360, 5.f);
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(ring, -kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable && a.shape_defined);
+  EXPECT_NEAR(a.elongation, 0.0, 1e-9);
+  EXPECT_NEAR(a.centroid_distance, 0.0, 1e-9);
+  EXPECT_EQ(a.jump_mean, 0.0);
+  EXPECT_EQ(a.jump_std, 0.0);
+
+  // 181 beams over 180 degrees at r: 180 isosceles triangles of apex angle d = 1 degree, each
+  // with its centroid (2/3) r cos(d/2) along its bisector; the bisectors' mean cosine is
+  // 1 / (180 sin(d/2)), so the centroid is at (2/3) r / (180 tan(d/2)) (-> 4 r / (3 pi)).
+  const double r = 5.0;
+  std::vector<float> half(181, static_cast<float>(r));
+  const LaserFreeArea s = LaserFreeAreaCalculator().compute(view(half, -0.5 * kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(s.usable && s.shape_defined);
+  EXPECT_NEAR(s.centroid_distance, (2.0 / 3.0) * r / (180.0 * std::tan(0.5 * kDeg)), 1e-9);
+  // The half disc's central moments: r^2 / 4 across, r^2 (1/4 - 16 / (9 pi^2)) along the axis;
+  // the 180-gon differs by O(d^2) ~ 3e-4 relative.
+  const double along = 0.25 - 16.0 / (9.0 * kPi * kPi);
+  EXPECT_NEAR(s.elongation, 1.0 - std::sqrt(along / 0.25), 1e-3);
+
+  // Every beam beyond a 2 m place cap (returns at 5 m): the fan at 2 m, the same shape.
+  LaserFreeAreaCalculator::Params p;
+  p.place_range = 2.0;
+  const LaserFreeArea c = LaserFreeAreaCalculator(p).compute(view(half, -0.5 * kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(c.usable && c.shape_defined);
+  EXPECT_EQ(c.capped_ratio, 1.0);
+  EXPECT_EQ(c.counts.returns, 181u);
+  EXPECT_EQ(c.range_mean, 2.0);
+  EXPECT_NEAR(c.area, 0.5 * 180 * 4.0 * std::sin(kDeg), 1e-9);
+  EXPECT_NEAR(c.centroid_distance, s.centroid_distance * 2.0 / r, 1e-9);
+  EXPECT_NEAR(c.elongation, s.elongation, 1e-9);
+}
+
+TEST(LaserScanGeometry, PlaceCapCountsBeamsAtItForTheGeometryOnly) {
+  // Half the beams at 3 m, half at 20 m (returns), a 1-degree 180-degree scan of 180 beams.
+  std::vector<float> r(180, 3.f);
+  for (int i = 90; i < 180; ++i) r[i] = 20.f;
+  const LaserFreeArea off = LaserFreeAreaCalculator().compute(view(r, -0.5 * kPi, kDeg, 0.05, 30.0));
+  LaserFreeAreaCalculator::Params p;
+  p.place_range = 10.0;
+  const LaserFreeArea on = LaserFreeAreaCalculator(p).compute(view(r, -0.5 * kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(off.usable && on.usable);
+  EXPECT_DOUBLE_EQ(off.range_mean, 11.5);
+  EXPECT_DOUBLE_EQ(on.range_mean, 6.5);
+  EXPECT_DOUBLE_EQ(off.range_std, 8.5);
+  EXPECT_DOUBLE_EQ(on.range_std, 3.5);
+  EXPECT_EQ(off.capped_ratio, 0.0);
+  EXPECT_EQ(on.capped_ratio, 0.5);
+  EXPECT_EQ(off.max_range_ratio, 0.0);  // what the sensor returned: unchanged by the place cap
+  EXPECT_EQ(on.max_range_ratio, 0.0);
+  EXPECT_EQ(on.counts.returns, 180u);
+  // One jump among 179 neighbouring pairs: 17 m uncapped, 7 m capped.
+  EXPECT_NEAR(off.jump_mean, 17.0 / 179.0, 1e-12);
+  EXPECT_NEAR(on.jump_mean, 7.0 / 179.0, 1e-12);
+  EXPECT_NEAR(on.jump_std, std::sqrt(49.0 / 179.0 - (7.0 / 179.0) * (7.0 / 179.0)), 1e-12);
+  // Fan areas: 89 wedges at 3 m, 89 at the (capped) far range, one wedge between.
+  const double s = std::sin(kDeg);
+  EXPECT_NEAR(off.area, 0.5 * s * (89 * 9.0 + 89 * 400.0 + 60.0), 1e-9);
+  EXPECT_NEAR(on.area, 0.5 * s * (89 * 9.0 + 89 * 100.0 + 30.0), 1e-9);
+  // No returns count at the place cap too; a cap above max_range is the same as none.
+  std::vector<float> inf = r;
+  for (int i = 90; i < 180; ++i) inf[i] = kInf;
+  const LaserFreeArea none = LaserFreeAreaCalculator(p).compute(view(inf, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_DOUBLE_EQ(none.range_mean, 6.5);
+  EXPECT_EQ(none.max_range_ratio, 0.5);
+  EXPECT_EQ(none.capped_ratio, 0.5);
+  p.place_range = 50.0;
+  const LaserFreeArea above = LaserFreeAreaCalculator(p).compute(view(r, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_EQ(above.place_range, 30.0);
+  EXPECT_EQ(above.area, off.area);
+  EXPECT_EQ(above.jump_mean, off.jump_mean);
+}
+
+TEST(LaserScanGeometry, JumpsBetweenNeighbours) {
+  std::vector<float> zigzag(181);
+  for (int i = 0; i < 181; ++i) zigzag[i] = i % 2 ? 2.f : 1.f;
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(zigzag, -0.5 * kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable);
+  EXPECT_DOUBLE_EQ(a.jump_mean, 1.0);
+  EXPECT_NEAR(a.jump_std, 0.0, 1e-12);
+  EXPECT_EQ(a.discontinuity_ratio, 1.0);  // every jump beyond the 0.5 m threshold
+  // Dropped beams are bridged: the jump is between the used neighbours.
+  std::vector<float> gaps = {1.f, -kInf, 3.f, 3.f, 0.01f, 3.f, 1.f, 1.f, 1.f, 1.f, 1.f, 1.f};
+  LaserFreeAreaCalculator::Params p;
+  p.min_valid_beams = 2;
+  p.min_valid_fraction = 0.0;
+  const LaserFreeArea b = LaserFreeAreaCalculator(p).compute(view(gaps, 0.0, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(b.usable);
+  // Used: 1 3 3 3 1 1 1 1 1 1 (10 beams, 9 pairs): jumps 2, 0, 0, 2, 0 x 5.
+  EXPECT_NEAR(b.jump_mean, 4.0 / 9.0, 1e-12);
+  EXPECT_NEAR(b.jump_std, std::sqrt(8.0 / 9.0 - 16.0 / 81.0), 1e-12);
+}
+
+// Every scalar finite and in its bounds (FreeAreaReading).
+void expectFiniteInBounds(const LaserFreeArea& a, const std::string& what) {
+  const double R = a.place_range;
+  for (double v : {a.area, a.perimeter, a.compactness, a.range_mean, a.range_std, a.max_range_ratio,
+                   a.discontinuity_ratio, a.jump_mean, a.jump_std, a.capped_ratio, a.elongation, a.centroid_distance})
+    EXPECT_TRUE(std::isfinite(v)) << what;
+  EXPECT_GE(a.elongation, 0.0) << what;
+  EXPECT_LE(a.elongation, 1.0) << what;
+  EXPECT_GE(a.centroid_distance, 0.0) << what;
+  EXPECT_LE(a.centroid_distance, R) << what;
+  EXPECT_GE(a.jump_mean, 0.0) << what;
+  EXPECT_LE(a.jump_mean, R) << what;
+  EXPECT_LE(a.jump_std, 0.5 * R) << what;
+  EXPECT_GE(a.capped_ratio, 0.0) << what;
+  EXPECT_LE(a.capped_ratio, 1.0) << what;
+  if (!a.shape_defined) {
+    EXPECT_TRUE(a.elongation == 0.0 && a.centroid_distance == 0.0) << what;
+  }
+  if (!a.usable) {
+    EXPECT_TRUE(a.area == 0.0 && a.jump_mean == 0.0 && a.capped_ratio == 0.0 && !a.shape_defined) << what;
+  }
+}
+
+TEST(LaserScanGeometry, DegenerateScansGiveFiniteOrUndefinedValuesAndCounts) {
+  LaserFreeAreaCalculator::Params p;
+  p.place_range = 10.0;
+  const LaserFreeAreaCalculator calc(p);
+
+  // All beams without a return: no place to describe (min_returns), counted.
+  std::vector<float> blind(181, kInf);
+  const LaserFreeArea a = calc.compute(view(blind, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_FALSE(a.usable);
+  EXPECT_EQ(a.counts.no_return, 181u);
+  expectFiniteInBounds(a, "all no return");
+  // All beams returned beyond the place cap: usable, every beam capped.
+  std::vector<float> far(181, 25.f);
+  const LaserFreeArea b = calc.compute(view(far, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_TRUE(b.usable && b.shape_defined);
+  EXPECT_EQ(b.capped_ratio, 1.0);
+  expectFiniteInBounds(b, "all capped");
+
+  // 3 valid beams (the rest below range_min): unusable by default (min_valid_beams 10) ...
+  std::vector<float> three(181, 0.0f);
+  three[0] = three[45] = three[90] = 2.f;
+  const LaserFreeArea c = calc.compute(view(three, 0.0, kDeg, 0.05, 30.0));
+  EXPECT_FALSE(c.usable);
+  EXPECT_EQ(c.counts.returns, 3u);
+  EXPECT_EQ(c.counts.below_min, 178u);
+  expectFiniteInBounds(c, "3 beams, defaults");
+  // ... and with min_valid_beams 3: two triangles 0-45-90 degrees at 2 m, mirror images about
+  // 45 degrees: area 2 sqrt 2, centroid (sqrt 2 + 2) / 3 from the sensor.
+  LaserFreeAreaCalculator::Params few = p;
+  few.min_valid_beams = 3;
+  few.min_valid_fraction = 0.0;
+  const LaserFreeArea d = LaserFreeAreaCalculator(few).compute(view(three, 0.0, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(d.usable && d.shape_defined);
+  EXPECT_NEAR(d.area, 2.0 * std::sqrt(2.0), 1e-6);
+  EXPECT_NEAR(d.centroid_distance, (std::sqrt(2.0) + 2.0) / 3.0, 1e-6);
+  expectFiniteInBounds(d, "3 beams");
+
+  // Zero-area polygons: every end point at the sensor (range_min 0, every range 0) ...
+  std::vector<float> zero(181, 0.0f);
+  const LaserFreeArea e = LaserFreeAreaCalculator(few).compute(view(zero, -0.5 * kPi, kDeg, 0.0, 30.0));
+  EXPECT_TRUE(e.usable);
+  EXPECT_FALSE(e.shape_defined);
+  EXPECT_EQ(e.area, 0.0);
+  EXPECT_EQ(e.compactness, 0.0);
+  expectFiniteInBounds(e, "all at the sensor");
+  // ... one beam out, the rest at the sensor: a segment ...
+  std::vector<float> one = zero;
+  one[90] = 4.f;
+  const LaserFreeArea f = LaserFreeAreaCalculator(few).compute(view(one, -0.5 * kPi, kDeg, 0.0, 30.0));
+  EXPECT_TRUE(f.usable);
+  EXPECT_FALSE(f.shape_defined);
+  expectFiniteInBounds(f, "one beam out");
+  // ... or the two end beams of a 180-degree scan, collinear through the sensor.
+  std::vector<float> ends(181, 0.0f);
+  ends[0] = 3.f;
+  ends[180] = 5.f;
+  LaserFreeAreaCalculator::Params two = few;
+  two.min_valid_beams = 2;
+  const LaserFreeArea g = LaserFreeAreaCalculator(two).compute(view(ends, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_TRUE(g.usable);
+  EXPECT_FALSE(g.shape_defined);
+  EXPECT_EQ(g.area, 0.0);
+  expectFiniteInBounds(g, "collinear");
+
+  // NaN ranges: no returns at the (place) cap by default; dropped when nan_is_no_return is false.
+  std::vector<float> nan_half(180, 3.f);
+  for (int i = 0; i < 180; i += 2) nan_half[i] = kNaN;
+  const LaserFreeArea h = calc.compute(view(nan_half, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_TRUE(h.usable);
+  EXPECT_EQ(h.counts.nan, 90u);
+  EXPECT_DOUBLE_EQ(h.range_mean, 6.5);
+  EXPECT_EQ(h.capped_ratio, 0.5);
+  expectFiniteInBounds(h, "NaN = no return");
+  LaserFreeAreaCalculator::Params drop = p;
+  drop.nan_is_no_return = false;
+  const LaserFreeArea i = LaserFreeAreaCalculator(drop).compute(view(nan_half, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_TRUE(i.usable);
+  EXPECT_EQ(i.counts.dropped, 90u);
+  EXPECT_DOUBLE_EQ(i.range_mean, 3.0);
+  EXPECT_EQ(i.jump_mean, 0.0);
+  expectFiniteInBounds(i, "NaN dropped");
+  std::vector<float> all_nan(180, kNaN);
+  const LaserFreeArea j = calc.compute(view(all_nan, -0.5 * kPi, kDeg, 0.05, 30.0));
+  EXPECT_FALSE(j.usable);
+  expectFiniteInBounds(j, "all NaN");
+}
+
+TEST(LaserScanGeometry, GarbageScansStayFiniteAndInBounds) {
+  // Seeded random scans mixing NaN, +-Inf, negative, zero, huge (float max) and ordinary ranges.
+  std::mt19937 rng(20261220);
+  const float specials[] = {kNaN, kInf, -kInf, -1.f, 0.f, std::numeric_limits<float>::max(), 1e-30f, 1e30f};
+  std::uniform_int_distribution<int> pick(0, 15);
+  std::uniform_real_distribution<float> range(0.f, 40.f);
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 3 + trial % 400;
+    std::vector<float> r(n);
+    for (float& v : r) {
+      const int k = pick(rng);
+      v = k < 8 ? specials[k] : range(rng);
+    }
+    LaserFreeAreaCalculator::Params p;
+    p.min_valid_beams = 2;
+    p.min_valid_fraction = 0.0;
+    p.place_range = trial % 3 == 0 ? 0.0 : 10.0;
+    p.nan_is_no_return = trial % 2 == 0;
+    const double fov = trial % 5 == 0 ? 2.0 * kPi : kPi;
+    const double rmax = trial % 7 == 0 ? 3.0e38 : 30.0;
+    const LaserFreeArea a = LaserFreeAreaCalculator(p).compute(view(r, -1.0, fov / n, 0.0, rmax));
+    expectFiniteInBounds(a, "trial " + std::to_string(trial));
+  }
+}
+
+TEST(LaserScanGeometry, PlaceRangeValidates) {
+  LaserFreeAreaCalculator::Params p;
+  EXPECT_EQ(p.validate(), "");
+  p.place_range = 10.0;
+  EXPECT_EQ(p.validate(), "");
+  for (double bad : {-1.0, std::nan(""), std::numeric_limits<double>::infinity(), 1e39}) {
+    p.place_range = bad;
+    EXPECT_NE(p.validate().find("place_range"), std::string::npos) << bad;
+  }
 }
 
 TEST(SectorUnion, OneSector) {

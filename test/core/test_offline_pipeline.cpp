@@ -2,6 +2,7 @@
 // grouped as the features nodelet groups them, synthetic readings of three known places giving
 // three states, a synthetic CARMEN log, the CSV files, and (when /work/shared/data is there)
 // the Intel log end to end.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -103,8 +104,11 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(f.sources[1].sonar.transducers[3].yaw, 1.178097);
   EXPECT_EQ(f.sources[1].transducer_frames[15], "sonar_15");
   ASSERT_EQ(f.extractor.sensors.size(), 2u);
-  EXPECT_DOUBLE_EQ(f.extractor.sensors[0].max_range, f.sources[0].laser.max_range);
-  EXPECT_DOUBLE_EQ(f.extractor.sensors[0].max_area, topo_em::core::laserMaxFreeArea(M_PI, f.sources[0].laser.max_range));
+  // The laser's feature bounds: its place cap's when the file sets one.
+  const double place = f.sources[0].laser.place_range;
+  const double bound_range = place > 0.0 ? std::min(place, f.sources[0].laser.max_range) : f.sources[0].laser.max_range;
+  EXPECT_DOUBLE_EQ(f.extractor.sensors[0].max_range, bound_range);
+  EXPECT_DOUBLE_EQ(f.extractor.sensors[0].max_area, topo_em::core::laserMaxFreeArea(M_PI, bound_range));
   EXPECT_DOUBLE_EQ(f.extractor.sensors[1].max_area,
                    topo_em::core::SonarFreeAreaCalculator(f.sources[1].sonar).maxArea());
   EXPECT_EQ(f.publish_on, "laser");

@@ -87,6 +87,7 @@ void expectSameFeatures(const topo_em::FeaturesConfig& a, const topo_em::tools::
     EXPECT_EQ(x.laser.min_returns, y.laser.min_returns);
     EXPECT_EQ(x.laser.nan_is_no_return, y.laser.nan_is_no_return);
     EXPECT_DOUBLE_EQ(x.laser.jump_threshold, y.laser.jump_threshold);
+    EXPECT_DOUBLE_EQ(x.laser.place_range, y.laser.place_range);
     ASSERT_EQ(x.sonar.transducers.size(), y.sonar.transducers.size());
     for (std::size_t t = 0; t < x.sonar.transducers.size(); ++t) {
       EXPECT_DOUBLE_EQ(x.sonar.transducers[t].x, y.sonar.transducers[t].x);
@@ -192,7 +193,7 @@ features:
   sync_timeout: 2
   sensors:
     - {name: front, type: laser, topic: /base_scan, timeout: 0.5, max_range: 25, field_of_view: 4.7,
-       min_valid_beams: 20, min_valid_fraction: 0.25, nan_is_no_return: false}
+       min_valid_beams: 20, min_valid_fraction: 0.25, nan_is_no_return: false, place_range: 12}
     - name: ring
       type: sonar_range
       timeout: 2
@@ -274,6 +275,11 @@ TEST(OfflineParamsAgree, EveryKeyChanged) {
   EXPECT_DOUBLE_EQ(mine.features.sync.slop, 0.02);
   EXPECT_DOUBLE_EQ(mine.features.sync.wall_timeout, 2.0);
   EXPECT_DOUBLE_EQ(mine.features.sync.time_reset_threshold, 1.5);  // the extractor's, shared
+  // The place cap: the calculator's, and the feature bounds of the 25 m laser are the 12 m cap's.
+  EXPECT_DOUBLE_EQ(mine.features.sources[0].laser.place_range, 12.0);
+  EXPECT_DOUBLE_EQ(mine.features.sources[0].laser.max_range, 25.0);
+  EXPECT_DOUBLE_EQ(mine.features.extractor.sensors[0].max_range, 12.0);
+  EXPECT_DOUBLE_EQ(mine.features.extractor.sensors[0].max_area, topo_em::core::laserMaxFreeArea(4.7, 12.0));
 }
 
 // Scalars whose YAML 1.1 type is easy to get wrong: both readers must accept or refuse alike.
@@ -347,6 +353,9 @@ TEST(OfflineParamsAgree, SensorEntries) {
       {"sensors: [{name: l, nan_is_no_return: 1}]", false},
       {"sensors: [{name: l, min_valid_beams: 2.0}]", false},
       {"sensors: [{name: l, min_valid_fraction: 1.5}]", false},  // LaserFreeAreaCalculator::Params::validate()
+      {"sensors: [{name: l, place_range: 10}]", true},
+      {"sensors: [{name: l, place_range: -1.0}]", false},    // LaserFreeAreaCalculator::Params::validate()
+      {"sensors: [{name: l, place_range: near}]", false},
       {"sensors: [{name: l, type: lidar}]", false},         // sensor type -> enum
       {"sensors: [{name: s, type: sonar_range}]", false},   // no transducers
       {"sensors: [{name: s, type: sonar_range, transducers: []}]", false},

@@ -69,9 +69,11 @@ struct SensorConfig {
   std::string name;                   ///< prefix of its feature names, e.g. "laser" -> "laser_area_mean"
   SensorKind kind = SensorKind::kLaser;
   double timeout = 1.0;               ///< no message for longer than this: features missing [s]
-  double max_range = 0.0;             ///< longest range it can report [m] (feature bounds)
+  double max_range = 0.0;             ///< longest range its features can hold [m] (feature bounds):
+                                      ///< a laser's place cap when one is set (place_range)
   double max_area = 0.0;              ///< largest free area it can report [m^2] (feature bounds):
-                                      ///< laserMaxFreeArea() or SonarFreeAreaCalculator::maxArea()
+                                      ///< laserMaxFreeArea() (at the place cap) or
+                                      ///< SonarFreeAreaCalculator::maxArea()
 };
 
 /// One feature v_j: a windowed statistic of one per-reading scalar of one sensor.
@@ -119,6 +121,9 @@ struct SensorCounters {
   std::size_t bad_stamp = 0;
   std::size_t wrong_kind = 0;
   std::size_t time_resets = 0;  ///< resets this sensor's stamps triggered
+  /// Usable laser readings whose free polygon had no area (FreeAreaReading::shape_defined
+  /// false): left out of the elongation and centroid_distance windows.
+  std::size_t shape_undefined = 0;
   RangeCounts ranges;           ///< summed over the accepted readings
 };
 
@@ -170,8 +175,28 @@ std::string selectFeatures(const FeatureSet& available, const std::vector<std::s
 ///   compactness [1]                              window mean of 4 pi area / perimeter^2
 ///   discontinuity_ratio [1] (laser only)         window mean of the share of range jumps
 ///                                                ("environment sharpness")
-/// Bounds: area in [0, max_area], its variance in [0, max_area^2 / 4] (Popoviciu), range_mean in
-/// [0, max_range], range_std in [0, max_range / 2], ratios and compactness in [0, 1].
+/// Scan geometry, lasers only (Mozos et al. 2005; FreeAreaReading, LaserFreeAreaCalculator):
+///   perimeter [m]                                window mean of the free polygon's perimeter
+///   elongation [1]                               window mean of 1 - sqrt(lambda_min / lambda_max)
+///                                                of the polygon's second central moments: 0 disc
+///                                                or square, 1 - b / a an a x b rectangle
+///   centroid_distance [m]                        window mean of the polygon centroid's distance
+///                                                from the sensor
+///   jump_mean [m], jump_std [m]                  window means of each scan's mean and std of
+///                                                |r_i - r_i+1| between neighbouring used beams
+///   capped_ratio [1]                             window mean of the share of beams at the place
+///                                                cap (= max_range_ratio without a place cap)
+/// Every range-derived laser scalar uses the ranges capped at the sensor's place cap
+/// (LaserFreeAreaCalculator::Params::place_range) when one is set.
+/// Bounds: area in [0, max_area], its variance in [0, max_area^2 / 4] (Popoviciu), range_mean,
+/// centroid_distance and jump_mean in [0, max_range], range_std and jump_std in
+/// [0, max_range / 2], ratios, compactness and elongation in [0, 1], perimeter in [0, 4 x the
+/// boundary of the sector of max_area] (nominal: a jagged polygon can exceed any bound free of the
+/// beam count; values within 10 spans beyond stay usable, em.h). max_range / max_area are the
+/// place cap's when one is set.
+/// A reading whose polygon has no area (shape_defined false) is left out of the elongation and
+/// centroid_distance windows and counted (SensorCounters::shape_undefined); a feature whose own
+/// window holds fewer than min_count readings is missing.
 class FeatureExtractor {
  public:
   struct Params {
@@ -232,6 +257,7 @@ class FeatureExtractor {
     double last_stamp = 0.0;         ///< newest accepted message [s]
     bool last_usable = false;
     double last_usable_stamp = 0.0;  ///< [s]
+    WindowedStatistic readings;              ///< every usable reading (value 0): min_count gate
     std::vector<WindowedStatistic> windows;  ///< one per scalar, see scalars
     std::vector<int> scalars;                ///< per-reading scalar ids this sensor needs
   };

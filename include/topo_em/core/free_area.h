@@ -70,6 +70,11 @@ struct RangeCounts {
 
 /// The per-reading scalars the feature registry turns into windowed features. Every field is
 /// finite whatever the input; when usable is false the values are 0 and must not be used.
+///
+/// Laser readings with a place cap (LaserFreeAreaCalculator::Params::place_range): every
+/// geometric scalar (area, perimeter, compactness, range statistics, discontinuities, jumps,
+/// shape) is computed from the ranges capped at place_range; max_range_ratio and the counts
+/// still say what the sensor returned (the cap at max_range).
 struct FreeAreaReading {
   bool usable = false;             ///< enough valid readings (see the params' min_valid_*)
   double area = 0.0;               ///< free area [m^2]
@@ -81,6 +86,21 @@ struct FreeAreaReading {
   double discontinuity_ratio = 0.0;  ///< laser only: share of neighbouring used beams whose
                                      ///< ranges differ by more than the jump threshold [1]
   double max_range = 0.0;          ///< the range no-return readings were counted at [m]
+  // Scan geometry (laser only; 0 for sonar), in the spirit of Mozos et al. 2005.
+  double place_range = 0.0;        ///< the place cap the geometric scalars used [m] (<= max_range)
+  double jump_mean = 0.0;          ///< mean |r_i - r_j| over neighbouring used beams [m], in [0, place_range]
+  double jump_std = 0.0;           ///< population std of those jumps [m], in [0, place_range / 2]
+  double capped_ratio = 0.0;       ///< share of used beams at the place cap (no return, or a return at
+                                   ///< or beyond place_range) [1]; = max_range_ratio without a place cap
+  /// The free polygon has an area to take moments of (> 1e-9 place_range^2): when false (every
+  /// end point at the sensor, or on one line through it) elongation and centroid_distance are
+  /// 0 and undefined, and the feature registry leaves them out of its windows (and counts it).
+  bool shape_defined = false;
+  double elongation = 0.0;         ///< 1 - sqrt(lambda_min / lambda_max) of the free polygon's second
+                                   ///< central area moments [1], in [0, 1]: 0 for a disc or a square,
+                                   ///< 1 - b / a for an a x b rectangle (a >= b)
+  double centroid_distance = 0.0;  ///< distance of the free polygon's centroid from the sensor [m],
+                                   ///< in [0, place_range]
   RangeCounts counts;
   ScanGeometryStatus geometry = ScanGeometryStatus::kOk;  ///< laser only
 };
@@ -114,10 +134,31 @@ double laserMaxFreeArea(double field_of_view, double max_range);
 /// Discretisation: a circular room of radius r seen from its centre by n beams over 360 degrees
 /// gives the inscribed n-gon, (n/2) r^2 sin(2 pi / n), an underestimate of pi r^2 by the
 /// relative error ~ 2 pi^2 / (3 n^2) (5.1e-5 for n = 360); walls between two beams are exact.
+///
+/// Place cap (Params::place_range): the features of a place should describe the place, not how
+/// far the sensor happens to see down a corridor or through a door (no-return beams at 30-80 m
+/// dominate the free area there). With place_range > 0 every used beam counts at
+/// min(range, place_range) for the geometric scalars (area, polygon, range statistics, jumps,
+/// shape); what is a return and what is not is still decided by max_range / range_max.
+///
+/// Shape (Mozos, Stachniss, Burgard 2005, "Supervised learning of places from range data using
+/// AdaBoost": the ellipse axes of the polygon's central moments): the free polygon is the fan of
+/// triangles above, so its area moments are exact sums over triangles (origin, p, q):
+/// int x dA = c (p_x + q_x) / 6, int x^2 dA = c (p_x^2 + p_x q_x + q_x^2) / 12,
+/// int x y dA = c (2 p_x p_y + p_x q_y + q_x p_y + 2 q_x q_y) / 24, with c = p_x q_y - q_x p_y.
+/// Elongation is 1 - sqrt(lambda_min / lambda_max) of the central moment matrix: bounded in
+/// [0, 1] (the ratio sqrt(lambda_max / lambda_min) is unbounded, infinite for a thin polygon,
+/// no good as a Gaussian feature with physical bounds), and linear in the aspect ratio of a
+/// rectangle (1 - b / a), which spreads long corridors (1 - (b / a)^2 would crowd them at 1).
+/// Both shape scalars are rotation and mirror invariant (the bearings are taken from beam 0).
 class LaserFreeAreaCalculator {
  public:
   struct Params {
     double max_range = 0.0;        ///< cap [m]: ranges beyond it (and no returns) count at it; 0 = the scan's range_max
+    /// Place cap [m]: for the geometric scalars every used beam counts at min(range, place_range)
+    /// (no returns too), while max_range still decides what is a return. 0 = off (the cap is
+    /// max_range, or range_max); a value above that cap is the same as off.
+    double place_range = 0.0;
     int min_valid_beams = 10;      ///< fewer used beams: not usable
     double min_valid_fraction = 0.5;  ///< fewer used beams than this share of the scan: not usable [1]
     int min_returns = 1;           ///< fewer real returns: not usable (an all-no-return scan is

@@ -7,7 +7,12 @@
 
 features: [sonar_area_mean, sonar_area_variance]
                # other keys per sensor: range_mean, range_std, max_range_ratio,
-               # compactness, discontinuity_ratio (laser only), as <sensor name>_<key>
+               # compactness, as <sensor name>_<key>; lasers only: discontinuity_ratio [1],
+               # perimeter [m], elongation [1] (1 - sqrt(lambda_min/lambda_max) of the free
+               # polygon's moments: 0 disc, 1 - b/a an a x b rectangle), centroid_distance [m]
+               # (polygon centroid to sensor), jump_mean, jump_std [m] (|r_i - r_i+1| between
+               # neighbouring beams), capped_ratio [1] (beams at the place cap); units, bounds:
+               # README, features nodelet. A laser entry's place_range caps them all.
 window: 2.0    # statistics window [s]
 min_count: 3   # usable readings a window needs before its features are present
 time_reset_threshold: 0.5  # time going back by more than this resets every window (rosbag loop) [s]

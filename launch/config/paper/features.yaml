@@ -12,7 +12,12 @@
 
 features: [laser_area_mean, laser_area_variance, sonar_area_mean, sonar_area_variance]
                # the paper's 4-vector; other keys per sensor: range_mean, range_std, max_range_ratio,
-               # compactness, discontinuity_ratio (laser only), as <sensor name>_<key>
+               # compactness, as <sensor name>_<key>; lasers only: discontinuity_ratio [1],
+               # perimeter [m], elongation [1] (1 - sqrt(lambda_min/lambda_max) of the free
+               # polygon's moments: 0 disc, 1 - b/a an a x b rectangle), centroid_distance [m]
+               # (polygon centroid to sensor), jump_mean, jump_std [m] (|r_i - r_i+1| between
+               # neighbouring beams), capped_ratio [1] (beams at the place cap); units, bounds:
+               # README, features nodelet. A laser entry's place_range caps them all.
 window: 2.0    # statistics window [s]
 min_count: 3   # usable readings a window needs before its features are present
 time_reset_threshold: 0.5  # time going back by more than this resets every window (rosbag loop) [s]
@@ -42,6 +47,8 @@ sensors:
     topic: scan            # relative: remap it in the launch file
     timeout: 1.0           # no scan for this long: laser features missing [s]
     max_range: 30.0        # beams without return count at this range; also the feature bound [m] (SICK LMS: 8, 30 or 80)
+    place_range: 0.0       # place cap [m]: for the features every beam counts at most this far (no returns too);
+                           # max_range still decides what is a return; also the feature bound. 0 = max_range
     field_of_view: 3.141592653589793  # for the feature bound [rad]
     min_valid_beams: 10
     min_valid_fraction: 0.5

@@ -21,6 +21,11 @@ new_state_init: poorly_represented    # section 3.3: combination | uniform | poo
 # autocorrelation time is 15-80 observations, so BIC over-counts the evidence for a split by
 # about that much. 20 = window x rate. Use window [s] x observation rate [Hz] for your robot.
 penalty_factor: 20.0         # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
+# How many observations that check counts: effective (the code's default: t / tau, tau the
+# integrated autocorrelation time of the residuals, estimated from the data at each search, so
+# nothing to re-tune per rate, window or speed; use it with penalty_factor 1) or independent
+# (t, plain BIC: the fixed penalty_factor above stands in for tau).
+sample_size: independent     # effective | independent
 oscillation_interval: 4      # trials over which N must stay put before a refit stops [trials]
 oscillation_threshold: 1     # allowed |N_trial - N| in that interval [states]
 max_outer_steps: 40          # stabilisations per refit at most

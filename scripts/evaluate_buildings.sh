@@ -20,7 +20,10 @@
 # FEATURES_PARAMS (the features file, default the shipped launch/config/features.yaml; e.g.
 # launch/config/robots/laser_only.yaml or sonar_only.yaml for one sensor set: the simulated robot
 # still carries both sensors), REUSE_BAGS=1 (keep the tour/revisit bags and simulator logs already
-# in OUT: they do not depend on the features), REAL_LOGS=0 (skip the CARMEN logs).
+# in OUT: they do not depend on the features), REAL_LOGS=0 (skip the CARMEN logs), CONFIG_DIR (the
+# directory of the three files, default the shipped launch/config; launch/config/paper for the
+# paper preset, or a candidate configuration; FEATURES_PARAMS still replaces its features file;
+# the CARMEN logs get the same files).
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export PATH=/usr/bin:$PATH
@@ -64,8 +67,8 @@ one() {  # one building: simulate tour + revisit, offline on both, score
     return 0
   fi
   local params=(--features-params "$features_params"
-                --mapper-params "$repo/launch/config/mapper.yaml"
-                --localizer-params "$repo/launch/config/localizer.yaml")
+                --mapper-params "$config_dir/mapper.yaml"
+                --localizer-params "$config_dir/localizer.yaml")
   local start end
   start=$(date +%s)
   for route in tour revisit; do
@@ -112,10 +115,12 @@ PY
   echo "evaluate_buildings: $name done in $((end - start)) s" >&2
 }
 export -f one
-features_params="${FEATURES_PARAMS:-$repo/launch/config/features.yaml}"
+config_dir="${CONFIG_DIR:-$repo/launch/config}"
+config_dir=$(cd "$config_dir" && pwd)
+features_params="${FEATURES_PARAMS:-$config_dir/features.yaml}"
 features_params=$(cd "$(dirname "$features_params")" && pwd)/$(basename "$features_params")
 reuse_bags="${REUSE_BAGS:-0}"
-export repo out plans python features_params reuse_bags
+export repo out plans python features_params reuse_bags config_dir
 
 started=$(date +%s)
 printf '%s\n' "${names[@]}" | xargs -P "$jobs" -I{} bash -c 'one "$@"' _ {}
@@ -123,7 +128,8 @@ printf '%s\n' "${names[@]}" | xargs -P "$jobs" -I{} bash -c 'one "$@"' _ {}
 # The labelled CARMEN logs, through their own script, then scored as the buildings are.
 real=()
 if [ -d "$data/carmen" ] && [ "${REAL_LOGS:-1}" != 0 ]; then
-  if OUT="$out/real" bash "$repo/scripts/evaluate_real_logs.sh" >"$out/real_logs.txt" 2>&1; then
+  if OUT="$out/real" CONFIG_DIR="$config_dir" FEATURES_PARAMS="$features_params" \
+       bash "$repo/scripts/evaluate_real_logs.sh" >"$out/real_logs.txt" 2>&1; then
     for entry in "intel intel_scan_labels.csv" "fr101 fr101_scan_labels.csv"; do
       read -r log labels <<<"$entry"
       "$python" "$repo/bench/score_buildings.py" --name "$log (real)" --labels "$data/carmen/$labels" \
@@ -138,6 +144,7 @@ total=$(( $(date +%s) - started ))
 times >"$out/times.txt"   # (no pipe: a subshell has its own counts)
 cpu=$(tail -1 "$out/times.txt")   # user and system time of every process this script waited for
 
+echo "configuration: $config_dir (features: $features_params)"
 files=()
 for n in "${names[@]}"; do files+=("$out/$n.json"); done
 "$python" - "$total" "$cpu" "${#files[@]}" "${files[@]}" "${real[@]}" <<'PY'

@@ -203,10 +203,26 @@ def _features_line(names):
 PAPER_FEATURES = ("laser_area_mean", "laser_area_variance", "sonar_area_mean", "sonar_area_variance")
 
 
+def _shipped_features(settings):
+    """The names of the shipped file's `features: [...]` line."""
+    line = next(line for line in settings if line.startswith("features:"))
+    inside = line.split("[", 1)[1].split("]", 1)[0]
+    return tuple(n.strip() for n in inside.split(",") if n.strip())
+
+
+def _sensor_features(shipped, sensor, fallback):
+    """The shipped features of one sensor (`<sensor>_<key>`), or `fallback` when it has none (a
+    sonar-only robot keeps the sonar's own features when the shipped list is laser-only)."""
+    return tuple(n for n in shipped if n.startswith(sensor + "_")) or fallback
+
+
 def features_config(shipped, preset, rear=False, cloud2=False):
     """The features YAML text of `preset` (a launch preset name) from the shipped features.yaml
     text. rear: the Pioneers' 16 sonars (front and rear rings); cloud2: RosAria's PointCloud2."""
     settings, laser, sonar = _split_shipped(shipped)
+    names = _shipped_features(settings)
+    laser_features = _sensor_features(names, "laser", PAPER_FEATURES[:2])
+    sonar_features = _sensor_features(names, "sonar", PAPER_FEATURES[2:])
     head = [_GENERATED.rstrip("\n")]
     sensors = []
     if preset in ("pioneer3dx_rosaria", "pioneer3at_rosaria"):
@@ -242,20 +258,20 @@ def features_config(shipped, preset, rear=False, cloud2=False):
                 "16 sonars" if rear else "front 8 sonars"),
             "    transducers:",
         ] + _transducer_lines(aria_transducers(table, count), s.cone, s.range_min, s.range_max)
-        features = PAPER_FEATURES
+        features = tuple(n for n in names if n.startswith(("laser_", "sonar_"))) or PAPER_FEATURES
     elif preset == "laser_only":
         head += ["# topo_em/features: one LaserScan, no sonar (launch/robots/laser_only.launch): TurtleBot-,",
-                 "# Husky-class robots. The shipped laser entry on `scan`; the paper's laser features.",
+                 "# Husky-class robots. The shipped laser entry on `scan` and the shipped laser features.",
                  "# Mapper and localizer: the shipped mapper.yaml / localizer.yaml."]
         sensors += laser
-        features = PAPER_FEATURES[:2]
+        features = laser_features
     elif preset == "sonar_only":
         head += ["# topo_em/features: a sonar ring, no laser (launch/robots/sonar_only.launch): the shipped",
                  "# ring (the simulator's 16 sonars at 0.25 m, PointCloud `sonar` in base_link); put your",
                  "# robot's transducers here. Observations on every ring firing (publish_on: sonar).",
                  "# Mapper and localizer: the shipped mapper.yaml / localizer.yaml."]
         sensors += sonar
-        features = PAPER_FEATURES[2:]
+        features = sonar_features
     elif preset == "stage":
         head += ["# topo_em/features: Stage (stage_ros) and PR2-style bags (launch/robots/stage.launch):",
                  "# LaserScan base_scan in frame base_laser_link, base frame base_link; no sonar. The",
@@ -264,7 +280,7 @@ def features_config(shipped, preset, rear=False, cloud2=False):
         sensors += _set_key(_set_key(laser, "topic", "base_scan", "stage_ros's laser (frame base_laser_link)"),
                             "field_of_view", "3.141592653589793",
                             "the feature bound: set your laser's angle_max - angle_min [rad]")
-        features = PAPER_FEATURES[:2]
+        features = laser_features
     else:
         raise ValueError("unknown preset %r" % preset)
     body = []

@@ -16,17 +16,24 @@ import threading
 import time
 import unittest
 
+import rospkg
 import rospy
 import rostest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from topo_em.msg import Observation, State, TopoMap
 
 SEED = 4
 DURATION_S = 20.0
 RATE = 10.0
-PAPER = ["laser_area_mean", "laser_area_variance", "sonar_area_mean", "sonar_area_variance"]
-FEATURES = {"pioneer3dx_rosaria": PAPER, "pioneer3at_rosaria": PAPER, "laser_only": PAPER[:2],
-            "sonar_only": PAPER[2:], "stage": PAPER[:2]}
+
+
+def preset_features(robot):
+    """The features list of the preset's features file (launch/config/robots/NAME.yaml, which
+    test_robots.py checks against the shipped features.yaml)."""
+    path = os.path.join(rospkg.RosPack().get_path("topo_em"), "launch", "config", "robots", robot + ".yaml")
+    with open(path) as f:
+        return yaml.safe_load(f)["features"]
 
 
 class RobotPresetTest(unittest.TestCase):
@@ -79,7 +86,7 @@ class RobotPresetTest(unittest.TestCase):
         # window has filled.
         self.assertGreater(len(observations), 0.8 * DURATION_S * 10.0)
         self.assertLess(len(observations), 1.2 * DURATION_S * 12.0)
-        expected = FEATURES[self.robot]
+        expected = preset_features(self.robot)
         for o in observations:
             self.assertEqual([f.name for f in o.features], expected)
             self.assertTrue(all(math.isfinite(f.value) for f in o.features))

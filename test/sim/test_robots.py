@@ -87,6 +87,12 @@ class PresetConfigTest(unittest.TestCase):
     def test_configs_keep_the_shipped_settings_and_carry_the_robots_sensors(self):
         with open(SHIPPED) as f:
             shipped = yaml.safe_load(f)
+        # Each preset maps the shipped features of its sensors; a sensor the shipped list leaves
+        # out keeps its own paper pair only where it is the robot's one sensor (sonar_only).
+        laser_features = [n for n in shipped["features"] if n.startswith("laser_")] or ["laser_area_mean",
+                                                                                       "laser_area_variance"]
+        sonar_features = [n for n in shipped["features"] if n.startswith("sonar_")] or ["sonar_area_mean",
+                                                                                       "sonar_area_variance"]
         for name, (preset, rear, cloud2) in CONFIG_FILES.items():
             with open(os.path.join(CONFIG_DIR, name)) as f:
                 c = yaml.safe_load(f)
@@ -107,18 +113,17 @@ class PresetConfigTest(unittest.TestCase):
                     self.assertAlmostEqual(t["cone_angle"], math.radians(30.0), places=6)
                     self.assertEqual(t["max_range"], 5.0)  # ARIA: 5000 mm = no echo
                 self.assertEqual((sensors["laser"]["topic"], sensors["laser"]["max_range"]), ("scan", 8.0))
-                self.assertEqual(c["features"], ["laser_area_mean", "laser_area_variance",
-                                                 "sonar_area_mean", "sonar_area_variance"])
+                self.assertEqual(c["features"], shipped["features"])
                 self.assertEqual(c["publish_on"], "laser")
             elif preset == "sonar_only":
                 self.assertEqual(list(sensors), ["sonar"])
                 self.assertEqual(sensors["sonar"], shipped["sensors"][1])
-                self.assertEqual((c["features"], c["publish_on"]), (["sonar_area_mean", "sonar_area_variance"], "sonar"))
+                self.assertEqual((c["features"], c["publish_on"]), (sonar_features, "sonar"))
             else:
                 self.assertEqual(list(sensors), ["laser"])
                 laser = dict(shipped["sensors"][0], topic="base_scan" if preset == "stage" else "scan")
                 self.assertEqual(sensors["laser"], laser)
-                self.assertEqual((c["features"], c["publish_on"]), (["laser_area_mean", "laser_area_variance"], "laser"))
+                self.assertEqual((c["features"], c["publish_on"]), (laser_features, "laser"))
 
 
 @unittest.skipIf(ROS_PROBLEM, ROS_PROBLEM)

@@ -1,7 +1,7 @@
 # Written by src/topo_em_sim/robots.py --write-configs from launch/config/features.yaml
 # and the sources below; edit those, not this file (test_simulator compares them).
 # topo_em/features: one LaserScan, no sonar (launch/robots/laser_only.launch): TurtleBot-,
-# Husky-class robots. The shipped laser entry on `scan`; the paper's laser features.
+# Husky-class robots. The shipped laser entry on `scan` and the shipped laser features.
 # Mapper and localizer: the shipped mapper.yaml / localizer.yaml.
 
 features: [laser_area_mean, laser_area_variance]

@@ -22,6 +22,8 @@ import tempfile
 import unittest
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(REPO, "test"))
+import pyunit_main  # noqa: E402  (test/pyunit_main.py)
 SIMULATE = os.path.join(REPO, "src", "tools", "simulate")
 FEATURES = os.path.join(REPO, "launch", "config", "features.yaml")
 MAPPER = os.path.join(REPO, "launch", "config", "mapper.yaml")
@@ -163,22 +165,14 @@ class RosAriaStaticTfTest(unittest.TestCase):
 
 
 def main(argv):
-    """Plain unittest, or JUnit XML for catkin's run_tests with --gtest_output=xml:FILE."""
+    """Plain unittest, or JUnit XML for catkin's run_tests (test/pyunit_main.py)."""
     global OFFLINE
     if "--offline" not in argv:
         sys.exit("usage: test_offline_bags.py --offline PATH/TO/offline [--gtest_output=xml:FILE]")
     i = argv.index("--offline")
     OFFLINE = argv[i + 1]
     argv = argv[:i] + argv[i + 2:]
-    flag = "--gtest_output=xml:"
-    xml = [a[len(flag):] for a in argv if a.startswith(flag)]
-    if not xml:
-        unittest.main(argv=[argv[0]] + argv[1:])
-        return 0
-    import rosunit
-    suite = unittest.defaultTestLoader.loadTestsFromModule(sys.modules[__name__])
-    result = rosunit.create_xml_runner("topo_em", "test_offline_bags", results_file=xml[0]).run(suite)
-    return 0 if result.wasSuccessful() else 1
+    return pyunit_main.run(__name__, "test_offline_bags", argv)
 
 
 if __name__ == "__main__":

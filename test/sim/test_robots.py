@@ -13,6 +13,8 @@ import unittest
 import numpy as np
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(REPO, "test"))
+import pyunit_main  # noqa: E402  (test/pyunit_main.py)
 sys.path.insert(0, os.path.join(REPO, "src"))
 
 from topo_em_sim.robots import (CONFIG_FILES, P3AT_SONAR, P3DX_SONAR, ROBOTS, aria_transducers,  # noqa: E402
@@ -229,16 +231,8 @@ class RobotBagTest(unittest.TestCase):
 
 
 def main(argv):
-    """Plain unittest, or JUnit XML for catkin's run_tests with --gtest_output=xml:FILE."""
-    flag = "--gtest_output=xml:"
-    xml = [a[len(flag):] for a in argv if a.startswith(flag)]
-    if not xml:
-        unittest.main(argv=[argv[0]] + argv[1:])
-        return 0
-    import rosunit
-    suite = unittest.defaultTestLoader.loadTestsFromModule(sys.modules[__name__])
-    result = rosunit.create_xml_runner("topo_em", "test_robots", results_file=xml[0]).run(suite)
-    return 0 if result.wasSuccessful() else 1
+    """Plain unittest, or JUnit XML for catkin's run_tests (test/pyunit_main.py)."""
+    return pyunit_main.run(__name__, "test_robots", argv)
 
 
 if __name__ == "__main__":

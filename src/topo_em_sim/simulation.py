@@ -131,12 +131,7 @@ def simulate(config, warn=None):
     if config.duration > 0.0 and config.loops == 0:
         duration = config.duration
 
-    laser_params = ideal_laser(config.laser) if config.ideal else config.laser
-    sonar_params = ideal_sonar(config.sonar) if config.ideal else config.sonar
-    odom_params = ideal_odometry() if config.ideal else config.odometry
-    # Independent streams: changing one sensor's rate leaves the others' draws alone.
-    people_rng, laser_rng, sonar_rng, odom_rng = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(4))
+    laser_params, sonar_params, odom_params, (people_rng, laser_rng, sonar_rng, odom_rng) = _sensor_setup(config)
     n_people = world.default_people if config.people < 0 else config.people
     people = People(world, n_people, duration, config.people_params, people_rng)
 
@@ -147,36 +142,61 @@ def simulate(config, warn=None):
     laser_segments = world.segments_for(LASER)
     sonar_segments = world.segments_for(SONAR)
 
+    def laser_at(t_laser, lx, ly, lyaw):
+        scans = np.empty((len(t_laser), laser_params.beams), dtype=np.float32)
+        labels = []
+        for i, t in enumerate(t_laser):
+            scans[i] = laser.measure(laser_segments, people.discs_at(t), lx[i], ly[i], lyaw[i], laser_rng)
+            labels.append(world.label_at(lx[i], ly[i]))
+        return scans, labels
+
+    def sonar_at(t_sonar, sx, sy, syaw):
+        ranges = np.empty((len(t_sonar), sonar_params.count))
+        for i, t in enumerate(t_sonar):
+            ranges[i] = sonar.measure(sonar_segments, people.discs_at(t), sx[i], sy[i], syaw[i], sonar_rng)
+        return ranges
+
+    streams, (lx, ly, lyaw) = _sample_drive(config, traj, duration, start_ns, odom_params, odom_rng,
+                                            laser_at, sonar_at)
+    return Recording(config=config, world=world, duration=duration, distance=traj.distance,
+                     loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
+                     sonar=sonar, truth=np.column_stack([lx, ly, lyaw]), **streams)
+
+
+def _sensor_setup(config):
+    """(laser, sonar, odometry parameters, (people, laser, sonar, odometry) generators) of a run.
+    Independent streams: changing one sensor's rate leaves the others' draws alone."""
+    laser_params = ideal_laser(config.laser) if config.ideal else config.laser
+    sonar_params = ideal_sonar(config.sonar) if config.ideal else config.sonar
+    odom_params = ideal_odometry() if config.ideal else config.odometry
+    rngs = tuple(np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(4))
+    return laser_params, sonar_params, odom_params, rngs
+
+
+def _sample_drive(config, traj, duration, start_ns, odom_params, odom_rng, laser_at, sonar_at):
+    """Samples a drive at each sensor's rate, for both kinds of world: laser_at(t, x, y, yaw) ->
+    (scans, labels) and sonar_at(t, x, y, yaw) -> ranges get the stamps [s from start] and the
+    true poses. Returns (the Recording's stream fields, the true poses at the scans)."""
     laser_ns = _stamps_ns(start_ns, config.laser_rate, duration)
     t_laser = (laser_ns - start_ns) * 1e-9
     lx, ly, lyaw = traj.pose_at(t_laser)
-    scans = np.empty((len(laser_ns), laser_params.beams), dtype=np.float32)
-    labels = []
-    for i, t in enumerate(t_laser):
-        scans[i] = laser.measure(laser_segments, people.discs_at(t), lx[i], ly[i], lyaw[i], laser_rng)
-        labels.append(world.label_at(lx[i], ly[i]))
+    scans, labels = laser_at(t_laser, lx, ly, lyaw)
 
     sonar_ns = _stamps_ns(start_ns, config.sonar_rate, duration)
     t_sonar = (sonar_ns - start_ns) * 1e-9
     sx, sy, syaw = traj.pose_at(t_sonar)
-    sonar_ranges = np.empty((len(sonar_ns), sonar_params.count))
-    for i, t in enumerate(t_sonar):
-        sonar_ranges[i] = sonar.measure(sonar_segments, people.discs_at(t), sx[i], sy[i], syaw[i],
-                                        sonar_rng)
+    sonar_ranges = sonar_at(t_sonar, sx, sy, syaw)
 
     odom_ns = _stamps_ns(start_ns, config.odom_rate, duration)
     t_odom = (odom_ns - start_ns) * 1e-9
     ox, oy, oyaw = traj.pose_at(t_odom, wrap=False)
     odom = np.column_stack(integrate_odometry(ox, oy, oyaw, 1.0 / config.odom_rate, odom_params,
                                               odom_rng))
-
     clock_ns = (_stamps_ns(start_ns, config.clock_rate, duration) if config.clock_rate > 0
                 else np.zeros(0, dtype=np.int64))
-    return Recording(config=config, world=world, duration=duration, distance=traj.distance,
-                     loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
-                     sonar=sonar, laser_ns=laser_ns, scans=scans,
-                     truth=np.column_stack([lx, ly, lyaw]), labels=labels, sonar_ns=sonar_ns,
-                     sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom, clock_ns=clock_ns)
+    streams = dict(laser_ns=laser_ns, scans=scans, labels=labels, sonar_ns=sonar_ns,
+                   sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom, clock_ns=clock_ns)
+    return streams, (lx, ly, lyaw)
 
 
 def map_drive_params(speed):
@@ -200,11 +220,7 @@ def simulate_map(config, warn=None):
     if config.duration > 0.0 and config.loops == 0:
         duration = config.duration
 
-    laser_params = ideal_laser(config.laser) if config.ideal else config.laser
-    sonar_params = ideal_sonar(config.sonar) if config.ideal else config.sonar
-    odom_params = ideal_odometry() if config.ideal else config.odometry
-    people_rng, laser_rng, sonar_rng, odom_rng = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(4))
+    laser_params, sonar_params, odom_params, (people_rng, laser_rng, sonar_rng, odom_rng) = _sensor_setup(config)
     clutter = ClutterParams()
     n_people = people_count(world, config.clutter, clutter) if config.people < 0 else config.people
     people = GridPeople(world.walkable, world.grid.resolution, n_people, duration, clutter, people_rng)
@@ -212,30 +228,13 @@ def simulate_map(config, warn=None):
     start_ns = int(round(config.start_time * 1e9))
     laser = Laser(laser_params)
     sonar = SonarRing(sonar_params)
-    laser_ns = _stamps_ns(start_ns, config.laser_rate, duration)
-    t_laser = (laser_ns - start_ns) * 1e-9
-    lx, ly, lyaw = traj.pose_at(t_laser)
-    scans = cast_laser(world, laser, people, lx, ly, lyaw, t_laser, laser_rng)
-    labels = world.label_names_at(lx, ly)
-
-    sonar_ns = _stamps_ns(start_ns, config.sonar_rate, duration)
-    t_sonar = (sonar_ns - start_ns) * 1e-9
-    sx, sy, syaw = traj.pose_at(t_sonar)
-    sonar_ranges = cast_sonar(world, sonar, people, sx, sy, syaw, t_sonar, sonar_rng)
-
-    odom_ns = _stamps_ns(start_ns, config.odom_rate, duration)
-    t_odom = (odom_ns - start_ns) * 1e-9
-    ox, oy, oyaw = traj.pose_at(t_odom, wrap=False)
-    odom = np.column_stack(integrate_odometry(ox, oy, oyaw, 1.0 / config.odom_rate, odom_params,
-                                              odom_rng))
-    clock_ns = (_stamps_ns(start_ns, config.clock_rate, duration) if config.clock_rate > 0
-                else np.zeros(0, dtype=np.int64))
+    streams, (lx, ly, lyaw) = _sample_drive(
+        config, traj, duration, start_ns, odom_params, odom_rng,
+        lambda t, x, y, yaw: (cast_laser(world, laser, people, x, y, yaw, t, laser_rng), world.label_names_at(x, y)),
+        lambda t, x, y, yaw: cast_sonar(world, sonar, people, x, y, yaw, t, sonar_rng))
     mx, my, myaw = world.grid.to_map_frame(lx, ly, lyaw)
     world.people = people.count
     world.visited = world.regions_visited(traj.x, traj.y)
     return Recording(config=config, world=world, duration=duration, distance=traj.distance,
                      loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
-                     sonar=sonar, laser_ns=laser_ns, scans=scans,
-                     truth=np.column_stack([mx, my, wrap_angle(myaw)]), labels=labels,
-                     sonar_ns=sonar_ns, sonar_ranges=sonar_ranges, odom_ns=odom_ns, odom=odom,
-                     clock_ns=clock_ns)
+                     sonar=sonar, truth=np.column_stack([mx, my, wrap_angle(myaw)]), **streams)

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <set>
 #include <sstream>
 
 namespace topo_em {
@@ -45,28 +44,6 @@ bool NodePlacement::centroid(std::uint32_t state_id, Point3* c) const {
 std::size_t NodePlacement::poseCount(std::uint32_t state_id) const {
   const auto it = nodes_.find(state_id);
   return it == nodes_.end() ? 0 : it->second.count;
-}
-
-void NodePlacement::carryOver(const std::vector<std::uint32_t>& live_ids,
-                              const std::map<std::uint32_t, std::uint32_t>& successor) {
-  const std::set<std::uint32_t> live(live_ids.begin(), live_ids.end());
-  for (auto it = nodes_.begin(); it != nodes_.end();) {
-    if (live.count(it->first) != 0) {
-      ++it;
-      continue;
-    }
-    const auto next = successor.find(it->first);
-    if (next != successor.end() && live.count(next->second) != 0 && it->second.count > 0) {
-      Accumulator& to = nodes_[next->second];
-      const double total = static_cast<double>(to.count + it->second.count);
-      const double w = static_cast<double>(it->second.count) / total;
-      to.mean.x += (it->second.mean.x - to.mean.x) * w;
-      to.mean.y += (it->second.mean.y - to.mean.y) * w;
-      to.mean.z += (it->second.mean.z - to.mean.z) * w;
-      to.count += it->second.count;
-    }
-    it = nodes_.erase(it);
-  }
 }
 
 std::vector<NodeSpot> placeNodes(const std::vector<std::uint32_t>& ids, const std::vector<double>& strength,

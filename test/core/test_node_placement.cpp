@@ -59,41 +59,16 @@ TEST(NodePlacement, FarFromOriginKeepsPrecision) {
   EXPECT_NEAR(c.x, 1e6, 1e-6);
 }
 
-TEST(NodePlacement, RetainForgetsRemovedStates) {
+TEST(NodePlacement, ClearForgetsEveryState) {
   NodePlacement np;
   np.addPose(1, {0.0, 0.0, 0.0});
-  np.addPose(2, {1.0, 0.0, 0.0});
   np.addPose(3, {2.0, 0.0, 0.0});
-  np.retain({3, 1, 42});
-  Point3 c;
-  EXPECT_TRUE(np.centroid(1, &c));
-  EXPECT_FALSE(np.centroid(2, &c));
-  EXPECT_TRUE(np.centroid(3, &c));
-  EXPECT_FALSE(np.centroid(42, &c));
   EXPECT_EQ(np.placedCount(), 2u);
   np.clear();
   EXPECT_EQ(np.placedCount(), 0u);
-}
-
-TEST(NodePlacement, CarryOverJoinsASuccessorsCentroid) {
-  NodePlacement np;
-  np.addPose(1, {0.0, 0.0, 0.0});
-  np.addPose(2, {3.0, 0.0, 0.0});
-  np.addPose(2, {3.0, 3.0, 0.0});
-  np.addPose(4, {9.0, 9.0, 0.0});  // removed, successor not live: forgotten
-  np.carryOver({2, 7}, {{1, 2}, {4, 5}});
   Point3 c;
-  ASSERT_TRUE(np.centroid(2, &c));
-  expectPoint(c, 2.0, 1.0, 0.0);  // (0 + 3 + 3) / 3, (0 + 0 + 3) / 3
-  EXPECT_EQ(np.poseCount(2), 3u);
   EXPECT_FALSE(np.centroid(1, &c));
-  EXPECT_FALSE(np.centroid(4, &c));
-  EXPECT_FALSE(np.centroid(5, &c));
-  // A successor with no poses of its own gets the removed state's.
-  np.addPose(8, {1.0, 1.0, 1.0});
-  np.carryOver({2, 9}, {{8, 9}});
-  ASSERT_TRUE(np.centroid(9, &c));
-  expectPoint(c, 1.0, 1.0, 1.0);
+  EXPECT_EQ(np.poseCount(3), 0u);
 }
 
 TEST(PlaceNodes, StatesWithoutPosesSitBesideTheirStrongestNeighbour) {

@@ -29,11 +29,8 @@ class NodePlacement {
   // The centroid [m] of the positions added for `state_id`; false if there were none.
   bool centroid(std::uint32_t state_id, Point3* c) const;
   std::size_t poseCount(std::uint32_t state_id) const;
-  // Forgets the states not in `live_ids` (removed from the map: their ids are never reused).
-  void retain(const std::vector<std::uint32_t>& live_ids) { carryOver(live_ids, {}); }
-  // As retain, but the poses of a state not in `live_ids` that has a successor there (the
-  // map's lineage: the state that took its observations) join the successor's centroid.
-  void carryOver(const std::vector<std::uint32_t>& live_ids, const std::map<std::uint32_t, std::uint32_t>& successor);
+  // Forgets every pose (the display rebuilds the centroids from its samples at each new map,
+  // by the ids the lineage maps them to).
   void clear() { nodes_.clear(); }
   std::size_t placedCount() const { return nodes_.size(); }
 

@@ -16,3 +16,4 @@ float64 log_likelihood      # L(S) of eq. (4) over the store [nats]
 float64 delta               # stopping quantity delta of eq. (12) at the last iteration [1]
 bool converged              # true: delta < Delta_delta; false: stopped at the iteration cap
 string entropy_mode         # which reading of eq. (13) gave each state's entropy: "paper" or "normalized"
+string covariance_type      # structure of the states' covariances: "full" (each state its own), "diagonal" (each its own, off-diagonal entries 0), "tied" (one matrix shared by every state) or "tied_diagonal"; every state's covariance is sent in full whatever the type

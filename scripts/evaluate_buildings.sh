@@ -19,7 +19,8 @@
 # default a new temporary directory), JOBS (buildings in parallel, default the core count),
 # FEATURES_PARAMS (the features file, default the shipped launch/config/features.yaml; e.g.
 # launch/config/robots/laser_only.yaml or sonar_only.yaml for one sensor set: the simulated robot
-# still carries both sensors), REUSE_BAGS=1 (keep the tour/revisit bags and simulator logs already
+# still carries both sensors), MAPPER_PARAMS (the mapper file, default the shipped
+# launch/config/mapper.yaml; e.g. a copy with another covariance_type), REUSE_BAGS=1 (keep the tour/revisit bags and simulator logs already
 # in OUT: they do not depend on the features), REAL_LOGS=0 (skip the CARMEN logs).
 set -eo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -64,7 +65,7 @@ one() {  # one building: simulate tour + revisit, offline on both, score
     return 0
   fi
   local params=(--features-params "$features_params"
-                --mapper-params "$repo/launch/config/mapper.yaml"
+                --mapper-params "$mapper_params"
                 --localizer-params "$repo/launch/config/localizer.yaml")
   local start end
   start=$(date +%s)
@@ -114,8 +115,10 @@ PY
 export -f one
 features_params="${FEATURES_PARAMS:-$repo/launch/config/features.yaml}"
 features_params=$(cd "$(dirname "$features_params")" && pwd)/$(basename "$features_params")
+mapper_params="${MAPPER_PARAMS:-$repo/launch/config/mapper.yaml}"
+mapper_params=$(cd "$(dirname "$mapper_params")" && pwd)/$(basename "$mapper_params")
 reuse_bags="${REUSE_BAGS:-0}"
-export repo out plans python features_params reuse_bags
+export repo out plans python features_params mapper_params reuse_bags
 
 started=$(date +%s)
 printf '%s\n' "${names[@]}" | xargs -P "$jobs" -I{} bash -c 'one "$@"' _ {}

@@ -239,6 +239,7 @@ template <class Source>
 bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error) {
   std::string entropy_mode = core::toString(p->entropy_mode);
   std::string new_state_init = core::toString(p->new_state_init);
+  std::string covariance_type = core::toString(p->em.covariance_type);
   int store_capacity = static_cast<int>(p->store_capacity);
   int min_observations = static_cast<int>(p->min_observations);
   int seed = static_cast<int>(p->seed);
@@ -257,7 +258,8 @@ bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error)
         src.get("em_stability_window", &p->em.stability_window, error) &&
         src.get("em_delta_threshold", &p->em.delta_threshold, error) &&
         src.get("em_feature_resolution", &resolution, error) &&
-        src.get("em_resolution_fraction", &p->em.resolution_fraction, error)))
+        src.get("em_resolution_fraction", &p->em.resolution_fraction, error) &&
+        src.get("covariance_type", &covariance_type, error)))
     return false;
   static constexpr core::EntropyMode kModes[] = {core::EntropyMode::Normalized, core::EntropyMode::Paper};
   static constexpr core::NewStateInit kInits[] = {core::NewStateInit::Combination, core::NewStateInit::Uniform,
@@ -265,6 +267,12 @@ bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error)
   std::string problem = param_tables::fromString("entropy_mode", entropy_mode, kModes, true, &p->entropy_mode);
   if (problem.empty())
     problem = param_tables::fromString("new_state_init", new_state_init, kInits, true, &p->new_state_init);
+  static constexpr core::CovarianceType kCovarianceTypes[] = {core::CovarianceType::Full, core::CovarianceType::Diagonal,
+                                                              core::CovarianceType::Tied,
+                                                              core::CovarianceType::TiedDiagonal};
+  if (problem.empty())
+    problem = param_tables::fromString("covariance_type", covariance_type, kCovarianceTypes, true,
+                                       &p->em.covariance_type);
   if (problem.empty() && (store_capacity < 1 || min_observations < 0 || seed < 0))
     problem = "store_capacity must be >= 1, min_observations and seed >= 0";
   if (!problem.empty()) return param_tables::validated(src, problem, error);

@@ -287,7 +287,7 @@ FitResult DynamicEm::refit() {
     // The store holds no all-missing row (addObservation drops them), so every row counts.
     md.entropy = paper ? paperEntropy(md.resp) : normalizedEntropy(md.resp);
     md.bic = -2.0 * md.em.log_likelihood +
-             params_.penalty_factor * mixtureParameterCount(md.numStates(), m) * log_t;
+             params_.penalty_factor * mixtureParameterCount(md.numStates(), m, params_.em.covariance_type) * log_t;
     res.covariance_floors += md.em.covariance_floors;
     res.empty_state_updates += md.em.empty_state_updates;
     res.state_count_history.push_back(md.numStates());
@@ -546,6 +546,7 @@ FitResult DynamicEm::refit() {
     ++refits_since_search_;
   }
   mixture_ = cur.mixture;
+  mixture_covariance_type_ = params_.em.covariance_type;
   ids_ = ids;
   entropy_ = cur.entropy;
   observation_count_ = cur.resp.colwise().sum().transpose();
@@ -622,7 +623,11 @@ std::string DynamicEm::setMap(const TopoMap& map) {
     largest = std::max(largest, s.id);
   }
   mixture.weights /= mixture.weights.sum();
+  // validate() accepted the type; the next refit() constrains the states to params()'s.
+  CovarianceType type = CovarianceType::Full;
+  parseCovarianceType(map.covariance_type, &type);
   mixture_ = std::move(mixture);
+  mixture_covariance_type_ = type;
   ids_ = std::move(ids);
   next_id_ = std::max(next_id_, largest + 1);
   entropy_ = entropy;
@@ -646,6 +651,7 @@ TopoMap DynamicEm::map() const {
   out.feature_names = names_;
   out.feature_units = units_;
   out.entropy_mode = toString(params_.entropy_mode);
+  out.covariance_type = toString(mixture_covariance_type_);
   out.report = last_fit_.report;
   out.stamp = newest_stamp_used_;
   for (int j = 0; j < mixture_.numStates(); ++j) {

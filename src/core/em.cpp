@@ -271,8 +271,37 @@ class Engine {
 
   // M-step (8)-(10) from the statistics of pass(), in place; returns the floors applied and
   // the states kept for lack of mass.
+  //
+  // The covariance structure (EmParams::covariance_type). EM with missing features maximises,
+  // at each M-step, the expected complete-data log-likelihood under the current parameters
+  // theta' (Ghahramani & Jordan 1994). With n_j = sum_i w_ij, mu_j = sum_i w_ij x^_ij / n_j (8)
+  // and the expected scatter of state j about its own new mean
+  //   C_j = sum_i w_ij [ (x^_ij - mu_j)(x^_ij - mu_j)^T + V_ij ],
+  // where x^_ij is o_i with its missing entries m replaced by E[x_m | x_o, s_j; theta'] =
+  // mu'_m + R'_mo R'_oo^-1 (x_o - mu'_o), and V_ij is 0 except for its (m, m) block, the
+  // conditional covariance R'_mm - R'_mo R'_oo^-1 R'_om (both from the current, constrained
+  // R'_j: the E-step is the same for every type), the covariance part of it is
+  //   Q(R) = -1/2 sum_j [ n_j log|R_j| + tr(R_j^-1 C_j) ] + const,
+  // and each type maximises Q over its own set of R:
+  //   full:          R_j = C_j / n_j                                                  (9)
+  //   diagonal:      R_j = diag(C_j) / n_j: tr(R_j^-1 C_j) = sum_k (C_j)_kk / r_jk, so each
+  //                  r_jk maximises -n_j log r_jk - (C_j)_kk / r_jk alone: the diagonal of (9)
+  //   tied:          R = sum_j C_j / sum_j n_j: d/dR of -1/2 [(sum_j n_j) log|R| + tr(R^-1
+  //                  sum_j C_j)] = 0, the responsibility-weighted pooled scatter, each state's
+  //                  about its own mean, the conditional covariances of missing entries included
+  //   tied_diagonal: R = diag(sum_j C_j) / sum_j n_j
+  // (sum_j over the states re-estimated this step; one kept for lack of mass, n_j <
+  // min_state_mass, adds nothing.) The weights (10) and means (8) do not depend on R, so they
+  // are the same for every type. The resolution floor R >= F then applies to the constrained
+  // R as it does to a full one (floorCovariance); for a diagonal R it is r_k >= f_k^2 per
+  // feature, which keeps R diagonal (and is the maximiser of Q under that bound, Q being
+  // unimodal in each r_k). A tied R is floored once and shared.
   void mStep(const Stats& st, std::size_t* floors, std::size_t* empty) {
+    const bool tied = isTied();
+    const bool diagonal = isDiagonal();
     const double total = st.mass.sum();
+    Eigen::MatrixXd pooled = Eigen::MatrixXd::Zero(m_, m_);  // sum_j C_j, lower triangle
+    double pooled_mass = 0.0;                                 // sum_j n_j
     for (int j = 0; j < n_; ++j) {
       StdState& s = states_[static_cast<std::size_t>(j)];
       const double mass = st.mass[j];
@@ -305,9 +334,46 @@ class Engine {
         continue;
       }
       s.mean = mean;
+      if (tied) {  // C_j = n_j R_j (full), pooled below
+        for (int a = 0; a < m_; ++a)
+          for (int b = 0; b <= a; ++b) pooled(a, b) += scatter(a, b) - mass * mean[a] * mean[b];
+        pooled_mass += mass;
+        continue;
+      }
+      if (diagonal) r = Eigen::MatrixXd(r.diagonal().asDiagonal());
       s.cov = r;
       if (floorCovariance(&s.cov, false)) ++*floors;
     }
+    if (tied && pooled_mass > 0.0) {
+      Eigen::MatrixXd r(m_, m_);
+      for (int a = 0; a < m_; ++a)
+        for (int b = 0; b <= a; ++b) r(a, b) = r(b, a) = (diagonal && a != b) ? 0.0 : pooled(a, b) / pooled_mass;
+      if (!r.allFinite()) return;  // every state keeps the shared R it had
+      if (floorCovariance(&r, false)) ++*floors;
+      for (StdState& s : states_) s.cov = r;
+    }
+  }
+
+  bool isTied() const {
+    return params_.covariance_type == CovarianceType::Tied || params_.covariance_type == CovarianceType::TiedDiagonal;
+  }
+  bool isDiagonal() const {
+    return params_.covariance_type == CovarianceType::Diagonal ||
+           params_.covariance_type == CovarianceType::TiedDiagonal;
+  }
+
+  // Projects initial states onto the covariance structure (EmParams::covariance_type), so that
+  // the first E-step already uses constrained parameters: diagonal keeps each R_j's diagonal,
+  // tied gives every state the c_j-weighted mean sum_j c_j R_j (the weights sum to 1).
+  void constrainInitial() {
+    if (isTied()) {
+      Eigen::MatrixXd r = Eigen::MatrixXd::Zero(m_, m_);
+      for (const StdState& s : states_) r += s.weight * s.cov;
+      r = 0.5 * (r + r.transpose()).eval();
+      for (StdState& s : states_) s.cov = r;
+    }
+    if (isDiagonal())
+      for (StdState& s : states_) s.cov = Eigen::MatrixXd(s.cov.diagonal().asDiagonal());
   }
 
   // Makes R >= F (Loewner) with F = diag(floor_std^2): when R - F is not positive definite,
@@ -318,6 +384,20 @@ class Engine {
   // used anyway). Returns whether R changed.
   bool floorCovariance(Eigen::MatrixXd* r, bool force) const {
     const Eigen::VectorXd f2 = floor_std_.array().square();
+    if (isDiagonal()) {
+      // R diagonal: R - F is positive definite iff every r_k > f_k^2, and raising the
+      // eigenvalues r_k / f_k^2 of F^-1/2 R F^-1/2 is raising each r_k: no rebuild (which
+      // would only round), the off-diagonal entries stay exactly 0.
+      const Eigen::VectorXd d = r->diagonal();
+      Eigen::VectorXd lambda = d.cwiseQuotient(f2);
+      const bool usable = lambda.allFinite();
+      if (!force && usable && (lambda.array() > 1.0).all() && (*r - Eigen::MatrixXd(d.asDiagonal())).isZero(0.0))
+        return false;
+      if (!usable) lambda.setOnes();
+      lambda = lambda.cwiseMax(std::max(1.0, kResolvable * lambda.maxCoeff()));
+      *r = lambda.cwiseProduct(f2).asDiagonal();
+      return true;
+    }
     if (!force) {
       Eigen::MatrixXd shifted = *r;
       shifted.diagonal() -= f2;
@@ -768,6 +848,7 @@ EmResult ExpectationMaximization::fit(const EmData& data, const Mixture& initial
   Engine engine(data.complete_, data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_,
                 floorStd(params_, data), n);
   engine.states() = toStandard(initial, data, &rep.invalid_initial_fixes);
+  engine.constrainInitial();
   for (StdState& s : engine.states())
     if (engine.floorCovariance(&s.cov, false)) ++rep.covariance_floors;
   const double t = static_cast<double>(data.usedRows());
@@ -886,9 +967,36 @@ Eigen::VectorXd normalizedEntropy(const Eigen::MatrixXd& responsibilities) {
   return h;
 }
 
-double mixtureParameterCount(int num_states, int dimension) {
-  const double m = dimension;
-  return num_states * (1.0 + m + m * (m + 1.0) / 2.0) - 1.0;
+std::string toString(CovarianceType type) {
+  switch (type) {
+    case CovarianceType::Full: return "full";
+    case CovarianceType::Diagonal: return "diagonal";
+    case CovarianceType::Tied: return "tied";
+    case CovarianceType::TiedDiagonal: return "tied_diagonal";
+  }
+  return "unknown";
+}
+
+bool parseCovarianceType(const std::string& text, CovarianceType* type) {
+  for (CovarianceType t : {CovarianceType::Full, CovarianceType::Diagonal, CovarianceType::Tied,
+                           CovarianceType::TiedDiagonal})
+    if (text == toString(t)) {
+      *type = t;
+      return true;
+    }
+  return false;
+}
+
+double mixtureParameterCount(int num_states, int dimension, CovarianceType type) {
+  const double n = num_states, m = dimension;
+  double covariance = 0.0;
+  switch (type) {
+    case CovarianceType::Full: covariance = n * m * (m + 1.0) / 2.0; break;
+    case CovarianceType::Diagonal: covariance = n * m; break;
+    case CovarianceType::Tied: covariance = m * (m + 1.0) / 2.0; break;
+    case CovarianceType::TiedDiagonal: covariance = m; break;
+  }
+  return (n - 1.0) + n * m + covariance;
 }
 
 }  // namespace core

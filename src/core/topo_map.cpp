@@ -1,10 +1,13 @@
 #include "topo_em/core/topo_map.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <sstream>
 
 #include <Eigen/Cholesky>
+
+#include "topo_em/core/em.h"
 
 namespace topo_em {
 namespace core {
@@ -34,6 +37,29 @@ std::string TopoMap::validate() const {
     weight_sum += s.weight;
   }
   if (!states.empty() && std::abs(weight_sum - 1.0) > 1e-6) err << "weights sum to " << weight_sum << ", not 1; ";
+  // The structure covariance_type names. The tolerance admits a hand-edited or foreign file
+  // rounded to fewer digits (as map_file's symmetry check); EM writes exact zeros and copies.
+  CovarianceType type = CovarianceType::Full;
+  if (!parseCovarianceType(covariance_type, &type)) {
+    err << "covariance_type is \"" << covariance_type << "\", expected \"full\", \"diagonal\", \"tied\" or \"tied_diagonal\"; ";
+  } else if (type != CovarianceType::Full) {
+    const bool diagonal = type == CovarianceType::Diagonal || type == CovarianceType::TiedDiagonal;
+    const bool tied = type == CovarianceType::Tied || type == CovarianceType::TiedDiagonal;
+    constexpr double kStructureTolerance = 1e-9;
+    for (const MapState& s : states) {
+      if (s.covariance.rows() != m || s.covariance.cols() != m || !s.covariance.allFinite() || m == 0) continue;
+      const double scale = std::max(1e-300, s.covariance.cwiseAbs().maxCoeff());
+      Eigen::MatrixXd off = s.covariance;
+      off.diagonal().setZero();
+      if (diagonal && off.cwiseAbs().maxCoeff() > kStructureTolerance * scale)
+        err << "state " << s.id << ": covariance_type " << covariance_type << " but the covariance is not diagonal; ";
+      const MapState& first = states.front();
+      if (tied && first.covariance.rows() == m && first.covariance.cols() == m && first.covariance.allFinite() &&
+          (s.covariance - first.covariance).cwiseAbs().maxCoeff() > kStructureTolerance * scale)
+        err << "state " << s.id << ": covariance_type " << covariance_type << " but its covariance differs from state "
+            << first.id << "'s; ";
+    }
+  }
   const Eigen::Index n = static_cast<Eigen::Index>(states.size());
   if (transitions.size() != 0) {
     if (transitions.rows() != n || transitions.cols() != n)

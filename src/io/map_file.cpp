@@ -225,6 +225,9 @@ core::TopoMap parseMap(const YAML::Node& root, std::size_t text_size) {
     fail("feature_units", "has " + std::to_string(map.feature_units.size()) + " entries, feature_names " +
                               std::to_string(m));
   map.entropy_mode = p.toString(p.field(root, "entropy_mode", top), "entropy_mode");
+  // Optional: a file written before covariance types existed holds full covariances.
+  if (root["covariance_type"].IsDefined() && !root["covariance_type"].IsNull())
+    map.covariance_type = p.toString(root["covariance_type"], "covariance_type");
   map.stamp = p.toDouble(p.field(root, "stamp", top), "stamp");
 
   const YAML::Node report = p.field(root, "report", top);
@@ -283,6 +286,7 @@ std::string mapToYaml(const core::TopoMap& map) {
   out << YAML::Key << "feature_names" << YAML::Value << YAML::Flow << YAML::DoubleQuoted << map.feature_names;
   out << YAML::Key << "feature_units" << YAML::Value << YAML::Flow << YAML::DoubleQuoted << map.feature_units;
   out << YAML::Key << "entropy_mode" << YAML::Value << YAML::DoubleQuoted << map.entropy_mode;
+  out << YAML::Key << "covariance_type" << YAML::Value << YAML::DoubleQuoted << map.covariance_type;
   out << YAML::Key << "stamp" << YAML::Value << formatDouble(map.stamp);
   out << YAML::Key << "report" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "observations_used" << YAML::Value << static_cast<unsigned long long>(map.report.observations_used);

@@ -171,6 +171,7 @@ TopoMap toMsg(const core::TopoMap& map) {
   msg.delta = std::isfinite(map.report.delta) ? map.report.delta : 0.0;
   msg.converged = map.report.converged;
   msg.entropy_mode = map.entropy_mode;
+  msg.covariance_type = map.covariance_type;
   return msg;
 }
 
@@ -218,6 +219,8 @@ bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error) {
   out.report.delta = msg.delta;
   out.report.converged = msg.converged;
   out.entropy_mode = msg.entropy_mode;
+  // Empty: a message built without the field (its default) holds full covariances.
+  out.covariance_type = msg.covariance_type.empty() ? std::string("full") : msg.covariance_type;
   out.stamp = msg.header.stamp.toSec();
   const std::string problem = out.validate();
   if (!problem.empty()) return fail(problem);

@@ -383,6 +383,58 @@ TEST(DynamicEm, SetMapRecomputesEntropiesOfAMapInTheOtherMode) {
     EXPECT_EQ(std::memcmp(&d.map().states[j].entropy, &saved.states[j].entropy, sizeof(double)), 0) << "state " << j;
 }
 
+// The covariance type reaches every fit and the map: a diagonal map's covariances are exactly
+// diagonal, a tied map's states share one covariance, map() names the type, and a loaded map
+// keeps its own type until the next refit constrains it. The places have a common diagonal
+// covariance, so every type finds the three.
+TEST(DynamicEm, CovarianceTypeShapesTheMapAndNamesIt) {
+  TopoMap full_map;
+  {
+    DynamicEm d(params2d());
+    Places pl(7);
+    feed(&d, &pl, 1000, 3);
+    ASSERT_TRUE(d.refit().fitted);
+    full_map = d.map();
+    EXPECT_EQ(full_map.covariance_type, "full");
+    EXPECT_NE(full_map.states[0].covariance(0, 1), 0.0);
+  }
+  for (CovarianceType type : {CovarianceType::Diagonal, CovarianceType::Tied, CovarianceType::TiedDiagonal}) {
+    DynamicEmParams p = params2d();
+    p.em.covariance_type = type;
+    DynamicEm d(p);
+    Places pl(7);
+    feed(&d, &pl, 1000, 3);
+    const FitResult r = d.refit();
+    ASSERT_TRUE(r.fitted);
+    EXPECT_EQ(r.num_states, 3) << toString(type);
+    expectThreePlaces(d, pl);
+    const TopoMap m = d.map();
+    EXPECT_EQ(m.covariance_type, toString(type));
+    for (const MapState& s : m.states) {
+      if (type != CovarianceType::Tied) {
+        EXPECT_EQ(s.covariance(0, 1), 0.0) << toString(type);
+      }
+      if (type != CovarianceType::Diagonal) {
+        EXPECT_EQ(std::memcmp(s.covariance.data(), m.states[0].covariance.data(), 4 * sizeof(double)), 0)
+            << toString(type);
+      }
+    }
+    // The per-feature spread of a place (sd 2 and 30) comes out of the shared / diagonal fit too.
+    EXPECT_NEAR(std::sqrt(m.states[0].covariance(0, 0)), 2.0, 0.3) << toString(type);
+    EXPECT_NEAR(std::sqrt(m.states[0].covariance(1, 1)), 30.0, 4.0) << toString(type);
+    // A full map loaded here is full until the next refit makes it this type.
+    ASSERT_EQ(d.setMap(full_map), "");
+    EXPECT_EQ(d.map().covariance_type, "full");
+    EXPECT_EQ(d.map().validate(), "");
+    ASSERT_TRUE(d.refit().fitted);
+    EXPECT_EQ(d.map().covariance_type, toString(type));
+    EXPECT_EQ(d.map().validate(), "");
+    if (type != CovarianceType::Tied) {
+      EXPECT_EQ(d.map().states[0].covariance(0, 1), 0.0);
+    }
+  }
+}
+
 // A loaded map of 3 places into a mapper whose max_states is 2: the next refit brings N down
 // to the cap, removing the state whose loss costs least (as the removal trial chooses), and
 // says so; the two places kept are still where they were. Before, the cap only stopped

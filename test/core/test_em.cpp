@@ -676,3 +676,305 @@ TEST(ExpNonPositive, MatchesStdExpToTwoUlp) {
   EXPECT_GT(y[n - 1], 0.0);
   EXPECT_TRUE(std::isfinite(y[n - 1]));
 }
+
+// ---------------------------------------------------------------------------------------------
+// Covariance structure (EmParams::covariance_type): the model size of issue 15.
+
+namespace {
+
+const CovarianceType kAllTypes[] = {CovarianceType::Full, CovarianceType::Diagonal, CovarianceType::Tied,
+                                    CovarianceType::TiedDiagonal};
+
+bool tiedType(CovarianceType t) { return t == CovarianceType::Tied || t == CovarianceType::TiedDiagonal; }
+bool diagonalType(CovarianceType t) { return t == CovarianceType::Diagonal || t == CovarianceType::TiedDiagonal; }
+
+// One EM iteration with missing features, written out per observation and state in feature
+// units, independently of em.cpp (Ghahramani & Jordan 1994): the initial covariances projected
+// onto the type (diagonal: their diagonals; tied: sum_j c_j R_j), the E-step from each state's
+// marginal over the observed entries (inverse and determinant, no Cholesky), the M-step from
+// the filled-in observations x^_ij = E[x | x_o, s_j] and the conditional covariances V_ij, then
+// C_j = sum_i w_ij [(x^_ij - mu_j)(x^_ij - mu_j)^T + V_ij] and R_j = C_j / n_j (full),
+// diag(C_j) / n_j (diagonal), sum_j C_j / t (tied), diag(sum_j C_j) / t (tied-diagonal).
+Mixture bruteForceEmStep(const Eigen::MatrixXd& x, Mixture mix, CovarianceType type) {
+  const int n = mix.numStates();
+  const Eigen::Index t = x.rows(), m = x.cols();
+  if (tiedType(type)) {
+    Eigen::MatrixXd r = Eigen::MatrixXd::Zero(m, m);
+    for (int j = 0; j < n; ++j) r += mix.weights[j] * mix.covariances[static_cast<std::size_t>(j)];
+    for (Eigen::MatrixXd& c : mix.covariances) c = r;
+  }
+  if (diagonalType(type))
+    for (Eigen::MatrixXd& c : mix.covariances) c = Eigen::MatrixXd(c.diagonal().asDiagonal());
+  Eigen::MatrixXd w(t, n);
+  std::vector<std::vector<Eigen::VectorXd>> xhat(static_cast<std::size_t>(t), std::vector<Eigen::VectorXd>(n));
+  std::vector<std::vector<Eigen::MatrixXd>> v(static_cast<std::size_t>(t), std::vector<Eigen::MatrixXd>(n));
+  for (Eigen::Index i = 0; i < t; ++i) {
+    std::vector<int> o, mis;
+    for (int k = 0; k < m; ++k) (std::isnan(x(i, k)) ? mis : o).push_back(k);
+    const Eigen::VectorXd xo = x.row(i)(o).transpose();
+    Eigen::VectorXd logw(n);
+    for (int j = 0; j < n; ++j) {
+      const Eigen::VectorXd& mu = mix.means[static_cast<std::size_t>(j)];
+      const Eigen::MatrixXd& r = mix.covariances[static_cast<std::size_t>(j)];
+      const Eigen::MatrixXd roo_inv = r(o, o).inverse();
+      const Eigen::VectorXd d = xo - mu(o);
+      logw[j] = std::log(mix.weights[j]) -
+                0.5 * (static_cast<double>(o.size()) * std::log(2.0 * kPi) + std::log(r(o, o).determinant()) +
+                       d.dot(roo_inv * d));
+      Eigen::VectorXd filled = x.row(i).transpose();
+      Eigen::MatrixXd cond = Eigen::MatrixXd::Zero(m, m);
+      if (!mis.empty()) {
+        const Eigen::MatrixXd reg = r(mis, o) * roo_inv;
+        const Eigen::VectorXd fm = mu(mis) + reg * d;
+        const Eigen::MatrixXd cm = r(mis, mis) - reg * r(o, mis);
+        for (std::size_t a = 0; a < mis.size(); ++a) {
+          filled[mis[a]] = fm[static_cast<Eigen::Index>(a)];
+          for (std::size_t b = 0; b < mis.size(); ++b)
+            cond(mis[a], mis[b]) = cm(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+        }
+      }
+      xhat[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] = filled;
+      v[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] = cond;
+    }
+    w.row(i) = (logw.array() - logw.maxCoeff()).exp().transpose();
+    w.row(i) /= w.row(i).sum();
+  }
+  Mixture out;
+  out.weights = w.colwise().sum().transpose() / static_cast<double>(t);
+  std::vector<Eigen::MatrixXd> c(static_cast<std::size_t>(n));
+  Eigen::MatrixXd pooled = Eigen::MatrixXd::Zero(m, m);
+  for (int j = 0; j < n; ++j) {
+    const double nj = w.col(j).sum();
+    Eigen::VectorXd mu = Eigen::VectorXd::Zero(m);
+    for (Eigen::Index i = 0; i < t; ++i) mu += w(i, j) * xhat[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)];
+    mu /= nj;
+    Eigen::MatrixXd cj = Eigen::MatrixXd::Zero(m, m);
+    for (Eigen::Index i = 0; i < t; ++i) {
+      const Eigen::VectorXd d = xhat[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] - mu;
+      cj += w(i, j) * (d * d.transpose() + v[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)]);
+    }
+    out.means.push_back(mu);
+    out.covariances.push_back(cj / nj);
+    pooled += cj;
+  }
+  if (tiedType(type))
+    for (Eigen::MatrixXd& r : out.covariances) r = pooled / static_cast<double>(t);
+  if (diagonalType(type))
+    for (Eigen::MatrixXd& r : out.covariances) r = Eigen::MatrixXd(r.diagonal().asDiagonal());
+  return out;
+}
+
+// Two 3-D places with correlated features, 25 % of the entries missing (no row loses all).
+Eigen::MatrixXd twoPlacesWithGaps(int t, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::bernoulli_distribution drop(0.25);
+  Eigen::Matrix3d l0, l1;
+  l0 << 1.0, 0, 0, 0.6, 0.8, 0, -0.3, 0.2, 0.5;
+  l1 << 0.7, 0, 0, -0.4, 1.1, 0, 0.5, 0.5, 0.9;
+  Eigen::MatrixXd x(t, 3);
+  for (int i = 0; i < t; ++i) {
+    const bool second = i % 5 >= 3;
+    const Eigen::Vector3d z(g(rng), g(rng), g(rng));
+    const Eigen::Vector3d v = second ? Eigen::Vector3d(Eigen::Vector3d(4, -1, 2) + l1 * z) : Eigen::Vector3d(l0 * z);
+    x.row(i) = v.transpose();
+    const int keep = static_cast<int>(rng() % 3);  // this entry always stays
+    for (int k = 0; k < 3; ++k)
+      if (k != keep && drop(rng)) x(i, k) = kNaN;
+  }
+  return x;
+}
+
+Mixture twoPlacesStart() {
+  Mixture m;
+  m.weights = Eigen::Vector2d(0.55, 0.45);
+  m.means = {Eigen::Vector3d(0.5, 0.3, -0.2), Eigen::Vector3d(3.0, -0.5, 1.5)};
+  Eigen::Matrix3d a, b;
+  a << 1.2, 0.4, -0.2, 0.4, 0.9, 0.1, -0.2, 0.1, 0.6;
+  b << 0.8, -0.3, 0.3, -0.3, 1.5, 0.4, 0.3, 0.4, 1.1;
+  m.covariances = {a, b};
+  return m;
+}
+
+}  // namespace
+
+TEST(CovarianceType, NamesAndParameterCountsByHand) {
+  const char* names[] = {"full", "diagonal", "tied", "tied_diagonal"};
+  for (std::size_t k = 0; k < 4; ++k) {
+    EXPECT_EQ(toString(kAllTypes[k]), names[k]);
+    CovarianceType t = CovarianceType::Full;
+    ASSERT_TRUE(parseCovarianceType(names[k], &t));
+    EXPECT_EQ(t, kAllTypes[k]);
+  }
+  CovarianceType t = CovarianceType::Tied;
+  EXPECT_FALSE(parseCovarianceType("Full", &t));
+  EXPECT_FALSE(parseCovarianceType("spherical", &t));
+  EXPECT_FALSE(parseCovarianceType("", &t));
+  EXPECT_EQ(t, CovarianceType::Tied);  // untouched
+  EXPECT_EQ(EmParams().covariance_type, CovarianceType::Full);
+  // N = 3 states, M = 8 features: full N(M + M(M+1)/2) + N - 1 = 3 (8 + 36) + 2 = 134;
+  // diagonal N(2M) + N - 1 = 48 + 2 = 50; tied NM + M(M+1)/2 + N - 1 = 24 + 36 + 2 = 62;
+  // tied-diagonal NM + M + N - 1 = 24 + 8 + 2 = 34.
+  EXPECT_EQ(mixtureParameterCount(3, 8, CovarianceType::Full), 134.0);
+  EXPECT_EQ(mixtureParameterCount(3, 8, CovarianceType::Diagonal), 50.0);
+  EXPECT_EQ(mixtureParameterCount(3, 8, CovarianceType::Tied), 62.0);
+  EXPECT_EQ(mixtureParameterCount(3, 8, CovarianceType::TiedDiagonal), 34.0);
+  EXPECT_EQ(mixtureParameterCount(3, 8), 134.0);  // the default is full
+  // One state: every type has M means and its covariance parameters, no weight.
+  EXPECT_EQ(mixtureParameterCount(1, 4, CovarianceType::Full), 4.0 + 10.0);
+  EXPECT_EQ(mixtureParameterCount(1, 4, CovarianceType::Tied), 4.0 + 10.0);
+  EXPECT_EQ(mixtureParameterCount(1, 4, CovarianceType::Diagonal), 8.0);
+  EXPECT_EQ(mixtureParameterCount(1, 4, CovarianceType::TiedDiagonal), 8.0);
+  // 1-D: diagonal is full.
+  EXPECT_EQ(mixtureParameterCount(5, 1, CovarianceType::Diagonal), mixtureParameterCount(5, 1, CovarianceType::Full));
+}
+
+// Data drawn from three Gaussians with diagonal covariances: the diagonal EM recovers means,
+// variances and weights, and every covariance it returns is exactly diagonal.
+TEST(CovarianceType, DiagonalEmRecoversThreeDiagonalGaussians) {
+  const std::vector<Eigen::Vector3d> mu{{0, 0, 0}, {6, 1, -2}, {2, 7, 3}};
+  const std::vector<Eigen::Vector3d> var{{1.0, 0.5, 2.0}, {0.4, 0.8, 0.3}, {0.6, 0.6, 1.5}};
+  const Eigen::Vector3d weight(0.5, 0.3, 0.2);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u;
+  Eigen::MatrixXd x(3000, 3);
+  for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    const double r = u(rng);
+    const std::size_t c = r < weight[0] ? 0 : (r < weight[0] + weight[1] ? 1 : 2);
+    for (int k = 0; k < 3; ++k) x(i, k) = mu[c][k] + std::sqrt(var[c][k]) * g(rng);
+  }
+  Mixture start;
+  start.weights = Eigen::Vector3d::Constant(1.0 / 3.0);
+  start.means = {Eigen::Vector3d(1, -1, 1), Eigen::Vector3d(5, 2, -1), Eigen::Vector3d(3, 6, 2)};
+  for (int j = 0; j < 3; ++j) start.covariances.push_back(Eigen::Matrix3d::Identity());
+  EmParams p;
+  p.covariance_type = CovarianceType::Diagonal;
+  const EmResult r = ExpectationMaximization(p).fit(EmData(x), start);
+  expectFiniteSpd(r);
+  EXPECT_TRUE(r.report.converged);
+  // Tolerances ~4 standard errors at the smallest place (~600 points): a mean's is
+  // sqrt(var / 600) <= 0.06, so 0.25 on the 3-D distance; a variance's is var sqrt(2 / 600) =
+  // 0.058 var, so 0.25 var; a weight's sqrt(0.2 0.8 / 3000) = 0.007, so 0.03.
+  for (std::size_t j = 0; j < 3; ++j) {
+    const Eigen::MatrixXd& c = r.mixture.covariances[j];
+    EXPECT_LT((r.mixture.means[j] - mu[j]).norm(), 0.25) << "state " << j;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(c(k, k), var[j][k], 0.25 * var[j][k]) << "state " << j << " feature " << k;
+      for (int l = 0; l < 3; ++l) {
+        if (l != k) {
+          EXPECT_EQ(c(k, l), 0.0) << "state " << j;
+        }
+      }
+    }
+    EXPECT_NEAR(r.mixture.weights[static_cast<Eigen::Index>(j)], weight[static_cast<Eigen::Index>(j)], 0.03);
+  }
+}
+
+// Two places sharing one full covariance, seven hand-made points, separated by ~100 (so the
+// memberships are 0 or 1 exactly): one tied M-step gives each place its own mean and the
+// pooled scatter about those means over all seven points, as computed by hand:
+//   A = (0,0), (2,1), (4,2), (2,3): mean (2, 1.5), scatter [[8, 4], [4, 5]];
+//   B = (100,50), (101,50), (100,52): mean (301/3, 152/3), scatter [[2/3, -2/3], [-2/3, 8/3]];
+//   R = (A + B) / 7 = [[26/21, 10/21], [10/21, 23/21]], c = (4/7, 3/7).
+TEST(CovarianceType, TiedIsThePooledScatterByHand) {
+  Eigen::MatrixXd x(7, 2);
+  x << 0, 0, 2, 1, 100, 50, 4, 2, 101, 50, 2, 3, 100, 52;
+  Mixture start;
+  start.weights = Eigen::Vector2d(0.5, 0.5);
+  start.means = {Eigen::Vector2d(1, 1), Eigen::Vector2d(99, 49)};
+  start.covariances = {Eigen::Matrix2d::Identity(), 2.0 * Eigen::Matrix2d::Identity()};
+  Eigen::Matrix2d pooled;
+  pooled << 26.0 / 21.0, 10.0 / 21.0, 10.0 / 21.0, 23.0 / 21.0;
+  for (CovarianceType type : {CovarianceType::Tied, CovarianceType::TiedDiagonal}) {
+    EmParams p;
+    p.covariance_type = type;
+    p.max_iterations = 1;
+    const EmResult one = ExpectationMaximization(p).fit(EmData(x), start);
+    p.max_iterations = 50;  // hard memberships: the first M-step is already the fixed point
+    const EmResult conv = ExpectationMaximization(p).fit(EmData(x), start);
+    const Eigen::Matrix2d want = type == CovarianceType::Tied ? pooled : Eigen::Matrix2d(pooled.diagonal().asDiagonal());
+    for (const EmResult* r : {&one, &conv}) {
+      EXPECT_EQ(r->report.covariance_floors, 0u);
+      EXPECT_NEAR(r->mixture.weights[0], 4.0 / 7.0, 1e-12);
+      EXPECT_LT((r->mixture.means[0] - Eigen::Vector2d(2.0, 1.5)).norm(), 1e-9);
+      EXPECT_LT((r->mixture.means[1] - Eigen::Vector2d(301.0 / 3.0, 152.0 / 3.0)).norm(), 1e-9);
+      for (std::size_t j = 0; j < 2; ++j)
+        EXPECT_LT((r->mixture.covariances[j] - want).cwiseAbs().maxCoeff(), 1e-9) << toString(type) << " state " << j;
+      EXPECT_EQ(r->responsibilities(1, 0), 1.0);
+      EXPECT_EQ(r->responsibilities(2, 0), 0.0);
+    }
+    // Shared: the two states' covariances are the same doubles.
+    EXPECT_TRUE(bitEqual(conv.mixture.covariances[0], conv.mixture.covariances[1])) << toString(type);
+  }
+  // Full, on the same data: each place its own scatter / count ([[2, 1], [1, 1.25]] for A).
+  EmParams p;
+  p.max_iterations = 1;
+  const EmResult full = ExpectationMaximization(p).fit(EmData(x), start);
+  Eigen::Matrix2d a;
+  a << 2.0, 1.0, 1.0, 1.25;
+  EXPECT_LT((full.mixture.covariances[0] - a).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+// The missing-feature EM stays exact for every type: one iteration of em.cpp (standardised
+// units, block kernels, per-pattern conditional expectations) equals the update written out
+// per observation and state in feature units, on 3-D data with 25 % of the entries missing.
+TEST(CovarianceType, OneIterationWithMissingEntriesEqualsTheBruteForceUpdate) {
+  const Eigen::MatrixXd x = twoPlacesWithGaps(80, 5);
+  const EmData data(x);
+  ASSERT_GT(data.incompleteRows(), 30u);
+  ASSERT_EQ(data.droppedRows(), 0u);
+  for (CovarianceType type : kAllTypes) {
+    EmParams p;
+    p.covariance_type = type;
+    p.max_iterations = 1;
+    p.resolution_fraction = kMinResolutionFraction;  // no floor: the plain update
+    for (bool fast : {true, false}) {
+      p.use_complete_fast_path = fast;
+      const EmResult r = ExpectationMaximization(p).fit(data, twoPlacesStart());
+      const Mixture want = bruteForceEmStep(x, twoPlacesStart(), type);
+      ASSERT_EQ(r.report.iterations, 1);
+      EXPECT_EQ(r.report.covariance_floors, 0u);
+      for (std::size_t j = 0; j < 2; ++j) {
+        EXPECT_NEAR(r.mixture.weights[static_cast<Eigen::Index>(j)], want.weights[static_cast<Eigen::Index>(j)], 1e-12);
+        EXPECT_LT((r.mixture.means[j] - want.means[j]).cwiseAbs().maxCoeff(), 1e-11) << toString(type) << " " << j;
+        EXPECT_LT((r.mixture.covariances[j] - want.covariances[j]).cwiseAbs().maxCoeff(), 1e-11)
+            << toString(type) << " state " << j << "\n" << r.mixture.covariances[j] << "\nwant\n" << want.covariances[j];
+      }
+    }
+  }
+  // The types differ on these data (the test would not see a type ignored).
+  const Mixture full = bruteForceEmStep(x, twoPlacesStart(), CovarianceType::Full);
+  const Mixture tied = bruteForceEmStep(x, twoPlacesStart(), CovarianceType::Tied);
+  const Mixture diagonal = bruteForceEmStep(x, twoPlacesStart(), CovarianceType::Diagonal);
+  EXPECT_GT((full.covariances[0] - tied.covariances[0]).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_GT(std::abs(full.covariances[0](0, 1)), 0.05);
+  EXPECT_GT((full.means[0] - diagonal.means[0]).cwiseAbs().maxCoeff(), 1e-3);  // the E-step differs too
+}
+
+// EM's log-likelihood L(S) never decreases, iteration after iteration, for each type, with
+// missing entries (the constrained M-step maximises Q over the constrained set, so L(S) rises).
+TEST(CovarianceType, LogLikelihoodNeverDecreases) {
+  const ThreePlaces tp;
+  Eigen::MatrixXd x = tp.sample(600, 17);
+  std::mt19937_64 rng(4);
+  std::bernoulli_distribution drop(0.2);
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    if (drop(rng)) x(i, static_cast<Eigen::Index>(rng() % 2)) = kNaN;
+  const EmData data(x);
+  for (CovarianceType type : kAllTypes) {
+    EmParams p;
+    p.covariance_type = type;
+    p.delta_threshold = 0.0;  // run every iteration asked for
+    p.max_iterations = 1;
+    double previous = ExpectationMaximization(p).fit(data, tp.start()).report.log_likelihood;
+    double first = previous;
+    for (int k = 2; k <= 30; ++k) {
+      p.max_iterations = k;
+      const double ll = ExpectationMaximization(p).fit(data, tp.start()).report.log_likelihood;
+      EXPECT_GE(ll, previous - 1e-9 * std::abs(previous)) << toString(type) << " iteration " << k;
+      previous = ll;
+    }
+    EXPECT_GT(previous, first + 1.0) << toString(type);  // and it did climb
+  }
+}

@@ -94,6 +94,7 @@ void expectSameMap(const TopoMap& a, const TopoMap& b) {
   EXPECT_EQ(a.feature_names, b.feature_names);
   EXPECT_EQ(a.feature_units, b.feature_units);
   EXPECT_EQ(a.entropy_mode, b.entropy_mode);
+  EXPECT_EQ(a.covariance_type, b.covariance_type);
   EXPECT_EQ(bits(a.stamp), bits(b.stamp));
   EXPECT_EQ(a.report.observations_used, b.report.observations_used);
   EXPECT_EQ(a.report.em_iterations, b.report.em_iterations);
@@ -240,6 +241,50 @@ TEST(MapFile, VersionOneFilesAreRead) {
   EXPECT_EQ(back.numStates(), 2);
   EXPECT_EQ(back.transitions.rows(), 2);
   EXPECT_EQ(back.transition_counts.size(), 0);
+}
+
+TEST(MapFile, CovarianceTypesRoundTripAndATiedMapLoadsIdentically) {
+  TempDir dir;
+  ASSERT_FALSE(dir.path().empty());
+  // A tied map: awkward numbers, every state the same (1e-310 off-diagonal) covariance.
+  TopoMap tied = awkwardMap(7);
+  for (MapState& s : tied.states) s.covariance = tied.states[1].covariance;
+  tied.covariance_type = "tied";
+  ASSERT_EQ(tied.validate(), "");
+  const std::string path = dir.path() + "/tied.yaml";
+  std::string error;
+  ASSERT_TRUE(saveMap(tied, path, &error)) << error;
+  TopoMap back;
+  ASSERT_TRUE(loadMap(path, &back, &error)) << error;
+  expectSameMap(tied, back);
+  EXPECT_EQ(back.covariance_type, "tied");
+  EXPECT_NE(readFile(path).find("\ncovariance_type: \"tied\"\n"), std::string::npos) << readFile(path);
+  EXPECT_EQ(mapToYaml(back), readFile(path));  // and writing again gives the same text
+  // A diagonal map and the other types, through text.
+  TopoMap diagonal = awkwardMap(8);
+  for (MapState& s : diagonal.states) s.covariance = Eigen::MatrixXd(s.covariance.diagonal().asDiagonal());
+  diagonal.covariance_type = "diagonal";
+  ASSERT_EQ(diagonal.validate(), "");
+  ASSERT_TRUE(mapFromYaml(mapToYaml(diagonal), &back, &error)) << error;
+  expectSameMap(diagonal, back);
+  TopoMap small = smallMap();  // identity covariances: every type's structure
+  for (const char* type : {"full", "diagonal", "tied", "tied_diagonal"}) {
+    small.covariance_type = type;
+    ASSERT_TRUE(mapFromYaml(mapToYaml(small), &back, &error)) << error;
+    EXPECT_EQ(back.covariance_type, type);
+  }
+}
+
+TEST(MapFile, FilesWithoutCovarianceTypeLoadAsFull) {
+  TopoMap map = smallMap();
+  map.covariance_type = "tied";
+  const std::string text = replaced(mapToYaml(map), "covariance_type: \"tied\"\n", "");
+  ASSERT_EQ(text.find("covariance_type"), std::string::npos);
+  TopoMap back;
+  std::string error;
+  ASSERT_TRUE(mapFromYaml(text, &back, &error)) << error;
+  EXPECT_EQ(back.covariance_type, "full");
+  EXPECT_EQ(TopoMap().covariance_type, "full");
 }
 
 TEST(MapFile, NoTransitionsRoundTrip) {
@@ -431,6 +476,25 @@ TEST_F(Rejects, InconsistentMaps) {
                  "transition_counts not finite and non-negative");
   expectRejected(replaced(good_, "transition_counts: [[8, 2], [0.25, 9.75]]", "transition_counts: [[8]]"),
                  "transition_counts: has 1 rows, expected 2");
+}
+
+TEST_F(Rejects, CovarianceTypeUnknownOrNotWhatTheCovariancesAre) {
+  const std::string full = "covariance_type: \"full\"";
+  expectRejected(replaced(good_, full, "covariance_type: spherical"),
+                 "covariance_type is \"spherical\", expected \"full\", \"diagonal\", \"tied\" or \"tied_diagonal\"");
+  expectRejected(replaced(good_, full, "covariance_type: [full]"), "covariance_type: expected a string");
+  // smallMap's covariances are I and I: diagonal and tied. Break each structure.
+  const std::string text = replaced(good_, "covariance: [[1, 0], [0, 1]]", "covariance: [[1, 0.5], [0.5, 1]]");
+  TopoMap target;
+  std::string error;
+  EXPECT_TRUE(mapFromYaml(text, &target, &error)) << error;  // full: any SPD covariances
+  expectRejected(replaced(text, full, "covariance_type: diagonal"),
+                 "state 3: covariance_type diagonal but the covariance is not diagonal");
+  expectRejected(replaced(text, full, "covariance_type: tied"),
+                 "state 4: covariance_type tied but its covariance differs from state 3's");
+  expectRejected(replaced(replaced(good_, full, "covariance_type: tied_diagonal"), "covariance: [[1, 0], [0, 1]]",
+                          "covariance: [[2, 0], [0, 1]]"),
+                 "state 4: covariance_type tied_diagonal but its covariance differs from state 3's");
 }
 
 TEST_F(Rejects, AliasBombIsRefusedCheaply) {

@@ -129,6 +129,7 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(m.seed, d.seed);
   EXPECT_DOUBLE_EQ(m.em.delta_threshold, d.em.delta_threshold);
   EXPECT_EQ(m.em.feature_resolution.size(), 0);
+  EXPECT_EQ(m.em.covariance_type, d.em.covariance_type);
   // The second: the paper's "low accuracy", places rather than metres (see mapper.yaml).
   EXPECT_DOUBLE_EQ(m.em.resolution_fraction, 0.2);
   EXPECT_DOUBLE_EQ(d.em.resolution_fraction, 1e-3);
@@ -165,6 +166,7 @@ mapper:
   em_delta_threshold: 0.002
   em_feature_resolution: [1, 0.5]
   em_resolution_fraction: 0.01
+  covariance_type: tied_diagonal
   dirichlet_alpha: 0.5
   max_gap: 2
   refit_period_observations: 20
@@ -207,6 +209,7 @@ localizer:
   ASSERT_EQ(d.em.feature_resolution.size(), 2);
   EXPECT_DOUBLE_EQ(d.em.feature_resolution[1], 0.5);
   EXPECT_DOUBLE_EQ(d.em.resolution_fraction, 0.01);
+  EXPECT_EQ(d.em.covariance_type, topo_em::core::CovarianceType::TiedDiagonal);
   EXPECT_DOUBLE_EQ(c.mapper.online.transitions.dirichlet_alpha, 0.5);
   EXPECT_DOUBLE_EQ(c.mapper.online.max_gap, 2.0);
   EXPECT_EQ(c.mapper.refit_period_observations, 20);
@@ -240,6 +243,10 @@ TEST(OfflineConfig, ScalarsAreTypedAsRosparamTypesThem) {
   EXPECT_NE(parseError("mapper: {refit_period_observations: 0}").find("refit_period_observations must be >= 1"),
             std::string::npos);
   EXPECT_NE(parseError("mapper: {entropy_mode: nats}").find("entropy_mode must be"), std::string::npos);
+  EXPECT_NE(parseError("mapper: {covariance_type: spherical}")
+                .find("covariance_type must be \"full\", \"diagonal\", \"tied\" or \"tied_diagonal\", not \"spherical\""),
+            std::string::npos);
+  EXPECT_EQ(parseError("mapper: {covariance_type: 1}"), "parameter mapper/covariance_type must be a string, got a int");
   EXPECT_NE(parseError("localizer: {transition_floor: 1.5}").find("parameters under localizer"), std::string::npos);
   EXPECT_NE(parseError("features: {window: 2.0}").find("features/sensors must be a non-empty list"), std::string::npos);
   EXPECT_NE(parseError("mapper: [1, 2]").find("must be a dictionary"), std::string::npos);

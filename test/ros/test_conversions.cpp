@@ -76,6 +76,27 @@ TEST(Conversions, TopoMapRoundTripIsExact) {
   EXPECT_EQ(back.lineage[0].new_id, 7u);
   EXPECT_EQ(back.lineage[0].fraction, 1.0);
   EXPECT_EQ(back.report.em_iterations, 12);
+  EXPECT_EQ(msg.covariance_type, "full");
+  EXPECT_EQ(back.covariance_type, "full");
+}
+
+TEST(Conversions, TopoMapCovarianceTypeRoundTripsAndAnEmptyOneIsFull) {
+  core::TopoMap map = twoStateMap();
+  map.states[1].covariance = map.states[0].covariance;
+  map.covariance_type = "tied";
+  ASSERT_EQ(map.validate(), "");
+  TopoMap msg = toMsg(map);
+  EXPECT_EQ(msg.covariance_type, "tied");
+  core::TopoMap back;
+  std::string error;
+  ASSERT_TRUE(fromMsg(msg, &back, &error)) << error;
+  EXPECT_EQ(back.covariance_type, "tied");
+  msg.covariance_type = "";  // a message built without the field
+  ASSERT_TRUE(fromMsg(msg, &back, &error)) << error;
+  EXPECT_EQ(back.covariance_type, "full");
+  msg.covariance_type = "diagonal";  // but the covariances have off-diagonal entries
+  EXPECT_FALSE(fromMsg(msg, &back, &error));
+  EXPECT_NE(error.find("not diagonal"), std::string::npos) << error;
 }
 
 TEST(Conversions, InconsistentTopoMapIsRejectedAndTargetKept) {

@@ -194,7 +194,8 @@ class DynamicEm {
   /// loaded when the store is empty). A lower max_states applies at the next refit().
   std::string setParams(const DynamicEmParams& params);
 
-  /// The current map: states with stable ids, weights, means, covariances, observation_count
+  /// The current map: states with stable ids, weights, means, covariances (and their
+  /// covariance_type: EmParams::covariance_type once refit, the loaded map's after setMap), observation_count
   /// (sum_i w_ij over the store), entropy (per entropy_mode), report; transitions left empty.
   TopoMap map() const;
 
@@ -239,6 +240,9 @@ class DynamicEm {
   std::size_t head_ = 0, store_size_ = 0;
   std::uint64_t store_version_ = 0;  // bumped by every stored observation
   Mixture mixture_;
+  /// The structure mixture_'s covariances are in (map().covariance_type): params_.em's after a
+  /// refit, the loaded map's after setMap.
+  CovarianceType mixture_covariance_type_ = CovarianceType::Full;
   std::vector<std::uint32_t> ids_;
   std::uint32_t next_id_ = 0;
   Eigen::VectorXd entropy_, observation_count_;

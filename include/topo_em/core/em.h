@@ -8,7 +8,9 @@
 // given the observed ones, E[x_m | x_o] = mu_m + R_mo R_oo^-1 (x_o - mu_o), and adds the
 // conditional covariance R_mm - R_mo R_oo^-1 R_om to the scatter (Ghahramani & Jordan 1994,
 // "Supervised learning from incomplete data via an EM approach"). With nothing missing this is
-// plain EM.
+// plain EM. The M-step keeps the covariances in the structure EmParams::covariance_type says
+// (full, diagonal, tied, tied-diagonal), each the exact maximiser of the expected complete-data
+// log-likelihood under that constraint (em.cpp, Engine::mStep, with the equations).
 //
 // Usable values: EM uses an observed value when it is finite, |v| <= kMaxFeatureMagnitude and,
 // when the sensor bounds are given (and usable, see usableFeatureBounds), no further than
@@ -105,8 +107,27 @@ inline bool inUsableRange(double v, bool bounded, double lower, double upper) {
   return v >= lower - margin && v <= upper + margin;
 }
 
+/// Structure of the states' covariances: the model size (issue 15 part 3). With M features and
+/// N states a full covariance per state costs N M(M+1)/2 parameters, which a short log (~75
+/// effective samples) cannot afford beyond one state once M reaches 6-10, and which fits
+/// spurious correlations; the constrained types cost N M, M(M+1)/2 or M. How each M-step is
+/// constrained, exactly: em.cpp (Engine::mStep).
+enum class CovarianceType {
+  Full,          ///< each state its own symmetric M x M R_j (the paper's eq. 9)
+  Diagonal,      ///< each state its own diagonal R_j (features independent within a state)
+  Tied,          ///< one full R shared by every state (the states differ in their means)
+  TiedDiagonal,  ///< one diagonal R shared by every state
+};
+/// "full", "diagonal", "tied", "tied_diagonal" (the mapper's ~covariance_type, TopoMap::covariance_type).
+std::string toString(CovarianceType type);
+/// The type a toString() text names; false (and *type untouched) for any other text.
+bool parseCovarianceType(const std::string& text, CovarianceType* type);
+
 /// Parameters of the fixed-N EM (defaults are the ones the mapper uses).
 struct EmParams {
+  /// Structure every M-step keeps R_j in (see CovarianceType). The initial mixture of fit() is
+  /// projected onto it first (diagonal: its diagonal; tied: the c_j-weighted mean of the R_j).
+  CovarianceType covariance_type = CovarianceType::Full;
   /// Iteration cap; EmReport::hit_iteration_cap says when it stopped the run [iterations].
   int max_iterations = 500;
   /// L of eq. (11): delta compares w(k) with w(k-1) .. w(k-L) [iterations], >= 1.
@@ -259,9 +280,10 @@ Eigen::VectorXd paperEntropy(const Eigen::MatrixXd& responsibilities);
 /// observations state j represents. A state with no mass gets 0.
 Eigen::VectorXd normalizedEntropy(const Eigen::MatrixXd& responsibilities);
 
-/// Free parameters of an N-state full-covariance mixture in M dimensions:
-/// N (1 + M + M(M+1)/2) - 1.
-double mixtureParameterCount(int num_states, int dimension);
+/// Free parameters of an N-state mixture in M dimensions whose covariances are of `type`: N - 1
+/// weights, N M means, and covariances: full N M(M+1)/2, diagonal N M, tied M(M+1)/2,
+/// tied-diagonal M. Full: N (1 + M + M(M+1)/2) - 1.
+double mixtureParameterCount(int num_states, int dimension, CovarianceType type = CovarianceType::Full);
 
 }  // namespace core
 }  // namespace topo_em

@@ -60,14 +60,20 @@ struct TopoMap {
   std::vector<LineageEntry> lineage;
   FitReport report;
   std::string entropy_mode = "normalized";  ///< "paper" or "normalized" (see dynamic_em.h)
+  /// Structure of the states' covariances (em.h CovarianceType): "full" (each state its own),
+  /// "diagonal" (each its own, off-diagonal entries 0), "tied" (every state the same matrix) or
+  /// "tied_diagonal". The covariances are stored in full for every type (a consumer needs no
+  /// other code); validate() checks that they have the structure named.
+  std::string covariance_type = "full";
   double stamp = 0.0;                        ///< time of the newest observation used [s]
 
   int numStates() const { return static_cast<int>(states.size()); }
   int numFeatures() const { return static_cast<int>(feature_names.size()); }
   /// Index of the state with this id, or -1.
   int indexOf(std::uint32_t id) const;
-  /// Empty string when consistent (sizes agree, weights sum to 1, covariances SPD, transitions
-  /// row-stochastic, ids unique, everything finite); otherwise what is wrong.
+  /// Empty string when consistent (sizes agree, weights sum to 1, covariances SPD and of the
+  /// structure covariance_type names, transitions row-stochastic, ids unique, everything
+  /// finite); otherwise what is wrong.
   std::string validate() const;
 };
 

@@ -10,6 +10,8 @@
 //   feature_names: [laser_free_area_mean, ...]        # M names
 //   feature_units: [m^2, ...]                         # M units, or [] when unknown
 //   entropy_mode: normalized
+//   covariance_type: full                             # full | diagonal | tied | tied_diagonal (optional:
+//                                                     # absent = full, files written before it existed)
 //   stamp: 1234.5                                     # [s]
 //   report: {observations_used: 900, em_iterations: 12, log_likelihood: -1.2e3, delta: 0.01, converged: true}
 //   states:                                           # N states

@@ -18,3 +18,4 @@ bool converged              # true: delta < Delta_delta; false: stopped at the i
 float64 autocorrelation_time    # tau: integrated autocorrelation time of the residuals the number of states was chosen with (mapper ~sample_size) [observations], >= 1; 1 = every observation counted independent
 float64 effective_observations  # observations_used / autocorrelation_time: the independent observations the store is worth [observations]
 string entropy_mode         # which reading of eq. (13) gave each state's entropy: "paper" or "normalized"
+string covariance_type      # structure of the states' covariances: "full" (each state its own), "diagonal" (each its own, off-diagonal entries 0), "tied" (one matrix shared by every state) or "tied_diagonal"; every state's covariance is sent in full whatever the type

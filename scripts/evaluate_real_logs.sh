@@ -10,7 +10,7 @@
 # OUT (directory for the per-log outputs; default a new temporary directory, kept).
 # The offline tool runs with the shipped parameter files, as for any robot (CONFIG_DIR: the
 # directory of features.yaml, mapper.yaml, localizer.yaml, default launch/config;
-# FEATURES_PARAMS replaces its features file): --carmen takes the laser entry (its place_range
+# FEATURES_PARAMS and MAPPER_PARAMS replace its features and mapper files): --carmen takes the laser entry (its place_range
 # cap) and the laser features of the features file. SHIPPED=0 gives no files (the bare --carmen
 # defaults: the core's parameters and the laser area pair).
 # Prints two tables. First, every CARMEN log in $TOPO_EM_DATA_DIR/carmen (11 in ../shared), labels
@@ -42,7 +42,7 @@ config_dir="${CONFIG_DIR:-$repo/launch/config}"
 params=()
 if [ "${SHIPPED:-1}" != 0 ]; then
   params=(--features-params "${FEATURES_PARAMS:-$config_dir/features.yaml}"
-          --mapper-params "$config_dir/mapper.yaml" --localizer-params "$config_dir/localizer.yaml")
+          --mapper-params "${MAPPER_PARAMS:-$config_dir/mapper.yaml}" --localizer-params "$config_dir/localizer.yaml")
 fi
 
 # The labelled logs: name, log, labels.

@@ -297,7 +297,8 @@ FitResult DynamicEm::refit() {
   tau = clampTau(tau);
   auto score = [&](double log_likelihood, int num_states) {
     return -2.0 * log_likelihood / tau +
-           params_.penalty_factor * mixtureParameterCount(num_states, m) * std::log(static_cast<double>(t) / tau);
+           params_.penalty_factor * mixtureParameterCount(num_states, m, params_.em.covariance_type) *
+               std::log(static_cast<double>(t) / tau);
   };
 
   auto stabilise = [&](const Mixture& init) {
@@ -607,6 +608,7 @@ FitResult DynamicEm::refit() {
     ++refits_since_search_;
   }
   mixture_ = cur.mixture;
+  mixture_covariance_type_ = params_.em.covariance_type;
   ids_ = ids;
   entropy_ = cur.entropy;
   observation_count_ = cur.resp.colwise().sum().transpose();
@@ -687,7 +689,11 @@ std::string DynamicEm::setMap(const TopoMap& map) {
     largest = std::max(largest, s.id);
   }
   mixture.weights /= mixture.weights.sum();
+  // validate() accepted the type; the next refit() constrains the states to params()'s.
+  CovarianceType type = CovarianceType::Full;
+  parseCovarianceType(map.covariance_type, &type);
   mixture_ = std::move(mixture);
+  mixture_covariance_type_ = type;
   ids_ = std::move(ids);
   next_id_ = std::max(next_id_, largest + 1);
   entropy_ = entropy;
@@ -711,6 +717,7 @@ TopoMap DynamicEm::map() const {
   out.feature_names = names_;
   out.feature_units = units_;
   out.entropy_mode = toString(params_.entropy_mode);
+  out.covariance_type = toString(mixture_covariance_type_);
   out.report = last_fit_.report;
   out.stamp = newest_stamp_used_;
   for (int j = 0; j < mixture_.numStates(); ++j) {

@@ -173,6 +173,7 @@ TopoMap toMsg(const core::TopoMap& map) {
   msg.autocorrelation_time = std::isfinite(map.report.autocorrelation_time) ? map.report.autocorrelation_time : 1.0;
   msg.effective_observations = std::isfinite(map.report.effective_observations) ? map.report.effective_observations : 0.0;
   msg.entropy_mode = map.entropy_mode;
+  msg.covariance_type = map.covariance_type;
   return msg;
 }
 
@@ -222,6 +223,8 @@ bool fromMsg(const TopoMap& msg, core::TopoMap* map, std::string* error) {
   out.report.autocorrelation_time = msg.autocorrelation_time;
   out.report.effective_observations = msg.effective_observations;
   out.entropy_mode = msg.entropy_mode;
+  // Empty: a message built without the field (its default) holds full covariances.
+  out.covariance_type = msg.covariance_type.empty() ? std::string("full") : msg.covariance_type;
   out.stamp = msg.header.stamp.toSec();
   const std::string problem = out.validate();
   if (!problem.empty()) return fail(problem);

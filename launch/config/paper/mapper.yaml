@@ -45,6 +45,12 @@ em_delta_threshold: 0.001    # Delta_delta of eq. (12), per stored observation [
 # Lower it (0.001-0.05) for a finer map of many similar places.
 em_resolution_fraction: 0.2  # smallest state std per feature, as a fraction of the feature's spread [1]
 # em_feature_resolution: []  # or per feature, in feature units (default: empty, use the fraction)
+# Model size: the structure of every state's covariance over the M features, and so the
+# parameter count p that BIC charges per state. full: each state its own M x M (the paper; N
+# M(M+1)/2 covariance parameters); diagonal: each its own diagonal (N M); tied: one full
+# covariance shared by every state (M(M+1)/2); tied_diagonal: one shared diagonal (M). With
+# many features (M of 6-10) a short log cannot afford a second full-covariance state.
+covariance_type: full        # full | diagonal | tied | tied_diagonal
 
 # --- transitions (the map's bindings) ---
 dirichlet_alpha: 0.01        # pseudo-count added to every soft transition count [observations]

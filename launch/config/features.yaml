@@ -1,9 +1,16 @@
 # topo_em/features nodelet: private parameters. The sensors below describe the demo robot
 # (the simulator's SICK-like laser and 16-sonar ring); describe your robot's the same way.
 # Unset keys keep their built-in defaults.
+# The features (issue 15: the set that did best on the buildings benchmark, 19 simulated floor
+# plans, and the CARMEN logs; README, Results): the laser's range standard deviation, the share
+# of its beams at the place cap and the distance of its free polygon's centroid, under a 20 m
+# place cap (the laser entry's place_range below). Each separates corridors from rooms in the
+# same direction in every building measured (ROC AUC 0.50-0.99, mean 0.70-0.83), where the free
+# area and the sonar's flip between buildings. The paper's 4-vector (laser and sonar free-area
+# mean and variance) is the paper preset, launch/config/paper/features.yaml.
 
-features: [laser_area_mean, laser_area_variance, sonar_area_mean, sonar_area_variance]
-               # the paper's 4-vector; other keys per sensor: range_mean, range_std, max_range_ratio,
+features: [laser_range_std, laser_capped_ratio, laser_centroid_distance]
+               # other keys per sensor: area_mean, area_variance, range_mean, range_std, max_range_ratio,
                # compactness, as <sensor name>_<key>; lasers only: discontinuity_ratio [1],
                # perimeter [m], elongation [1] (1 - sqrt(lambda_min/lambda_max) of the free
                # polygon's moments: 0 disc, 1 - b/a an a x b rectangle), centroid_distance [m]
@@ -39,7 +46,7 @@ sensors:
     topic: scan            # relative: remap it in the launch file
     timeout: 1.0           # no scan for this long: laser features missing [s]
     max_range: 30.0        # beams without return count at this range; also the feature bound [m] (SICK LMS: 8, 30 or 80)
-    place_range: 0.0       # place cap [m]: for the features every beam counts at most this far (no returns too);
+    place_range: 20.0      # place cap [m]: for the features every beam counts at most this far (no returns too);
                            # max_range still decides what is a return; also the feature bound. 0 = max_range
     field_of_view: 3.141592653589793  # for the feature bound [rad]
     min_valid_beams: 10

@@ -1,6 +1,7 @@
-# topo_em/mapper nodelet: private parameters, each set to its built-in default but two
-# (penalty_factor and em_resolution_fraction, explained below: the paper's "low accuracy").
-# test_offline_pipeline fails when they disagree.
+# topo_em/mapper nodelet: private parameters, each set to its built-in default but one
+# (em_resolution_fraction, explained below: the paper's "low accuracy").
+# test_offline_pipeline fails when they disagree. The paper preset (launch/config/paper/) counts
+# every observation as independent with penalty_factor 20 instead.
 
 # --- dynamic EM (paper sections 3.1-3.3) ---
 initial_states: 1            # N0, states of the first fit [states]
@@ -8,16 +9,15 @@ max_states: 32               # hard cap on N [states]
 entropy_mode: normalized     # reading of eq. (13): normalized (entropy of q_ij = w_ij / sum_i w_ij) or paper (sum_i w_ij log w_ij)
 entropy_threshold: 2.995732273553991  # H_min [nats]; normalized: log(20), remove a state representing < 20 observations (dynamic_reconfigure)
 new_state_init: poorly_represented    # section 3.3: combination | uniform | poorly_represented
-# The one value here that is not the code's default (1, right for independent observations):
-# consecutive observations are 2 s windows at 10 Hz and share ~20 samples; their measured
-# autocorrelation time is 15-80 observations, so BIC over-counts the evidence for a split by
-# about that much. 20 = window x rate. Use window [s] x observation rate [Hz] for your robot.
-penalty_factor: 20.0         # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
+# A multiplier on top of the state-count rule below: 1 (the code's default) with sample_size
+# effective, which estimates how correlated the observations are from the data itself. The
+# paper preset has 20 (= a 2 s window x 10 Hz) with sample_size independent, a fixed guess at it.
+penalty_factor: 1.0          # multiplies BIC's p log t when checking an added/removed state [1]; > 1 = the paper's "low accuracy"
 # How many observations that check counts: effective (the code's default: t / tau, tau the
 # integrated autocorrelation time of the residuals, estimated from the data at each search, so
 # nothing to re-tune per rate, window or speed; use it with penalty_factor 1) or independent
 # (t, plain BIC: the fixed penalty_factor above stands in for tau).
-sample_size: independent     # effective | independent
+sample_size: effective       # effective | independent
 oscillation_interval: 4      # trials over which N must stay put before a refit stops [trials]
 oscillation_threshold: 1     # allowed |N_trial - N| in that interval [states]
 max_outer_steps: 40          # stabilisations per refit at most

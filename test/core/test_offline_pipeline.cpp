@@ -114,7 +114,13 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(f.publish_on, "laser");
   EXPECT_EQ(f.extractor.validate(), "");
 
-  // mapper.yaml and localizer.yaml say "each set to its built-in default" (but two).
+  // The shipped features (issue 15: what did best on the buildings benchmark): scan geometry of
+  // the laser under a 20 m place cap.
+  EXPECT_EQ(f.extractor.features, (std::vector<std::string>{"laser_range_std", "laser_capped_ratio",
+                                                            "laser_centroid_distance"}));
+  EXPECT_DOUBLE_EQ(f.sources[0].laser.place_range, 20.0);
+
+  // mapper.yaml and localizer.yaml say "each set to its built-in default" (but one).
   const topo_em::core::DynamicEmParams d;
   const auto& m = config.mapper.online.dynamic_em;
   EXPECT_EQ(m.initial_states, d.initial_states);
@@ -122,12 +128,11 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_EQ(m.entropy_mode, d.entropy_mode);
   EXPECT_DOUBLE_EQ(m.entropy_threshold, d.entropy_threshold);
   EXPECT_EQ(m.new_state_init, d.new_state_init);
-  // The one deliberate departure: overlapping 2 s windows at 10 Hz (see mapper.yaml).
-  EXPECT_DOUBLE_EQ(m.penalty_factor, 20.0);
+  // The state count: t / tau effective observations, no extra penalty (issue 15; the paper
+  // preset keeps plain BIC with penalty_factor 20, checked below).
+  EXPECT_DOUBLE_EQ(m.penalty_factor, d.penalty_factor);
   EXPECT_DOUBLE_EQ(d.penalty_factor, 1.0);
-  // ... with it, every observation counted independent (plain BIC), where the code's default
-  // counts t / tau (issue 15); penalty_factor 20 stands in for tau.
-  EXPECT_EQ(m.sample_size, topo_em::core::SampleSize::Independent);
+  EXPECT_EQ(m.sample_size, topo_em::core::SampleSize::Effective);
   EXPECT_EQ(d.sample_size, topo_em::core::SampleSize::Effective);
   EXPECT_EQ(m.oscillation_interval, d.oscillation_interval);
   EXPECT_EQ(m.search_period, d.search_period);
@@ -138,7 +143,7 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(m.em.delta_threshold, d.em.delta_threshold);
   EXPECT_EQ(m.em.feature_resolution.size(), 0);
   EXPECT_EQ(m.em.covariance_type, d.em.covariance_type);
-  // The second: the paper's "low accuracy", places rather than metres (see mapper.yaml).
+  // The one departure: the paper's "low accuracy", places rather than metres (see mapper.yaml).
   EXPECT_DOUBLE_EQ(m.em.resolution_fraction, 0.2);
   EXPECT_DOUBLE_EQ(d.em.resolution_fraction, 1e-3);
   EXPECT_DOUBLE_EQ(config.mapper.online.transitions.dirichlet_alpha, topo_em::core::TransitionParams().dirichlet_alpha);
@@ -149,6 +154,42 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(config.localizer.transition_floor, h.transition_floor);
   EXPECT_DOUBLE_EQ(config.localizer.max_log_emission_ratio, h.max_log_emission_ratio);
   EXPECT_EQ(config.localizer.initial_belief_from_weights, h.initial_belief_from_weights);
+}
+
+// The paper preset (launch/config/paper/) keeps the configuration of the paper's experiment:
+// its 4-vector, no place cap, plain BIC with penalty_factor 20, full covariances; everything
+// else as the shipped files.
+TEST(OfflineConfig, PaperPresetKeepsThePapersConfiguration) {
+  PipelineConfig paper, shipped;
+  std::vector<std::string> warnings;
+  std::string error;
+  for (const auto& [section, file] : {std::make_pair(ConfigSection::kFeatures, "features.yaml"),
+                                      std::make_pair(ConfigSection::kMapper, "mapper.yaml"),
+                                      std::make_pair(ConfigSection::kLocalizer, "localizer.yaml")}) {
+    ASSERT_TRUE(topo_em::tools::parseConfigSection(section, readFile(repoDir() + "/launch/config/paper/" + file), &paper,
+                                                   &error, &warnings))
+        << "paper/" << file << ": " << error;
+    ASSERT_TRUE(topo_em::tools::parseConfigSection(section, readFile(repoDir() + "/launch/config/" + file), &shipped,
+                                                   &error, &warnings))
+        << file << ": " << error;
+  }
+  EXPECT_TRUE(warnings.empty()) << warnings.front();
+  EXPECT_EQ(paper.features.extractor.features,
+            (std::vector<std::string>{"laser_area_mean", "laser_area_variance", "sonar_area_mean", "sonar_area_variance"}));
+  ASSERT_EQ(paper.features.sources.size(), 2u);
+  EXPECT_DOUBLE_EQ(paper.features.sources[0].laser.place_range, 0.0);
+  EXPECT_DOUBLE_EQ(paper.features.sources[0].laser.max_range, shipped.features.sources[0].laser.max_range);
+  EXPECT_DOUBLE_EQ(paper.features.extractor.window, shipped.features.extractor.window);
+  const auto& p = paper.mapper.online.dynamic_em;
+  const auto& s = shipped.mapper.online.dynamic_em;
+  EXPECT_DOUBLE_EQ(p.penalty_factor, 20.0);
+  EXPECT_EQ(p.sample_size, topo_em::core::SampleSize::Independent);
+  EXPECT_EQ(p.em.covariance_type, topo_em::core::CovarianceType::Full);
+  EXPECT_DOUBLE_EQ(p.em.resolution_fraction, 0.2);
+  EXPECT_DOUBLE_EQ(p.em.resolution_fraction, s.em.resolution_fraction);
+  EXPECT_EQ(p.store_capacity, s.store_capacity);
+  EXPECT_EQ(paper.mapper.refit_period_observations, shipped.mapper.refit_period_observations);
+  EXPECT_DOUBLE_EQ(paper.localizer.transition_floor, shipped.localizer.transition_floor);
 }
 
 TEST(OfflineConfig, EveryMapperAndLocalizerKeyLandsInItsField) {

@@ -4,8 +4,8 @@
 # Husky-class robots. The shipped laser entry on `scan` and the shipped laser features.
 # Mapper and localizer: the shipped mapper.yaml / localizer.yaml.
 
-features: [laser_area_mean, laser_area_variance]
-               # other keys per sensor: range_mean, range_std, max_range_ratio,
+features: [laser_range_std, laser_capped_ratio, laser_centroid_distance]
+               # other keys per sensor: area_mean, area_variance, range_mean, range_std, max_range_ratio,
                # compactness, as <sensor name>_<key>; lasers only: discontinuity_ratio [1],
                # perimeter [m], elongation [1] (1 - sqrt(lambda_min/lambda_max) of the free
                # polygon's moments: 0 disc, 1 - b/a an a x b rectangle), centroid_distance [m]
@@ -41,7 +41,7 @@ sensors:
     topic: scan            # relative: remap it in the launch file
     timeout: 1.0           # no scan for this long: laser features missing [s]
     max_range: 30.0        # beams without return count at this range; also the feature bound [m] (SICK LMS: 8, 30 or 80)
-    place_range: 0.0       # place cap [m]: for the features every beam counts at most this far (no returns too);
+    place_range: 20.0      # place cap [m]: for the features every beam counts at most this far (no returns too);
                            # max_range still decides what is a return; also the feature bound. 0 = max_range
     field_of_view: 3.141592653589793  # for the feature bound [rad]
     min_valid_beams: 10

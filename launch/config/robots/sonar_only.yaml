@@ -6,7 +6,7 @@
 # Mapper and localizer: the shipped mapper.yaml / localizer.yaml.
 
 features: [sonar_area_mean, sonar_area_variance]
-               # other keys per sensor: range_mean, range_std, max_range_ratio,
+               # other keys per sensor: area_mean, area_variance, range_mean, range_std, max_range_ratio,
                # compactness, as <sensor name>_<key>; lasers only: discontinuity_ratio [1],
                # perimeter [m], elongation [1] (1 - sqrt(lambda_min/lambda_max) of the free
                # polygon's moments: 0 disc, 1 - b/a an a x b rectangle), centroid_distance [m]

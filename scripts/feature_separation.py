@@ -11,7 +11,7 @@ nothing is re-implemented here.
 bag's place_label topic through --trajectory-out); --carmen: ../shared/data/carmen (the logs with
 a *_scan_labels.csv: fr101, intel). Each run uses the shipped features file with its laser entry
 only (the sonar dropped: these are laser features), every laser key switched on and place_range
-set; the mapper is the shipped one mapping laser_area_mean with no periodic re-fit (only the
+set; the mapper is the shipped one with no periodic re-fit (only the
 features are wanted). AUC = P(feature of a corridor row > feature of a room row) (ties 1/2):
 above 0.5 the feature is higher in corridors. Rows: a label and the feature present.
 Writes DIR/separation.json and prints a table per label pair: building rows, mean, and which
@@ -36,6 +36,7 @@ LASER_KEYS = ["area_mean", "area_variance", "range_mean", "range_std", "max_rang
 CARMEN_LOGS = {"fr101": ("freiburg-101-corrected.log.gz", "fr101_scan_labels.csv"),
                "intel": ("intel-corrected.log.gz", "intel_scan_labels.csv")}
 FLIP_HIGH, FLIP_LOW = 0.6, 0.4
+MIN_CLASS = 20  # rows of the smaller class a building needs to count in the flips
 
 
 def features_yaml(shipped, cap):
@@ -53,7 +54,7 @@ def features_yaml(shipped, cap):
 def mapper_yaml(shipped):
     with open(shipped) as f:
         cfg = yaml.safe_load(f)
-    cfg["features"] = ["laser_area_mean"]
+    cfg.pop("features", None)  # --features-out writes the mapped features: all of them
     cfg["refit_period_observations"] = 1000000000
     cfg["refit_period"] = 0.0
     return cfg
@@ -110,28 +111,49 @@ def run(cmd, log):
 
 
 def table(results, caps, pair):
+    """Per cap: a row per building (simulated first, then the real logs), the simulated
+    buildings' mean, mean |AUC - 0.5|, min and max, and the features whose direction flips."""
+    real = [b for b in CARMEN_LOGS if b in results]
+    sim = sorted(b for b in results if b not in CARMEN_LOGS)
+    positive = "corridor" if pair == "corridor_vs_room" else "doorway"
+    negative = "room" if pair == "corridor_vs_room" else None
     lines = []
     for cap in caps:
-        entries = [(b, results[b][str(cap)]) for b in sorted(results) if str(cap) in results[b]]
         lines.append("")
-        lines.append("%s, place_range %s m (AUC > 0.5: higher in %s)" % (
-            pair, cap, "corridors" if pair == "corridor_vs_room" else "doorways"))
+        lines.append("%s, place_range %s m (AUC > 0.5: higher in %ss)" % (pair, cap, positive))
         lines.append("%-12s " % "building" + " ".join("%8s" % k[:8] for k in LASER_KEYS))
-        sums = {k: [] for k in LASER_KEYS}
-        for b, res in entries:
+        values = {k: [] for k in LASER_KEYS}  # simulated
+        flip_values = {k: [] for k in LASER_KEYS}  # every building with >= MIN_CLASS rows per class
+        for b in sim + real:
+            if str(cap) not in results[b]:
+                continue
+            res = results[b][str(cap)]
             cells = []
             for k in LASER_KEYS:
                 a = res[k][pair]
                 cells.append("%8s" % ("-" if a is None else "%.3f" % a))
-                if a is not None:
-                    sums[k].append(a)
-            lines.append("%-12s " % b + " ".join(cells))
-        lines.append("%-12s " % "mean" + " ".join("%8s" % ("%.3f" % (sum(v) / len(v)) if v else "-")
-                                                  for k, v in sums.items()))
-        lines.append("%-12s " % "mean|A-.5|" + " ".join("%8s" % ("%.3f" % (sum(abs(a - 0.5) for a in v) / len(v))
-                                                                 if v else "-") for k, v in sums.items()))
-        flips = [k for k, v in sums.items() if v and max(v) > FLIP_HIGH and min(v) < FLIP_LOW]
-        lines.append("flips (> %.1f somewhere, < %.1f elsewhere): %s" % (FLIP_HIGH, FLIP_LOW, ", ".join(flips) or "none"))
+                if a is None:
+                    continue
+                if b in sim:
+                    values[k].append(a)
+                n_pos = res[k][positive]
+                n_neg = res[k][negative] if negative else res[k]["rows"] - n_pos
+                if min(n_pos, n_neg) >= MIN_CLASS:
+                    flip_values[k].append(a)
+            small = min(res[LASER_KEYS[0]][positive], res[LASER_KEYS[0]][negative] if negative else
+                        res[LASER_KEYS[0]]["rows"] - res[LASER_KEYS[0]][positive])
+            lines.append("%-12s " % b + " ".join(cells) + ("  (%d %s rows: not in the flips)" % (small, positive)
+                                                           if small < MIN_CLASS else ""))
+            if b == sim[-1]:
+                for label, f in (("sim mean", lambda v: sum(v) / len(v)),
+                                 ("sim |A-.5|", lambda v: sum(abs(a - 0.5) for a in v) / len(v)),
+                                 ("sim min", min), ("sim max", max)):
+                    lines.append("%-12s " % label + " ".join("%8s" % ("%.3f" % f(v) if v else "-")
+                                                             for v in values.values()))
+        flips = ["%s (%.2f..%.2f)" % (k, min(v), max(v)) for k, v in flip_values.items()
+                 if v and max(v) > FLIP_HIGH and min(v) < FLIP_LOW]
+        lines.append("flips (> %.1f in one building, < %.1f in another): %s" % (FLIP_HIGH, FLIP_LOW,
+                                                                                 ", ".join(flips) or "none"))
     return lines
 
 
@@ -178,8 +200,8 @@ def main():
             if kind == "bag":
                 traj = os.path.join(a.out, tag + ".trajectory.csv")
                 cmd += ["--bag", path, "--trajectory-out", traj]
-            else:
-                cmd += ["--carmen", path]
+            else:  # --carmen takes its feature list from --features (its default: the area pair)
+                cmd += ["--carmen", path, "--features", ",".join("laser_" + k for k in LASER_KEYS)]
             run(cmd, os.path.join(a.out, tag + ".offline.txt"))
             names, rows = read_features(feats)
             labels = labels_of_trajectory(traj) if kind == "bag" else labels_of_csv(labels_path)

@@ -108,9 +108,10 @@ double sectorPerimeter(const SensorConfig& s) {
 
 // The perimeter of a polygon inscribed in a sector has no bound without the beam count (a
 // jagged scan, neighbours alternating near and far, adds up to one range per beam), so its
-// feature bound is nominal: this many sector boundaries. Measured maxima of the window mean
-// (README, features nodelet): below it on every simulated building and real log.
-constexpr double kPerimeterBoundFactor = 4.0;
+// feature bound is nominal: this many sector boundaries. The largest single scan of the 11
+// CARMEN logs of ../shared/data, at place caps 10, 20, 30 m and none, is 12.1 of them (csail,
+// 10 m); a window mean is at most its largest scan.
+constexpr double kPerimeterBoundFactor = 16.0;
 
 double upperBound(Bound b, const SensorConfig& s) {
   switch (b) {

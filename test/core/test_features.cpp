@@ -282,8 +282,8 @@ TEST(FeatureExtractor, ScanGeometryKeysWithUnitsAndBounds) {
   EXPECT_EQ(fx.featureUnits(), units);
   const auto b = fx.featureBounds();
   // The laser: max_range 10 m, max_area 100 m^2 = a 2 rad fan; its boundary 2 x 10 + 2 x 10 m,
-  // the nominal perimeter bound 4 times that.
-  EXPECT_DOUBLE_EQ(b.second[0], 160.0);
+  // the nominal perimeter bound 16 times that.
+  EXPECT_DOUBLE_EQ(b.second[0], 640.0);
   EXPECT_EQ(b.second[1], 1.0);
   EXPECT_EQ(b.second[2], 10.0);
   EXPECT_EQ(b.second[3], 10.0);
@@ -293,7 +293,7 @@ TEST(FeatureExtractor, ScanGeometryKeysWithUnitsAndBounds) {
   // A full-circle laser: the circle, no radii.
   FeatureExtractor::Params full = p;
   full.sensors[0].max_area = 3.14159265358979323846 * 100.0;
-  EXPECT_NEAR(FeatureExtractor(full).featureBounds().second[0], 4.0 * 2.0 * 3.14159265358979323846 * 10.0, 1e-9);
+  EXPECT_NEAR(FeatureExtractor(full).featureBounds().second[0], 16.0 * 2.0 * 3.14159265358979323846 * 10.0, 1e-9);
 
   fx.addLaser("laser", 1.0, geometryReading(0.5));
   fx.addLaser("laser", 1.1, geometryReading(0.7));

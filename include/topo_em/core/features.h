@@ -190,9 +190,10 @@ std::string selectFeatures(const FeatureSet& available, const std::vector<std::s
 /// (LaserFreeAreaCalculator::Params::place_range) when one is set.
 /// Bounds: area in [0, max_area], its variance in [0, max_area^2 / 4] (Popoviciu), range_mean,
 /// centroid_distance and jump_mean in [0, max_range], range_std and jump_std in
-/// [0, max_range / 2], ratios, compactness and elongation in [0, 1], perimeter in [0, 4 x the
+/// [0, max_range / 2], ratios, compactness and elongation in [0, 1], perimeter in [0, 16 x the
 /// boundary of the sector of max_area] (nominal: a jagged polygon can exceed any bound free of the
-/// beam count; values within 10 spans beyond stay usable, em.h). max_range / max_area are the
+/// beam count; the real logs' largest scan is 12.1 x; values within 10 spans beyond stay usable,
+/// em.h). max_range / max_area are the
 /// place cap's when one is set.
 /// A reading whose polygon has no area (shape_defined false) is left out of the elongation and
 /// centroid_distance windows and counted (SensorCounters::shape_undefined); a feature whose own

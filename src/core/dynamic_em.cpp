@@ -21,9 +21,9 @@ namespace {
 // An observation is novel when every state produces one at least as far from its mean with
 // probability below this (outside every state's 99.9 % region).
 constexpr double kNoveltyTail = 1e-3;
-// SampleSize::Effective (dynamic_em.h): a search that ended with more states than the model tau
-// was estimated from searches again when tau re-estimated from its result is below tau / this,
-// at most kTauRefineRounds times. 1.25: the estimate's own spread for a store of a few
+// SampleSize::Effective (dynamic_em.h): a search about to stop searches on when tau re-estimated
+// from the richest model it fitted (more states than the model tau came from) is below
+// tau / this, at most kTauRefineRounds times. 1.25: the estimate's own spread for a store of a few
 // thousand observations is ~10 %, so a smaller ratio would re-search on noise; the rounds are
 // bounded because each costs a full search.
 constexpr double kTauRefineRatio = 1.25;

@@ -141,6 +141,7 @@ void expectSameMapperAndLocalizer(const NodeletParams& a, const PipelineConfig& 
   EXPECT_DOUBLE_EQ(x.em.delta_threshold, y.em.delta_threshold);
   EXPECT_EQ(x.em.feature_resolution, y.em.feature_resolution);
   EXPECT_DOUBLE_EQ(x.em.resolution_fraction, y.em.resolution_fraction);
+  EXPECT_EQ(x.em.covariance_type, y.em.covariance_type);
   EXPECT_DOUBLE_EQ(a.mapper.online.transitions.dirichlet_alpha, b.mapper.online.transitions.dirichlet_alpha);
   EXPECT_DOUBLE_EQ(a.mapper.online.max_gap, b.mapper.online.max_gap);
   EXPECT_EQ(a.mapper.refit_period_observations, b.mapper.refit_period_observations);
@@ -220,6 +221,7 @@ mapper:
   em_delta_threshold: 2.5e-4
   em_feature_resolution: [0.5, 1, 2.0]
   em_resolution_fraction: 0.002
+  covariance_type: tied
   dirichlet_alpha: 0.1
   max_gap: 7
   refit_period_observations: 25
@@ -271,6 +273,7 @@ TEST(OfflineParamsAgree, EveryKeyChanged) {
   expectSameMapperAndLocalizer(theirs, mine);
   EXPECT_EQ(mine.mapper.online.dynamic_em.max_outer_steps, 32);  // the values themselves, once
   EXPECT_EQ(mine.mapper.online.dynamic_em.store_capacity, 5000u);
+  EXPECT_EQ(mine.mapper.online.dynamic_em.em.covariance_type, topo_em::core::CovarianceType::Tied);
   EXPECT_DOUBLE_EQ(mine.features.sync.slop, 0.02);
   EXPECT_DOUBLE_EQ(mine.features.sync.wall_timeout, 2.0);
   EXPECT_DOUBLE_EQ(mine.features.sync.time_reset_threshold, 1.5);  // the extractor's, shared
@@ -303,6 +306,9 @@ TEST(OfflineParamsAgree, ScalarTyping) {
       {"mapper: {entropy_mode: paperish}", false},     // the string -> enum conversions
       {"mapper: {new_state_init: uniform}", true},
       {"mapper: {new_state_init: random}", false},
+      {"mapper: {covariance_type: diagonal}", true},
+      {"mapper: {covariance_type: spherical}", false},
+      {"mapper: {covariance_type: 2}", false},
       {"localizer: {queue_size: '7'}", false},
       {"localizer: {map_file: [a]}", false},
       {"localizer: {initial_belief_from_weights: on}", true},

@@ -490,8 +490,20 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     fan.add(xi, yi, xj, yj);
   };
 
+  // Bearing i * inc as (cos, sin), rotated by one increment per beam and recomputed every 64
+  // beams: two trigonometric calls per beam tripled the cost of a scan (22 -> 60 us for 361
+  // beams); the rotation's rounding grows by ~1e-16 per step, so stays below 1e-14.
+  double bearing_cos = 1.0, bearing_sin = 0.0;
   RangeCounts& k = out.counts;
   for (std::size_t i = 0; i < n; ++i) {
+    if (i % 64 == 0) {
+      bearing_cos = std::cos(static_cast<double>(i) * inc);
+      bearing_sin = std::sin(static_cast<double>(i) * inc);
+    } else {
+      const double c = bearing_cos * cos_inc - bearing_sin * sin_inc;
+      bearing_sin = bearing_sin * cos_inc + bearing_cos * sin_inc;
+      bearing_cos = c;
+    }
     const double r = scan.ranges[i];
     double used;
     if (!classifyReading(r, scan.range_min, scan.range_max, cap, params_.nan_is_no_return, &k, &used)) continue;
@@ -499,8 +511,7 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
       used = place;
       ++capped;
     }
-    const double bearing = static_cast<double>(i) * inc;
-    const double x = used * std::cos(bearing), y = used * std::sin(bearing);
+    const double x = used * bearing_cos, y = used * bearing_sin;
     moments.add(used);
     if (have_prev) {
       join(prev_i, prev_r, prev_x, prev_y, i, used, x, y);

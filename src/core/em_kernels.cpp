@@ -67,6 +67,7 @@ struct Simd {
   static V fnma(V a, V b, V c) { return c - a * b; }
   static V max(V a, V b) { return a > b ? a : b; }    // NaN: b, as MAXPD
   static V zeroWhereLess(V a, V limit, V e) { return a < limit ? 0.0 : e; }
+  static bool allLess(V a, V limit) { return a < limit; }  // every lane (NaN: false)
   static V exp2k(V t) {  // 2^k from t = k + 1.5 * 2^52: its low bits hold k
     std::int64_t bits;
     std::memcpy(&bits, &t, sizeof bits);
@@ -107,6 +108,7 @@ struct Simd {
   static V fnma(V a, V b, V c) { return _mm_sub_pd(c, _mm_mul_pd(a, b)); }
   static V max(V a, V b) { return _mm_max_pd(a, b); }
   static V zeroWhereLess(V a, V limit, V e) { return _mm_andnot_pd(_mm_cmplt_pd(a, limit), e); }
+  static bool allLess(V a, V limit) { return _mm_movemask_pd(_mm_cmplt_pd(a, limit)) == 0x3; }
   static V exp2k(V t) {
     const __m128i bits = _mm_sub_epi64(_mm_castpd_si128(t), _mm_set1_epi64x(0x4338000000000000 - 1023));
     return _mm_castsi128_pd(_mm_slli_epi64(bits, 52));
@@ -146,6 +148,7 @@ struct Simd {
   static V fnma(V a, V b, V c) { return _mm256_fnmadd_pd(a, b, c); }
   static V max(V a, V b) { return _mm256_max_pd(a, b); }
   static V zeroWhereLess(V a, V limit, V e) { return _mm256_andnot_pd(_mm256_cmp_pd(a, limit, _CMP_LT_OQ), e); }
+  static bool allLess(V a, V limit) { return _mm256_movemask_pd(_mm256_cmp_pd(a, limit, _CMP_LT_OQ)) == 0xF; }
   static V exp2k(V t) {
     const __m256i bits = _mm256_sub_epi64(_mm256_castpd_si256(t), _mm256_set1_epi64x(0x4338000000000000 - 1023));
     return _mm256_castsi256_pd(_mm256_slli_epi64(bits, 52));
@@ -193,6 +196,7 @@ struct Simd {
   static V zeroWhereLess(V a, V limit, V e) {
     return _mm512_mask_mov_pd(e, _mm512_cmp_pd_mask(a, limit, _CMP_LT_OQ), _mm512_setzero_pd());
   }
+  static bool allLess(V a, V limit) { return _mm512_cmp_pd_mask(a, limit, _CMP_LT_OQ) == 0xFF; }
   static V exp2k(V t) {
     const __m512i bits = _mm512_sub_epi64(_mm512_castpd_si512(t), _mm512_set1_epi64(0x4338000000000000 - 1023));
     return _mm512_castsi512_pd(_mm512_slli_epi64(bits, 52));

@@ -227,19 +227,34 @@ void normalise(double* l, int n, std::ptrdiff_t nb, const double* mx, double* su
   // Whole vectors (the padding rows of a block's last vector hold 0, see logDensities), one
   // state's column at a time (streams, not N lines per row), kExp vectors of it at once (kExp
   // independent exp chains). sum = ((e_0 + e_1) + e_2) ..: the sum in state order.
+  // Where every term of the kExp vectors is negligible (a state far from kExp W consecutive
+  // rows: one place's rows, for every other place's state), their w is 0 whatever the exp
+  // gives: it is not computed. The same results to the bit (sum + 0 = sum), in fewer exps.
   const std::ptrdiff_t padded = (nb + W - 1) / W * W;
   constexpr int kExp = 4;
+  const V zero = Simd::set1(0.0);
   for (int j = 0; j < n; ++j) {
     double* lj = l + j * kColumn;
     for (std::ptrdiff_t i = 0; i < padded; i += kExp * W) {
       const int vectors = padded - i >= kExp * W ? kExp : static_cast<int>((padded - i) / W);
       V a[kExp], e[kExp];
+      bool negligible_all = true;
 #pragma GCC unroll 4
       for (int q = 0; q < kExp; ++q) {
         // max(-708, a): a < -708 ? -708 : a, NaN kept (expNonPositive's range; 0 below anyway).
         a[q] = q < vectors ? Simd::max(lowest, Simd::sub(Simd::load(lj + i + q * W), Simd::load(mx + i + q * W)))
                            : lowest;
         e[q] = a[q];
+        negligible_all = negligible_all && Simd::allLess(a[q], negligible);
+      }
+      if (negligible_all) {
+#pragma GCC unroll 4
+        for (int q = 0; q < kExp; ++q) {
+          if (q >= vectors) break;
+          Simd::store(lj + i + q * W, zero);
+          if (j == 0) Simd::store(sum + i + q * W, zero);
+        }
+        continue;
       }
       expNonPositive<kExp>(e);
 #pragma GCC unroll 4

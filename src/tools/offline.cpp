@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -73,6 +74,9 @@ parameters:
                            identity), repeatable: for a bag recorded without one, e.g. RosAria's
                            --static-tf base_link,sonar_frame (launch/robots/pioneer3*_rosaria.launch)
   --viterbi                states from the Viterbi path (default: the localizer's forward filter)
+  --refit-growth F         of the mapper's scheduled re-fits, run those at which the observations
+                           since the last re-fit are >= F x the store (default 0.25; 0 = every
+                           one, as the nodelet): the final searched re-fit makes the map
   --map-in FILE            localisation only: no mapping; the localizer runs on this saved map
                            (a --map-out file of an earlier run, same features), as the localizer
                            nodelet does with its map_file
@@ -101,6 +105,7 @@ struct Options {
   std::string label_topic = "place_label";
   std::string pose_topic;
   bool viterbi = false;
+  double refit_growth = PipelineConfig().refit_growth;
   std::vector<geometry_msgs::TransformStamped> static_tfs;  // --static-tf
   std::string map_in, map_out, states_out, features_out, trajectory_out, labels, plot;
   bool progress = true;
@@ -196,6 +201,15 @@ bool parseCommandLine(int argc, char** argv, Options* o, std::string* error) {
       o->static_tfs.push_back(t);
     } else if (a == "--viterbi") {
       o->viterbi = true;
+    } else if (a == "--refit-growth") {
+      if (!value(i, &v)) return false;
+      char* end = nullptr;
+      const double x = std::strtod(v.c_str(), &end);
+      if (end == v.c_str() || *end != '\0' || !(x >= 0.0) || !std::isfinite(x)) {
+        *error = "--refit-growth needs a finite number >= 0, not " + v;
+        return false;
+      }
+      o->refit_growth = x;
     } else if (a == "--map-in") {
       if (!value(i, &o->map_in)) return false;
     } else if (a == "--map-out") {
@@ -703,6 +717,7 @@ int run(int argc, char** argv) {
     config.features.extractor.features = opt.features;
   }
 
+  config.refit_growth = opt.refit_growth;
   OfflinePipeline pipeline(config);
   if (!pipeline.ok()) {
     std::cerr << "offline: " << pipeline.error() << "\n";
@@ -740,8 +755,8 @@ int run(int argc, char** argv) {
                 c.complete_observations, pct, c.empty_observations);
   std::cout << buf;
   std::cout << "readings: " << c.readings << " (ignored: " << c.readings_ignored << ", time resets: " << c.time_resets << ")\n";
-  std::snprintf(buf, sizeof buf, "refits: %zu (not fitted: %zu, unconverged: %zu), %.1f ms\n", c.refits, c.refits_not_fitted,
-                c.refits_unconverged, c.refit_wall_ms);
+  std::snprintf(buf, sizeof buf, "refits: %zu (not fitted: %zu, unconverged: %zu, scheduled but left out by --refit-growth: %zu), %.1f ms\n",
+                c.refits, c.refits_not_fitted, c.refits_unconverged, c.refits_skipped, c.refit_wall_ms);
   std::cout << buf;
 
   if (!opt.features_out.empty() && !writeFeaturesCsv(opt.features_out, names, data.stamps, pipeline.observations(), &error)) {
@@ -755,10 +770,13 @@ int run(int argc, char** argv) {
   std::cout << "states: " << result.map.numStates() << (opt.map_in.empty() ? "" : " (from --map-in, localisation only)") << "\n";
   std::cout << "localizer: " << (opt.viterbi ? "viterbi" : "filter") << ", resets " << c.localizer_resets
             << ", unlikely observations " << c.unlikely_steps << "\n";
-  std::snprintf(buf, sizeof buf, "time: %.1f ms (reading and mapping %.1f ms, final refit and localisation %.1f ms)\n",
+  // CPU time too: on a shared machine the wall time measures the other jobs as well.
+  std::snprintf(buf, sizeof buf,
+                "time: %.1f ms (reading and mapping %.1f ms, final refit and localisation %.1f ms; process CPU %.1f ms)\n",
                 std::chrono::duration<double, std::milli>(end - start).count(),
                 std::chrono::duration<double, std::milli>(read_done - start).count(),
-                std::chrono::duration<double, std::milli>(end - read_done).count());
+                std::chrono::duration<double, std::milli>(end - read_done).count(),
+                1e3 * static_cast<double>(std::clock()) / CLOCKS_PER_SEC);
   std::cout << buf;
 
   core::TopoMap map = result.map;

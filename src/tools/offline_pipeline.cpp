@@ -462,6 +462,8 @@ std::string OfflinePipeline::setUp() {
   if (!problem.empty()) return ("mapper: " + problem);
   problem = config_.localizer.validate();
   if (!problem.empty()) return ("localizer: " + problem);
+  if (!(config_.refit_growth >= 0.0) || !std::isfinite(config_.refit_growth))
+    return "refit_growth must be finite and >= 0";
   mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, mapped_.names, mapped_.units);
   return "";
 }
@@ -543,8 +545,16 @@ void OfflinePipeline::emit(double stamp) {
   if (!mapping_) return;
   mapper_->addObservation(observations_.back().values, stamp);
 
-  // The mapper nodelet's worker loop, one observation per batch.
-  if (schedule_.observe(stamp, config_.mapper.refit_period_observations, config_.mapper.refit_period)) refit();
+  // The mapper nodelet's worker loop, one observation per batch; of its re-fits, those the
+  // store has grown enough for (refit_growth).
+  ++mapped_since_refit_;
+  if (!schedule_.observe(stamp, config_.mapper.refit_period_observations, config_.mapper.refit_period)) return;
+  const double store = static_cast<double>(std::min(store_at_refit_, config_.mapper.online.dynamic_em.store_capacity));
+  if (static_cast<double>(mapped_since_refit_) < config_.refit_growth * store) {
+    ++counters_.refits_skipped;
+    return;
+  }
+  refit();
 }
 
 void OfflinePipeline::refit() {
@@ -553,6 +563,8 @@ void OfflinePipeline::refit() {
   counters_.refit_wall_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   ++counters_.refits;
+  mapped_since_refit_ = 0;
+  store_at_refit_ = mapper_->dynamicEm().storeSize();
   if (!r.fitted) ++counters_.refits_not_fitted;
   else if (r.hit_outer_cap || !r.report.converged) ++counters_.refits_unconverged;
 }

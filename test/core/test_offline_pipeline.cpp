@@ -299,6 +299,7 @@ TEST(OfflinePipeline, ThreeKnownPlacesGiveThreeStates) {
   PipelineConfig config = parse(kTwoSensors);
   config.features.extractor.window = 0.5;
   config.mapper.features = {"laser_area_mean", "sonar_area_mean"};
+  config.refit_growth = 0.0;  // every scheduled re-fit, as the nodelet (the growing schedule: below)
   OfflinePipeline pipeline(config);
   ASSERT_TRUE(pipeline.ok()) << pipeline.error();
   ASSERT_EQ(pipeline.featureNames(), (std::vector<std::string>{"laser_area_mean", "sonar_area_mean"}));
@@ -422,6 +423,38 @@ TEST(OfflinePipeline, LocalisationOnlyOnASavedMapOfAnotherDrive) {
   const topo_em::tools::PipelineResult refused = localising.localize(wrong, false);
   EXPECT_FALSE(refused.ok);
   EXPECT_NE(refused.error.find("features"), std::string::npos) << refused.error;
+}
+
+// The offline default (refit_growth 0.25): of the re-fits due every 50 observations, those at
+// which the observations since the last re-fit are >= 0.25 x the store then. For 1600
+// observations, by hand: 50, 100, 150, 200, 250 (50 >= 0.25 x 200), then 350 (300 has 50 <
+// 62.5), 450, 600, 750, 950, 1200, 1500 (1600 has 100 < 375): 12 of the 32, then the final
+// searched one. The same three places come out as with every re-fit.
+TEST(OfflinePipeline, GrowingScheduleKeepsTheMapWithFewerRefits) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.extractor.window = 0.5;
+  config.mapper.features = {"laser_area_mean", "sonar_area_mean"};
+  EXPECT_DOUBLE_EQ(config.refit_growth, 0.25);
+  OfflinePipeline pipeline(config);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.error();
+  const Place corridor{"corridor", 60.0, 3.0, 8.0, 0.5, 40.0};
+  const Place entrance{"entrance", 40.0, 12.0, 15.0, 3.0, 20.0};
+  const Place room{"room", 150.0, 4.0, 40.0, 1.5, 40.0};
+  const std::vector<std::string> truth = feedPlaces(&pipeline, {corridor, entrance, room, entrance, corridor}, 7);
+  ASSERT_EQ(truth.size(), 1600u);
+  EXPECT_EQ(pipeline.counters().refits, 12u);
+  EXPECT_EQ(pipeline.counters().refits_skipped, 20u);
+  const topo_em::tools::PipelineResult result = pipeline.finish(false);
+  ASSERT_TRUE(result.ok) << result.error;
+  EXPECT_EQ(pipeline.counters().refits, 13u);
+  EXPECT_EQ(result.map.numStates(), 3);
+  std::vector<int> states;
+  for (const auto& s : result.states) states.push_back(static_cast<int>(s.state_id));
+  const auto classes = topo_em::tools::encodeLabels(truth);
+  EXPECT_GT(topo_em::tools::adjustedRandIndex(states, classes.codes), 0.97);
+
+  config.refit_growth = -1.0;
+  EXPECT_NE(OfflinePipeline(config).error().find("refit_growth must be finite and >= 0"), std::string::npos);
 }
 
 TEST(OfflinePipeline, ObservationsFollowTheNodeletsRules) {

@@ -1,7 +1,7 @@
 // The 420-case EM sweep: seeded data sets and starts, every one fitted by
 // ExpectationMaximization::fit with the library it is linked against, results printed one case
-// per line (iterations, converged, delta, log-likelihood, weights, means, covariances, all with
-// 17 digits). bench/run_em_sweep.sh builds it against two versions of src/core (or runs it with
+// per line (iterations, converged, delta, log-likelihood, weights, means, covariances, and
+// EmData's centre and scale, all with 17 digits). bench/run_em_sweep.sh builds it against two versions of src/core (or runs it with
 // each kernel) and compares the lines: same iteration counts and convergence, parameters equal
 // to 1e-12 relative. Uses only the public API of em.h, so any version of the core builds it.
 //
@@ -11,9 +11,15 @@
 // true means displaced, unit covariances, uniform weights; the default stopping rule (delta <
 // 1e-3 t, L = 3, cap 200), so iteration counts are the stopping rule's, not a fixed number.
 //
-// Usage: em_sweep [--cases A:B]   (default all, 0:420)
+// Usage: em_sweep [--cases A:B] [--row-order K]   (default all, 0:420; K = 0)
+// --row-order K > 0 fits the same rows in another order: row i of the data goes to position
+// (i * p) mod t, p the K-th prime not dividing t (a fixed permutation). The mathematics is the
+// same (EM does not depend on the order of the observations); only the order of the additions
+// changes, so the differences it makes are the rounding spread of the build it runs, its own
+// noise floor for each case (bench/run_em_sweep.sh).
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <limits>
 #include <string>
@@ -38,7 +44,7 @@ constexpr double kMissing[] = {0.0, 0.1, 0.35};
 constexpr int kSeeds = 4;
 constexpr int kCases = 7 * 5 * 3 * kSeeds;
 
-void printCase(int id, int m, int n, double missing, int seed, const EmResult& r) {
+void printCase(int id, int m, int n, double missing, int seed, const EmResult& r, const EmData& data) {
   std::printf("case %d m %d n %d missing %.2f seed %d it %d conv %d delta %.17g ll %.17g w", id, m, n, missing, seed,
               r.report.iterations, r.report.converged ? 1 : 0, r.report.delta, r.report.log_likelihood);
   const Mixture& x = r.mixture;
@@ -50,7 +56,28 @@ void printCase(int id, int m, int n, double missing, int seed, const EmResult& r
   for (const Eigen::MatrixXd& c : x.covariances)
     for (Eigen::Index a = 0; a < c.rows(); ++a)
       for (Eigen::Index b = 0; b <= a; ++b) std::printf(" %.17g", c(a, b));
+  // EmData's standardisation (EM computes in (x - centre) / scale): the units of its arithmetic.
+  std::printf(" centre");
+  for (Eigen::Index k = 0; k < data.center().size(); ++k) std::printf(" %.17g", data.center()[k]);
+  std::printf(" scale");
+  for (Eigen::Index k = 0; k < data.scale().size(); ++k) std::printf(" %.17g", data.scale()[k]);
   std::printf("\n");
+}
+
+int row_order = 0;
+
+// The permutation of --row-order: i -> (i * p) mod t.
+Eigen::MatrixXd reordered(const Eigen::MatrixXd& x, int k) {
+  const long t = x.rows();
+  long p = 1;
+  for (long c = 2, found = 0; found < k; ++c) {
+    bool prime = true;
+    for (long d = 2; d * d <= c; ++d) prime = prime && c % d != 0;
+    if (prime && t % c != 0) p = c, ++found;
+  }
+  Eigen::MatrixXd out(x.rows(), x.cols());
+  for (long i = 0; i < t; ++i) out.row((i * p) % t) = x.row(i);
+  return out;
 }
 
 void runCase(int id) {
@@ -103,17 +130,19 @@ void runCase(int id) {
   }
   EmParams p;
   p.max_iterations = 200;
-  const EmData data(x);
+  const EmData data(row_order > 0 ? reordered(x, row_order) : x);
   const EmResult r = ExpectationMaximization(p).fit(data, init);
-  printCase(id, m, n, missing, seed, r);
+  printCase(id, m, n, missing, seed, r, data);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   int first = 0, last = kCases;
-  for (int a = 1; a + 1 < argc; ++a)
+  for (int a = 1; a + 1 < argc; ++a) {
     if (std::string(argv[a]) == "--cases" && std::sscanf(argv[a + 1], "%d:%d", &first, &last) == 2) ++a;
+    else if (std::string(argv[a]) == "--row-order") row_order = std::atoi(argv[++a]);
+  }
   for (int id = first; id < last && id < kCases; ++id) runCase(id);
   return 0;
 }

@@ -7,8 +7,6 @@
 
 #include <Eigen/Cholesky>
 
-#include "topo_em/core/em.h"
-
 namespace topo_em {
 namespace core {
 
@@ -39,12 +37,14 @@ std::string TopoMap::validate() const {
   if (!states.empty() && std::abs(weight_sum - 1.0) > 1e-6) err << "weights sum to " << weight_sum << ", not 1; ";
   // The structure covariance_type names. The tolerance admits a hand-edited or foreign file
   // rounded to fewer digits (as map_file's symmetry check); EM writes exact zeros and copies.
-  CovarianceType type = CovarianceType::Full;
-  if (!parseCovarianceType(covariance_type, &type)) {
+  // The names are em.h's toString(CovarianceType), spelled out: topo_map.cpp does not depend on
+  // the EM (the fuzz targets build it without em.cpp).
+  if (covariance_type != "full" && covariance_type != "diagonal" && covariance_type != "tied" &&
+      covariance_type != "tied_diagonal") {
     err << "covariance_type is \"" << covariance_type << "\", expected \"full\", \"diagonal\", \"tied\" or \"tied_diagonal\"; ";
-  } else if (type != CovarianceType::Full) {
-    const bool diagonal = type == CovarianceType::Diagonal || type == CovarianceType::TiedDiagonal;
-    const bool tied = type == CovarianceType::Tied || type == CovarianceType::TiedDiagonal;
+  } else if (covariance_type != "full") {
+    const bool diagonal = covariance_type == "diagonal" || covariance_type == "tied_diagonal";
+    const bool tied = covariance_type == "tied" || covariance_type == "tied_diagonal";
     constexpr double kStructureTolerance = 1e-9;
     for (const MapState& s : states) {
       if (s.covariance.rows() != m || s.covariance.cols() != m || !s.covariance.allFinite() || m == 0) continue;

@@ -148,18 +148,21 @@ class RosAriaStaticTfTest(unittest.TestCase):
             subprocess.check_call(["/usr/bin/python3", SIMULATE, "--robot", "pioneer3dx_rosaria", "--duration", "6",
                                    "--clock-rate", "10", "--out", bag], stdout=subprocess.DEVNULL)
             preset = os.path.join(REPO, "launch", "config", "robots", "pioneer3dx_rosaria.yaml")
-            rc, out, err = run_offline(bag, preset)
+            # The shipped features are the laser's; map the sonar pair too, which needs the
+            # sonar_frame transform RosAria does not publish.
+            sonar = ["--features", "laser_range_std,sonar_area_mean,sonar_area_variance"]
+            rc, out, err = run_offline(bag, preset, sonar)
             self.assertEqual(rc, 0, err)
             self.assertIn("sensor sonar: bad scan geometry 0, unknown frames 0, empty clouds 0, tf failures 60,", out)
             self.assertRegex(out, r"complete features: 0 = 0\.0%")
-            rc, out, err = run_offline(bag, preset, ["--static-tf", "base_link,sonar_frame"])
+            rc, out, err = run_offline(bag, preset, sonar + ["--static-tf", "base_link,sonar_frame"])
             self.assertEqual(rc, 0, err)
             self.assertNotIn("tf failures", out)  # the counters line appears only when one is non-zero
             m = re.search(r"^observations: (\d+) \(complete features: (\d+)", out, re.M)
             # Complete once both 2 s windows hold 3 readings: all but the first ~0.3 s.
             self.assertGreater(int(m.group(2)), 0.9 * int(m.group(1)), out)
             for bad in ("base_link", "base_link,base_link", "a,b,1,2,3", "a,b,1,2,3,x"):
-                rc, out, err = run_offline(bag, preset, ["--static-tf", bad])
+                rc, out, err = run_offline(bag, preset, sonar + ["--static-tf", bad])
                 self.assertEqual(rc, 2, bad)
                 self.assertIn("--static-tf needs PARENT,CHILD", err)
 

@@ -25,9 +25,10 @@ mkdir -p "$out"
 build() {  # build OUTPUT EXTRA_FLAGS...
   local exe="$1"; shift
   # shellcheck disable=SC2046
+  # The whole ROS-free core, as bench/run_all.sh builds it: a list of files broke this bench
+  # each time the dynamic EM gained a source file.
   g++ -std=c++17 -O3 -DNDEBUG "$@" -I"$repo/include" $(pkg-config --cflags eigen3 opencv4) \
-    "$repo/src/core/gaussian.cpp" "$repo/src/core/topo_map.cpp" "$repo/src/core/em.cpp" "$repo/src/core/em_kernels.cpp" \
-    "$repo/src/core/dynamic_em.cpp" "$repo/src/core/state_matching.cpp" "$repo/src/core/autocorrelation.cpp" "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
+    "$repo"/src/core/*.cpp "$here/bench_em.cpp" -lopencv_ml -lopencv_core -o "$exe"
 }
 # The -O3 build is what the catkin Release build gives: EM's kernels (em_kernels.cpp) pick
 # SSE2, AVX2 or AVX-512 at load time (as numpy/OpenBLAS do), the rest (Eigen) is SSE2. The -march=native one

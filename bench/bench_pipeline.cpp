@@ -8,8 +8,8 @@
 //            leaving flight when its State arrives (or, before the localizer has a map, its
 //            Observation), so no subscriber queue ever overflows. Real-time factor = bag
 //            duration / wall time until both the last State and the TopoMap of the mapper's
-//            last scheduled refit (the one at the last multiple of refit_period_observations)
-//            have arrived.
+//            last re-fit (core::RefitSchedule over the Observations received, with the
+//            /topo_mapper refit_* parameters: the one the nodelet ran last) have arrived.
 //   live:    messages published at the bag's own pace (wall clock), no flow control.
 // Both: CPU time of the process per observation (getrusage: all threads, this publisher
 // included) and latency = scan publication -> receipt of the State with that scan's stamp
@@ -53,6 +53,7 @@
 
 #include <topo_em/Observation.h>
 #include <topo_em/core/features.h>
+#include <topo_em/core/online_mapper.h>
 #include <topo_em/State.h>
 #include <topo_em/TopoMap.h>
 
@@ -224,6 +225,21 @@ class Tracker {
   Clock::time_point lastState() const { return last_state_; }
   Clock::time_point lastMap() const { return last_map_; }
   ros::Time newestMapStamp() const { return newest_map_stamp_; }
+  /// The number of Observations after which the mapper's last re-fit ran: its schedule
+  /// (core::RefitSchedule) over the Observations received, the store counting those with a
+  /// feature present (the mapper stores no all-missing one), up to store_capacity; 0 = none.
+  std::size_t lastRefitAfter(const topo_em::core::RefitScheduleParams& params, std::size_t store_capacity) const {
+    topo_em::core::RefitSchedule schedule;
+    std::size_t stored = 0, last = 0;
+    for (std::size_t k = 0; k < observations_.size(); ++k) {
+      stored = std::min(store_capacity, stored + (observations_[k].second ? 1 : 0));
+      if (schedule.observe(observations_[k].first.toSec(), stored, params) ==
+          topo_em::core::RefitSchedule::Decision::kRefit)
+        last = k + 1;
+    }
+    return last;
+  }
+
   /// Newest stamp among the first n Observations that had a feature present (what the mapper
   /// has stored after its n-th Observation), or zero time.
   ros::Time storedStamp(std::size_t n) const {
@@ -309,8 +325,14 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  int refit_period = 50;
-  ros::param::get("/topo_mapper/refit_period_observations", refit_period);
+  // The mapper's re-fit schedule, its defaults where a key is not set.
+  topo_em::core::RefitScheduleParams schedule;
+  ros::param::get("/topo_mapper/refit_period_observations", schedule.period_observations);
+  ros::param::get("/topo_mapper/refit_period", schedule.period_seconds);
+  ros::param::get("/topo_mapper/refit_growth", schedule.growth);
+  ros::param::get("/topo_mapper/refit_max_interval", schedule.max_interval);
+  int store_capacity = 20000;
+  ros::param::get("/topo_mapper/store_capacity", store_capacity);
   // With ~min_publish_interval only some scans get an Observation (and a State): the same
   // decimator says which; only those are in flight and timed.
   double min_publish_interval = 0.0;
@@ -436,9 +458,9 @@ int main(int argc, char** argv) {
   }
   const Clock::time_point published_all = Clock::now();
 
-  // Done when every scan has its State and the map of the last scheduled refit arrived. The
-  // mapper re-fits at each refit_period-th Observation it receives (empty ones count: the
-  // nodelet counts messages), and that map's stamp is the newest observation it stored.
+  // Done when every scan has its State and the map of the mapper's last re-fit arrived. The
+  // mapper's schedule counts every Observation it receives (empty ones too: the nodelet counts
+  // messages), and that map's stamp is the newest observation it stored.
   std::size_t total_observations = 0;
   {
     const Clock::time_point until = std::min(deadline, Clock::now() + std::chrono::seconds(10));
@@ -454,8 +476,8 @@ int main(int argc, char** argv) {
   ros::Time map_target;
   {
     std::lock_guard<std::mutex> lock(tracker.mutex());
-    const std::size_t period = static_cast<std::size_t>(std::max(1, refit_period));
-    map_target = tracker.storedStamp(total_observations / period * period);
+    map_target = tracker.storedStamp(
+        tracker.lastRefitAfter(schedule, static_cast<std::size_t>(std::max(1, store_capacity))));
   }
   const bool complete = tracker.waitDone(map_target, deadline, stuck) && !timed_out;
   const Clock::time_point end = Clock::now();

@@ -9,7 +9,9 @@
 # hours; every 5000 the run takes ~8 min and still shows memory and cost per observation over
 # 50 store turnovers. SOAK_ARGS="" runs the shipped period, stopped by --max-minutes), BENCH_PORT (roscore
 # port, default 11391), PIPELINE_WINDOW (offline in-flight scans, default 32; keep it below the
-# features nodelet's scan queue of 50, or scans are dropped).
+# features nodelet's scan queue of 50, or scans are dropped), MAPPER_PARAMS (the mapper file the
+# pipeline runs load, default launch/config/mapper.yaml; e.g. a copy with refit_growth: 0 for
+# every due re-fit, the nodelet before the growth rule).
 set -eo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
@@ -32,7 +34,7 @@ build_pipeline() {
     -I/usr/include/pluginlib -I/usr/include/class_loader -I/usr/include/ament_index_cpp -I/usr/include/rcpputils \
     -I/usr/include/rcutils "$here/bench_pipeline.cpp" -o "$out/bench_pipeline" \
     -lnodeletlib -lrosbag -lrosbag_storage -lroscpp -lroscpp_serialization -lrostime -lrosconsole -lcpp_common \
-    -lxmlrpcpp -lboost_system -lboost_thread -lpthread
+    -lxmlrpcpp -lboost_system -lboost_thread -lpthread -L"$ws/devel/lib" -Wl,-rpath,"$ws/devel/lib" -ltopo_em_core
 }
 
 run_soak() {
@@ -89,7 +91,7 @@ run_pipeline() {
     for _ in $(seq 100); do rosparam list >/dev/null 2>&1 && break; sleep 0.2; done
     # launch/pipeline.launch: <rosparam command="load"> of each config file into the nodelet's namespace.
     rosparam load "$repo/launch/config/features.yaml" /topo_features
-    rosparam load "$repo/launch/config/mapper.yaml" /topo_mapper
+    rosparam load "${MAPPER_PARAMS:-$repo/launch/config/mapper.yaml}" /topo_mapper
     rosparam load "$repo/launch/config/localizer.yaml" /topo_localizer
     rosparam set /topo_localizer/map_file ""
     [[ "$run" == *_every_scan ]] && rosparam set /topo_features/min_publish_interval 0.0

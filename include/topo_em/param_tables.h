@@ -85,6 +85,10 @@ struct MapperNodeParams {
   /// Refit after this many observations [observations] and/or this much stamp time [s] (0 = off).
   int refit_period_observations = 50;
   double refit_period = 0.0;
+  /// Of those, run the ones at which the observations since the last re-fit are >= this x the
+  /// store [1], or the last re-fit is refit_max_interval [s] old (core::RefitScheduleParams).
+  double refit_growth = core::RefitScheduleParams().growth;
+  double refit_max_interval = core::RefitScheduleParams().max_interval;
   std::vector<std::string> features;  ///< features to map, in order; empty = all
   std::vector<double> feature_lower;  ///< bound overrides [feature units], empty or one per feature
   std::vector<double> feature_upper;
@@ -97,9 +101,16 @@ struct MapperNodeParams {
   /// The node-level checks ("" or what is wrong); online.validate() needs the feature bounds.
   std::string validate() const {
     if (std::string problem = worker.validate(); !problem.empty()) return problem;
-    if (refit_period_observations < 1 || !(refit_period >= 0.0))
-      return "refit_period_observations must be >= 1 and refit_period >= 0";
-    return "";
+    return refitSchedule().validate();
+  }
+  /// The core schedule's parameters (the nodelet's start values; dynamic_reconfigure may change them).
+  core::RefitScheduleParams refitSchedule() const {
+    core::RefitScheduleParams s;
+    s.period_observations = refit_period_observations;
+    s.period_seconds = refit_period;
+    s.growth = refit_growth;
+    s.max_interval = refit_max_interval;
+    return s;
   }
 };
 
@@ -298,7 +309,8 @@ bool readParams(const Source& src, MapperNodeParams* p, std::string* error) {
   return readParams(src, &p->online.dynamic_em, error) && readParams(src, &p->online.transitions, error) &&
          src.get("max_gap", &p->online.max_gap, error) &&
          src.get("refit_period_observations", &p->refit_period_observations, error) &&
-         src.get("refit_period", &p->refit_period, error) && src.get("features", &p->features, error) &&
+         src.get("refit_period", &p->refit_period, error) && src.get("refit_growth", &p->refit_growth, error) &&
+         src.get("refit_max_interval", &p->refit_max_interval, error) && src.get("features", &p->features, error) &&
          src.get("feature_lower", &p->feature_lower, error) && src.get("feature_upper", &p->feature_upper, error) &&
          src.get("map_file", &p->map_file, error) && src.get("load_map_on_start", &p->load_map_on_start, error) &&
          src.get("save_map_on_shutdown", &p->save_map_on_shutdown, error) &&

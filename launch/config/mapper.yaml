@@ -51,6 +51,12 @@ max_gap: 5.0                 # consecutive observations further apart are not a 
 # --- node ---
 refit_period_observations: 50  # re-fit after this many new observations (dynamic_reconfigure)
 refit_period: 0.0            # and/or after this much sensor time [s]; 0 = off (dynamic_reconfigure)
+# Of those due re-fits, the ones that run (the offline tool's schedule too): each re-fit costs
+# O(store), so re-fitting every 50 observations costs O(t^2) while the store fills; running only
+# when the store grew by a quarter costs O(t), and the time bound keeps a large store's map fresh
+# (at 10 Hz: every 5 s while the store is small, at most ~60 s apart from a store of ~2,400 on).
+refit_growth: 0.25           # run a due re-fit when the observations since the last one are >= this x the store [1]; 0 = every due re-fit (dynamic_reconfigure)
+refit_max_interval: 60.0     # ... or when the last re-fit is this much sensor time old [s]; 0 = no bound (dynamic_reconfigure)
 features: []                 # feature names to map, in order; [] = all features of the first Observation
 # feature_lower: []          # override the physical bounds the observations carry [feature units]
 # feature_upper: []

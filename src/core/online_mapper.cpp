@@ -90,13 +90,34 @@ std::string OnlineMapper::setMap(const TopoMap& map) {
   return "";
 }
 
-bool RefitSchedule::observe(double stamp, int period_observations, double period_seconds) {
-  ++since_;
-  if (last_ < 0.0 || stamp < last_) last_ = stamp;
-  if (since_ < period_observations && !(period_seconds > 0.0 && stamp - last_ >= period_seconds)) return false;
-  since_ = 0;
-  last_ = stamp;
-  return true;
+std::string RefitScheduleParams::validate() const {
+  if (period_observations < 1) return "refit_period_observations must be >= 1";
+  if (!(std::isfinite(period_seconds) && period_seconds >= 0.0)) return "refit_period must be finite and >= 0";
+  if (!(std::isfinite(growth) && growth >= 0.0)) return "refit_growth must be finite and >= 0";
+  if (!(std::isfinite(max_interval) && max_interval >= 0.0)) return "refit_max_interval must be finite and >= 0";
+  return "";
+}
+
+RefitSchedule::Decision RefitSchedule::observe(double stamp, std::size_t store_size, const RefitScheduleParams& params) {
+  ++since_due_;
+  ++since_run_;
+  if (last_due_ < 0.0 || stamp < last_due_) last_due_ = stamp;
+  if (last_run_ < 0.0 || stamp < last_run_) last_run_ = stamp;
+  const bool due = since_due_ >= params.period_observations ||
+                   (params.period_seconds > 0.0 && stamp - last_due_ >= params.period_seconds);
+  if (!due) return Decision::kNotDue;
+  since_due_ = 0;
+  last_due_ = stamp;
+  const bool grown = static_cast<double>(since_run_) >= params.growth * static_cast<double>(store_at_run_);
+  const bool old = params.max_interval > 0.0 && stamp - last_run_ >= params.max_interval;
+  if (!grown && !old) {
+    ++skipped_;
+    return Decision::kSkipped;
+  }
+  since_run_ = 0;
+  store_at_run_ = store_size;
+  last_run_ = stamp;
+  return Decision::kRefit;
 }
 
 }  // namespace core

@@ -1,7 +1,9 @@
 // Mapper: Observation -> latched TopoMap, by the online dynamic EM of core/online_mapper.h.
 // The subscriber only queues observations; a worker thread owns the mapper, feeds it and
-// re-fits it every ~refit_period_observations observations or ~refit_period seconds of
-// sensor time, so a slow re-fit never drops or delays an observation.
+// re-fits it on core::RefitSchedule (due every ~refit_period_observations observations or
+// ~refit_period seconds of sensor time; run when the store grew by ~refit_growth or the map is
+// ~refit_max_interval old: the offline tool's schedule), so a slow re-fit never drops or delays
+// an observation.
 #include <condition_variable>
 #include <deque>
 #include <memory>
@@ -60,8 +62,7 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     // What dynamic_reconfigure changes at run time (node_ keeps the values read at start).
     params_ = node_.online;
-    refit_period_observations_ = node_.refit_period_observations;
-    refit_period_ = node_.refit_period;
+    schedule_params_ = node_.refitSchedule();
     map_pub_ = nh.advertise<TopoMap>("topo_map", 1, /*latch=*/true);
     observation_sub_ = nh.subscribe("observation", node_.queue_size, &MapperNodelet::onObservation, this);
     save_srv_ = pnh.advertiseService("save_map", &MapperNodelet::onSave, this);
@@ -71,8 +72,10 @@ class MapperNodelet : public nodelet::Nodelet {
     MapperConfig config;  // the parameter server's values (read above) are the starting point
     config.entropy_threshold = params_.dynamic_em.entropy_threshold;
     config.em_delta_threshold = params_.dynamic_em.em.delta_threshold;
-    config.refit_period_observations = refit_period_observations_;
-    config.refit_period = refit_period_;
+    config.refit_period_observations = schedule_params_.period_observations;
+    config.refit_period = schedule_params_.period_seconds;
+    config.refit_growth = schedule_params_.growth;
+    config.refit_max_interval = schedule_params_.max_interval;
     reconfigure_->updateConfig(config);
     reconfigure_->setCallback([this](MapperConfig& c, uint32_t level) { onReconfigure(c, level); });
 
@@ -87,8 +90,11 @@ class MapperNodelet : public nodelet::Nodelet {
 
   void onReconfigure(MapperConfig& config, uint32_t /*level*/) {
     std::lock_guard<std::mutex> lock(mutex_);
-    refit_period_observations_ = std::max(1, config.refit_period_observations);
-    refit_period_ = std::max(0.0, config.refit_period);
+    // The .cfg's ranges keep these valid; the clamps are for a hand-made set_parameters call.
+    schedule_params_.period_observations = std::max(1, config.refit_period_observations);
+    schedule_params_.period_seconds = std::max(0.0, config.refit_period);
+    schedule_params_.growth = std::max(0.0, config.refit_growth);
+    schedule_params_.max_interval = std::max(0.0, config.refit_max_interval);
     if (config.entropy_threshold == params_.dynamic_em.entropy_threshold &&
         config.em_delta_threshold == params_.dynamic_em.em.delta_threshold)
       return;  // also the call setCallback() makes with the values just read
@@ -184,8 +190,7 @@ class MapperNodelet : public nodelet::Nodelet {
       std::deque<Queued> batch;
       bool rebuild = false;  // new thresholds from dynamic_reconfigure
       core::OnlineMapperParams rebuild_params;
-      int period = 1;
-      double period_s = 0.0;
+      core::RefitScheduleParams schedule;
       {
         std::unique_lock<std::mutex> lock(mutex_);
         wake_.wait(lock, [this] { return stop_ || !queue_.empty(); });
@@ -196,8 +201,7 @@ class MapperNodelet : public nodelet::Nodelet {
         rebuild_params.dynamic_em.entropy_threshold = pending_entropy_threshold_;
         rebuild_params.dynamic_em.em.delta_threshold = pending_delta_threshold_;
         params_changed_ = false;
-        period = refit_period_observations_;
-        period_s = refit_period_;
+        schedule = schedule_params_;
       }
       std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
       if (rebuild) {
@@ -208,11 +212,15 @@ class MapperNodelet : public nodelet::Nodelet {
       }
       // Re-fit at the same observations whatever the batch sizes (how far the worker lags): the
       // map then depends on the observation sequence only, and equals the offline tool's at
-      // every scheduled re-fit (the tool adds one searched re-fit at the end of a recording).
+      // every re-fit (the tool adds one searched re-fit at the end of a recording).
       for (const Queued& q : batch) {
         mapper_->addObservation(q.values, q.stamp);
-        if (schedule_.observe(q.stamp, period, period_s)) refit();
+        if (schedule_.observe(q.stamp, mapper_->dynamicEm().storeSize(), schedule) ==
+            core::RefitSchedule::Decision::kRefit)
+          refit();
       }
+      std::lock_guard<std::mutex> lock(mutex_);
+      refits_skipped_ = schedule_.skipped();
     }
   }
 
@@ -223,6 +231,7 @@ class MapperNodelet : public nodelet::Nodelet {
     const double ms = (ros::WallTime::now() - start).toSec() * 1e3;
     std::lock_guard<std::mutex> lock(mutex_);
     ++refits_;
+    refits_skipped_ = schedule_.skipped();
     last_refit_ms_ = ms;
     if (!result.fitted) {
       last_fit_message_ = result.message;
@@ -306,7 +315,7 @@ class MapperNodelet : public nodelet::Nodelet {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "waiting for observations");
     } else if (!last_fit_message_.empty()) {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, last_fit_message_);
-    } else if (queue_.size() > 10 * static_cast<std::size_t>(refit_period_observations_)) {
+    } else if (queue_.size() > 10 * static_cast<std::size_t>(schedule_params_.period_observations)) {
       // Ten re-fit periods not yet taken by the worker: the CPU is saturated (a SCHED_IDLE
       // re-fit thread then gets ~0.3 % of a core) or a re-fit is slower than the observations.
       status.summaryf(diagnostic_msgs::DiagnosticStatus::WARN, "re-fit thread behind: %zu observations queued",
@@ -320,6 +329,7 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("observations dropped (worker behind)", observations_overflowed_);
     status.add("queued", queue_.size());
     status.add("refits", refits_);
+    status.add("refits skipped (store grew < refit_growth, map < refit_max_interval old)", refits_skipped_);
     status.add("refits not converged", refits_unconverged_);
     status.add("refits with a state search", refits_searched_);
     status.add("re-fit thread scheduling", worker_scheduling_);
@@ -343,17 +353,16 @@ class MapperNodelet : public nodelet::Nodelet {
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;
   MapperNodeParams node_;  // the private parameters as read at start
-  int refit_period_observations_ = 0;  // node_'s, then dynamic_reconfigure's
-  double refit_period_ = 0.0;           // likewise [s]
+  core::RefitScheduleParams schedule_params_;  // node_'s, then dynamic_reconfigure's
   std::string worker_scheduling_ = "not started";  // what the re-fit thread runs at
-  core::RefitSchedule schedule_;  // worker only
+  core::RefitSchedule schedule_;  // worker only (under mapper_mutex_)
   int num_states_ = 0;
   double autocorrelation_time_ = 1.0, effective_observations_ = 0.0;  // of the last re-fit (FitResult)
   std::string last_fit_message_;
   double last_refit_ms_ = 0.0;
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;
   std::size_t observations_overflowed_ = 0, refits_ = 0, refits_unconverged_ = 0;
-  std::size_t refits_searched_ = 0;
+  std::size_t refits_searched_ = 0, refits_skipped_ = 0;
 
   ros::Publisher map_pub_;
   ros::Subscriber observation_sub_;

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -74,9 +75,12 @@ parameters:
                            identity), repeatable: for a bag recorded without one, e.g. RosAria's
                            --static-tf base_link,sonar_frame (launch/robots/pioneer3*_rosaria.launch)
   --viterbi                states from the Viterbi path (default: the localizer's forward filter)
-  --refit-growth F         of the mapper's scheduled re-fits, run those at which the observations
-                           since the last re-fit are >= F x the store (default 0.25; 0 = every
-                           one, as the nodelet): the final searched re-fit makes the map
+  --refit-growth F         of the mapper's due re-fits, run those at which the observations
+                           since the last re-fit are >= F x the store (or the last is
+                           refit_max_interval old); default: the mapper parameters' refit_growth
+                           (0.25), so a mapper file gives the nodelet's schedule; 0 = every one
+  --no-final-refit         no searched re-fit after the last observation: the map is the last
+                           scheduled re-fit's, what the mapper nodelet holds at the end
   --map-in FILE            localisation only: no mapping; the localizer runs on this saved map
                            (a --map-out file of an earlier run, same features), as the localizer
                            nodelet does with its map_file
@@ -105,7 +109,8 @@ struct Options {
   std::string label_topic = "place_label";
   std::string pose_topic;
   bool viterbi = false;
-  double refit_growth = PipelineConfig().refit_growth;
+  std::optional<double> refit_growth;  // --refit-growth; unset: the mapper parameters'
+  bool final_refit = true;
   std::vector<geometry_msgs::TransformStamped> static_tfs;  // --static-tf
   std::string map_in, map_out, states_out, features_out, trajectory_out, labels, plot;
   bool progress = true;
@@ -210,6 +215,8 @@ bool parseCommandLine(int argc, char** argv, Options* o, std::string* error) {
         return false;
       }
       o->refit_growth = x;
+    } else if (a == "--no-final-refit") {
+      o->final_refit = false;
     } else if (a == "--map-in") {
       if (!value(i, &o->map_in)) return false;
     } else if (a == "--map-out") {
@@ -717,7 +724,8 @@ int run(int argc, char** argv) {
     config.features.extractor.features = opt.features;
   }
 
-  config.refit_growth = opt.refit_growth;
+  if (opt.refit_growth) config.mapper.refit_growth = *opt.refit_growth;
+  config.final_refit = opt.final_refit;
   OfflinePipeline pipeline(config);
   if (!pipeline.ok()) {
     std::cerr << "offline: " << pipeline.error() << "\n";

@@ -462,8 +462,6 @@ std::string OfflinePipeline::setUp() {
   if (!problem.empty()) return ("mapper: " + problem);
   problem = config_.localizer.validate();
   if (!problem.empty()) return ("localizer: " + problem);
-  if (!(config_.refit_growth >= 0.0) || !std::isfinite(config_.refit_growth))
-    return "refit_growth must be finite and >= 0";
   mapper_ = std::make_unique<core::OnlineMapper>(config_.mapper.online, mapped_.names, mapped_.units);
   return "";
 }
@@ -545,16 +543,11 @@ void OfflinePipeline::emit(double stamp) {
   if (!mapping_) return;
   mapper_->addObservation(observations_.back().values, stamp);
 
-  // The mapper nodelet's worker loop, one observation per batch; of its re-fits, those the
-  // store has grown enough for (refit_growth).
-  ++mapped_since_refit_;
-  if (!schedule_.observe(stamp, config_.mapper.refit_period_observations, config_.mapper.refit_period)) return;
-  const double store = static_cast<double>(std::min(store_at_refit_, config_.mapper.online.dynamic_em.store_capacity));
-  if (static_cast<double>(mapped_since_refit_) < config_.refit_growth * store) {
-    ++counters_.refits_skipped;
-    return;
-  }
-  refit();
+  // The mapper nodelet's worker loop, one observation per batch: the same schedule.
+  const core::RefitSchedule::Decision decision =
+      schedule_.observe(stamp, mapper_->dynamicEm().storeSize(), config_.mapper.refitSchedule());
+  counters_.refits_skipped = schedule_.skipped();
+  if (decision == core::RefitSchedule::Decision::kRefit) refit();
 }
 
 void OfflinePipeline::refit() {
@@ -563,8 +556,6 @@ void OfflinePipeline::refit() {
   counters_.refit_wall_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   ++counters_.refits;
-  mapped_since_refit_ = 0;
-  store_at_refit_ = mapper_->dynamicEm().storeSize();
   if (!r.fitted) ++counters_.refits_not_fitted;
   else if (r.hit_outer_cap || !r.report.converged) ++counters_.refits_unconverged;
 }
@@ -575,18 +566,22 @@ PipelineResult OfflinePipeline::finish(bool viterbi) {
     result.error = error_;
     return result;
   }
-  const auto start = std::chrono::steady_clock::now();
-  // The map of the whole recording: searched, however recent the last scheduled search was.
-  mapper_->requestSearch();
-  result.final_fit = mapper_->refit();
-  counters_.refit_wall_ms +=
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  ++counters_.refits;
-  if (!result.final_fit.fitted) ++counters_.refits_not_fitted;
-  else if (result.final_fit.hit_outer_cap || !result.final_fit.report.converged) ++counters_.refits_unconverged;
+  if (config_.final_refit) {
+    const auto start = std::chrono::steady_clock::now();
+    // The map of the whole recording: searched, however recent the last scheduled search was.
+    mapper_->requestSearch();
+    result.final_fit = mapper_->refit();
+    counters_.refit_wall_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    ++counters_.refits;
+    if (!result.final_fit.fitted) ++counters_.refits_not_fitted;
+    else if (result.final_fit.hit_outer_cap || !result.final_fit.report.converged) ++counters_.refits_unconverged;
+  }
   if (!mapper_->hasMap()) {
     result.error = "no map could be fitted: " +
-                   (result.final_fit.message.empty() ? std::string("no observation") : result.final_fit.message);
+                   (result.final_fit.message.empty()
+                        ? std::string(config_.final_refit ? "no observation" : "no scheduled re-fit gave a map")
+                        : result.final_fit.message);
     return result;
   }
   result.map = mapper_->map();

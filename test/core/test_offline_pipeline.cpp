@@ -149,6 +149,8 @@ TEST(OfflineConfig, ShippedNodeletFilesParseToTheCoreDefaults) {
   EXPECT_DOUBLE_EQ(config.mapper.online.transitions.dirichlet_alpha, topo_em::core::TransitionParams().dirichlet_alpha);
   EXPECT_DOUBLE_EQ(config.mapper.online.max_gap, topo_em::core::OnlineMapperParams().max_gap);
   EXPECT_EQ(config.mapper.refit_period_observations, 50);
+  EXPECT_DOUBLE_EQ(config.mapper.refit_growth, topo_em::core::RefitScheduleParams().growth);
+  EXPECT_DOUBLE_EQ(config.mapper.refit_max_interval, topo_em::core::RefitScheduleParams().max_interval);
   const topo_em::core::HmmParams h;
   EXPECT_DOUBLE_EQ(config.localizer.default_self_transition, h.default_self_transition);
   EXPECT_DOUBLE_EQ(config.localizer.transition_floor, h.transition_floor);
@@ -189,6 +191,8 @@ TEST(OfflineConfig, PaperPresetKeepsThePapersConfiguration) {
   EXPECT_DOUBLE_EQ(p.em.resolution_fraction, s.em.resolution_fraction);
   EXPECT_EQ(p.store_capacity, s.store_capacity);
   EXPECT_EQ(paper.mapper.refit_period_observations, shipped.mapper.refit_period_observations);
+  EXPECT_DOUBLE_EQ(paper.mapper.refit_growth, shipped.mapper.refit_growth);
+  EXPECT_DOUBLE_EQ(paper.mapper.refit_max_interval, shipped.mapper.refit_max_interval);
   EXPECT_DOUBLE_EQ(paper.localizer.transition_floor, shipped.localizer.transition_floor);
 }
 
@@ -220,6 +224,8 @@ mapper:
   max_gap: 2
   refit_period_observations: 20
   refit_period: 3.5
+  refit_growth: 0.5
+  refit_max_interval: 30
   features: [laser_area_mean]
   feature_lower: [0]
   feature_upper: [100]
@@ -263,6 +269,8 @@ localizer:
   EXPECT_DOUBLE_EQ(c.mapper.online.max_gap, 2.0);
   EXPECT_EQ(c.mapper.refit_period_observations, 20);
   EXPECT_DOUBLE_EQ(c.mapper.refit_period, 3.5);
+  EXPECT_DOUBLE_EQ(c.mapper.refit_growth, 0.5);
+  EXPECT_DOUBLE_EQ(c.mapper.refit_max_interval, 30.0);
   EXPECT_EQ(c.mapper.features, std::vector<std::string>{"laser_area_mean"});
   EXPECT_EQ(c.mapper.feature_upper, std::vector<double>{100.0});
   EXPECT_DOUBLE_EQ(c.localizer.default_self_transition, 0.8);
@@ -290,6 +298,9 @@ TEST(OfflineConfig, ScalarsAreTypedAsRosparamTypesThem) {
   EXPECT_NE(parseError("mapper: {features: [1, 2]}").find("must be a list of strings"), std::string::npos);
   // The nodelets' own checks.
   EXPECT_NE(parseError("mapper: {refit_period_observations: 0}").find("refit_period_observations must be >= 1"),
+            std::string::npos);
+  EXPECT_NE(parseError("mapper: {refit_growth: -0.5}").find("refit_growth must be finite and >= 0"), std::string::npos);
+  EXPECT_NE(parseError("mapper: {refit_max_interval: -1.0}").find("refit_max_interval must be finite and >= 0"),
             std::string::npos);
   EXPECT_NE(parseError("mapper: {entropy_mode: nats}").find("entropy_mode must be"), std::string::npos);
   EXPECT_NE(parseError("mapper: {covariance_type: spherical}")
@@ -355,7 +366,7 @@ TEST(OfflinePipeline, ThreeKnownPlacesGiveThreeStates) {
   PipelineConfig config = parse(kTwoSensors);
   config.features.extractor.window = 0.5;
   config.mapper.features = {"laser_area_mean", "sonar_area_mean"};
-  config.refit_growth = 0.0;  // every scheduled re-fit, as the nodelet (the growing schedule: below)
+  config.mapper.refit_growth = 0.0;  // every due re-fit (the growing schedule: below)
   OfflinePipeline pipeline(config);
   ASSERT_TRUE(pipeline.ok()) << pipeline.error();
   ASSERT_EQ(pipeline.featureNames(), (std::vector<std::string>{"laser_area_mean", "sonar_area_mean"}));
@@ -490,7 +501,7 @@ TEST(OfflinePipeline, GrowingScheduleKeepsTheMapWithFewerRefits) {
   PipelineConfig config = parse(kTwoSensors);
   config.features.extractor.window = 0.5;
   config.mapper.features = {"laser_area_mean", "sonar_area_mean"};
-  EXPECT_DOUBLE_EQ(config.refit_growth, 0.25);
+  EXPECT_DOUBLE_EQ(config.mapper.refit_growth, 0.25);  // the mapper's default: the nodelet's schedule
   OfflinePipeline pipeline(config);
   ASSERT_TRUE(pipeline.ok()) << pipeline.error();
   const Place corridor{"corridor", 60.0, 3.0, 8.0, 0.5, 40.0};
@@ -509,8 +520,24 @@ TEST(OfflinePipeline, GrowingScheduleKeepsTheMapWithFewerRefits) {
   const auto classes = topo_em::tools::encodeLabels(truth);
   EXPECT_GT(topo_em::tools::adjustedRandIndex(states, classes.codes), 0.97);
 
-  config.refit_growth = -1.0;
-  EXPECT_NE(OfflinePipeline(config).error().find("refit_growth must be finite and >= 0"), std::string::npos);
+
+  // Without the final re-fit the map is the last scheduled one's (at observation 1500): what
+  // the nodelet holds at the end of the same stream.
+  config.final_refit = false;
+  OfflinePipeline live(config);
+  ASSERT_TRUE(live.ok()) << live.error();
+  feedPlaces(&live, {corridor, entrance, room, entrance, corridor}, 7);
+  const topo_em::core::TopoMap last_scheduled = live.mapper().map();
+  const topo_em::tools::PipelineResult live_result = live.finish(false);
+  ASSERT_TRUE(live_result.ok) << live_result.error;
+  EXPECT_EQ(live.counters().refits, 12u);
+  EXPECT_FALSE(live_result.final_fit.fitted);
+  EXPECT_NEAR(live_result.map.stamp, 149.91, 1e-6);  // observation 1500: laser at 0.01 + 0.1 k s
+  EXPECT_DOUBLE_EQ(live_result.map.stamp, last_scheduled.stamp);
+  EXPECT_EQ(live_result.map.numStates(), last_scheduled.numStates());
+
+  config.mapper.refit_growth = -1.0;
+  EXPECT_NE(OfflinePipeline(config).error().find("mapper: refit_growth must be finite and >= 0"), std::string::npos);
 }
 
 TEST(OfflinePipeline, ObservationsFollowTheNodeletsRules) {

@@ -1,4 +1,6 @@
 // The mapper as one object: dynamic EM + transitions (core/online_mapper.h).
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -34,17 +36,45 @@ int stateNear(const TopoMap& map, double x, double y) {
   return -1;
 }
 
-// The indices (from 0) of the observations at which a re-fit is due.
-std::vector<int> dueAt(const std::vector<double>& stamps, int period_observations, double period_seconds) {
+RefitScheduleParams periods(int period_observations, double period_seconds, double growth = 0.0,
+                            double max_interval = 0.0) {
+  RefitScheduleParams p;
+  p.period_observations = period_observations;
+  p.period_seconds = period_seconds;
+  p.growth = growth;
+  p.max_interval = max_interval;
+  return p;
+}
+
+// The indices (from 0) of the observations at which a re-fit runs, each observation stored
+// (the store after observation k holds min(k + 1, capacity)); *skipped counts the due ones left out.
+std::vector<int> runAt(const std::vector<double>& stamps, const RefitScheduleParams& params,
+                       std::size_t capacity = 1000000, std::size_t* skipped = nullptr) {
   RefitSchedule schedule;
-  std::vector<int> due;
+  std::vector<int> run;
   for (std::size_t k = 0; k < stamps.size(); ++k)
-    if (schedule.observe(stamps[k], period_observations, period_seconds)) due.push_back(static_cast<int>(k));
+    if (schedule.observe(stamps[k], std::min(k + 1, capacity), params) == RefitSchedule::Decision::kRefit)
+      run.push_back(static_cast<int>(k));
+  if (skipped) *skipped = schedule.skipped();
+  return run;
+}
+
+// Without the growth rule (growth 0) every due re-fit runs: the periods alone.
+std::vector<int> dueAt(const std::vector<double>& stamps, int period_observations, double period_seconds) {
+  std::size_t skipped = 1;
+  const std::vector<int> due = runAt(stamps, periods(period_observations, period_seconds), 1000000, &skipped);
+  EXPECT_EQ(skipped, 0u);
   return due;
 }
 
+std::vector<double> stampsEvery(double dt, int n, double t0 = 0.0) {
+  std::vector<double> stamps;
+  for (int k = 0; k < n; ++k) stamps.push_back(t0 + dt * k);
+  return stamps;
+}
+
 TEST(RefitSchedule, EveryNObservations) {
-  const std::vector<double> stamps(10, 0.0);  // the stamps do not matter with the clock off
+  const std::vector<double> stamps(10, 0.0);  // the stamps do not matter with the clocks off
   EXPECT_EQ(dueAt(stamps, 3, 0.0), (std::vector<int>{2, 5, 8}));
   EXPECT_EQ(dueAt(stamps, 1, 0.0), (std::vector<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9}));
 }
@@ -66,11 +96,91 @@ TEST(RefitSchedule, StampGoingBackRestartsTheClock) {
 
 TEST(RefitSchedule, PeriodsMayChangeBetweenObservations) {
   RefitSchedule s;
-  EXPECT_FALSE(s.observe(0.0, 5, 0.0));
-  EXPECT_FALSE(s.observe(0.1, 5, 0.0));
-  EXPECT_TRUE(s.observe(0.2, 2, 0.0));  // lowered to 2 (dynamic_reconfigure): 3 seen, due now
-  EXPECT_FALSE(s.observe(0.3, 2, 0.0));
-  EXPECT_TRUE(s.observe(0.4, 2, 0.0));
+  using D = RefitSchedule::Decision;
+  EXPECT_EQ(s.observe(0.0, 1, periods(5, 0.0)), D::kNotDue);
+  EXPECT_EQ(s.observe(0.1, 2, periods(5, 0.0)), D::kNotDue);
+  EXPECT_EQ(s.observe(0.2, 3, periods(2, 0.0)), D::kRefit);  // lowered to 2 (dynamic_reconfigure): 3 seen, due now
+  EXPECT_EQ(s.observe(0.3, 4, periods(2, 0.0)), D::kNotDue);
+  EXPECT_EQ(s.observe(0.4, 5, periods(2, 0.0)), D::kRefit);
+  // Growth raised to 1 (store 5 at the last re-fit): the next due one (2 since) is left out, then
+  // lowered back to 0: the one after runs.
+  EXPECT_EQ(s.observe(0.5, 6, periods(2, 0.0, 1.0)), D::kNotDue);
+  EXPECT_EQ(s.observe(0.6, 7, periods(2, 0.0, 1.0)), D::kSkipped);
+  EXPECT_EQ(s.observe(0.7, 8, periods(2, 0.0, 0.0)), D::kNotDue);
+  EXPECT_EQ(s.observe(0.8, 9, periods(2, 0.0, 0.0)), D::kRefit);
+  EXPECT_EQ(s.skipped(), 1u);
+}
+
+// Due every 10 observations; a due re-fit runs when the observations since the last one that ran
+// are >= 0.5 x the store at it. By hand (observation counts): 10 (the first), 20 (10 >= 5), 30
+// (10 >= 10), 40 left out (10 < 15), 50 (20 >= 15), 60 and 70 left out (10, 20 < 25), 80 (30),
+// 90-110 left out (< 40), 120 (40 >= 40), 130 left out: 6 run, 7 left out.
+TEST(RefitSchedule, GrowthRuleRunsAsTheStoreGrows) {
+  std::size_t skipped = 0;
+  EXPECT_EQ(runAt(stampsEvery(0.1, 130), periods(10, 0.0, 0.5), 1000000, &skipped),
+            (std::vector<int>{9, 19, 29, 49, 79, 119}));
+  EXPECT_EQ(skipped, 7u);
+}
+
+// The same with a store of at most 40 observations: from the re-fit at 50 (store 40) on, every
+// 0.5 x 40 = 20 observations: 10, 20, 30, 50, 70, 90, 110, 130.
+TEST(RefitSchedule, GrowthRuleIsBoundedByTheStoreCapacity) {
+  std::size_t skipped = 0;
+  EXPECT_EQ(runAt(stampsEvery(0.1, 130), periods(10, 0.0, 0.5), 40, &skipped),
+            (std::vector<int>{9, 19, 29, 49, 69, 89, 109, 129}));
+  EXPECT_EQ(skipped, 5u);  // 40, 60, 80, 100, 120
+}
+
+// Growth 1 (the store must double), due every 10 observations, 4 Hz (observation k at 0.25 k s).
+// Growth alone: 10, 20 (10 >= 10), 40 (20 >= 20), 80 (40 >= 40). With a 5 s bound: 10 (2.25 s),
+// 20 (4.75 s), 40 (9.75 s), then 50 (12.25 s) is 2.5 s after 40 and left out, 60 (14.75 s) is
+// 5.0 s after: runs by the bound; 70 left out, 80 (19.75 s) runs, 90 left out, 100 runs.
+TEST(RefitSchedule, MaxIntervalBoundsTheTimeBetweenRefits) {
+  const std::vector<double> stamps = stampsEvery(0.25, 100);
+  EXPECT_EQ(runAt(stamps, periods(10, 0.0, 1.0, 0.0)), (std::vector<int>{9, 19, 39, 79}));
+  std::size_t skipped = 0;
+  EXPECT_EQ(runAt(stamps, periods(10, 0.0, 1.0, 5.0), 1000000, &skipped), (std::vector<int>{9, 19, 39, 59, 79, 99}));
+  EXPECT_EQ(skipped, 4u);  // 30, 50, 70, 90
+}
+
+// A bag loop restarts the bound's clock: 20 observations at 100.00..104.75 s, then the stamps
+// start again at 0 s. Growth 100 never lets one through after the first (at 102.25 s), so only
+// the 5 s bound does: 20 (104.75) is 2.5 s after it; after the loop the clock restarts at 0.0,
+// so 30 (2.25 s) and 40 (4.75 s) are left out and 50 (7.25 s) runs, then 70 (12.25 s). Without
+// the restart no later stamp would ever be 5 s after 102.25.
+TEST(RefitSchedule, StampGoingBackRestartsTheMaxIntervalClock) {
+  std::vector<double> stamps = stampsEvery(0.25, 20, 100.0);
+  const std::vector<double> looped = stampsEvery(0.25, 50, 0.0);
+  stamps.insert(stamps.end(), looped.begin(), looped.end());
+  EXPECT_EQ(runAt(stamps, periods(10, 0.0, 100.0, 5.0)), (std::vector<int>{9, 49, 69}));
+}
+
+// All-missing observations are not stored: the growth rule counts the observations (the
+// schedule's own count), against the store the mapper reports at the last re-fit.
+TEST(RefitSchedule, GrowthIsMeasuredAgainstTheStoreTheMapperReports) {
+  RefitSchedule s;
+  using D = RefitSchedule::Decision;
+  const RefitScheduleParams p = periods(2, 0.0, 1.0);
+  EXPECT_EQ(s.observe(0.0, 0, p), D::kNotDue);
+  EXPECT_EQ(s.observe(0.1, 0, p), D::kRefit);     // the first due one runs, store 0
+  EXPECT_EQ(s.observe(0.2, 1, p), D::kNotDue);
+  EXPECT_EQ(s.observe(0.3, 2, p), D::kRefit);     // 2 since >= 1 x 0
+  EXPECT_EQ(s.observe(0.4, 3, p), D::kNotDue);
+  EXPECT_EQ(s.observe(0.5, 4, p), D::kRefit);     // 2 since >= 1 x 2
+  EXPECT_EQ(s.observe(0.6, 5, p), D::kNotDue);
+  EXPECT_EQ(s.observe(0.7, 6, p), D::kSkipped);   // 2 since < 1 x 4
+}
+
+TEST(RefitSchedule, ParametersAreValidated) {
+  EXPECT_EQ(RefitScheduleParams().validate(), "");
+  EXPECT_DOUBLE_EQ(RefitScheduleParams().growth, 0.25);
+  EXPECT_DOUBLE_EQ(RefitScheduleParams().max_interval, 60.0);
+  EXPECT_EQ(periods(0, 0.0).validate(), "refit_period_observations must be >= 1");
+  EXPECT_EQ(periods(1, -1.0).validate(), "refit_period must be finite and >= 0");
+  EXPECT_EQ(periods(1, 0.0, -0.1).validate(), "refit_growth must be finite and >= 0");
+  EXPECT_EQ(periods(1, 0.0, std::nan("")).validate(), "refit_growth must be finite and >= 0");
+  EXPECT_EQ(periods(1, 0.0, 0.0, -1.0).validate(), "refit_max_interval must be finite and >= 0");
+  EXPECT_EQ(periods(1, 0.0, 0.0, HUGE_VAL).validate(), "refit_max_interval must be finite and >= 0");
 }
 
 TEST(OnlineMapper, SegmentBreaksAtGapsAndTimeJumpsBack) {

@@ -2,7 +2,7 @@
 """rostest: two live runs of the same bag give the same Observations and the same maps, to the
 last bit, and the Observations are the offline tool's.
 
-A 24 s simulator bag of the paper world (10 Hz laser, 10 Hz sonar ring stamped like the scans
+A 40 s simulator bag of the paper world (10 Hz laser, 10 Hz sonar ring stamped like the scans
 and written just after them: the race of issue 16, where a sonar message arriving before the
 scan of its stamp changed that scan's Observation) is played through pipeline.launch (sim time,
 the shipped parameter files) twice, each time in a fresh nodelet manager:
@@ -12,7 +12,10 @@ the shipped parameter files) twice, each time in a fresh nodelet manager:
 
 Asserted: both passes give every Observation the offline tool computes on the bag (its
 --features-out, %.17g), byte for byte the same Observation messages, the same sequence of
-TopoMap messages (every field, serialised), the same saved map file; and the features nodelet
+TopoMap messages (every field, serialised), the same saved map file, and that file is the
+offline tool's map of the bag without its final searched re-fit (--no-final-refit --map-out:
+the same re-fit schedule, core::RefitSchedule, so the same maps), byte for byte, after as many
+re-fits as the tool ran; and the features nodelet
 counted no late reading and released nothing on its wall-time bound (every message arrived
 within ~sync_slop). States are not compared: which map the localizer holds when an Observation
 comes is a race between two nodelets by design.
@@ -38,7 +41,7 @@ from topo_em.msg import Observation, TopoMap
 from topo_em.srv import SaveMap
 
 FEATURES_STATUS = "topo_features: features"
-BAG_SECONDS = 24.0
+BAG_SECONDS = 40.0
 
 
 def serialised(msg):
@@ -97,17 +100,27 @@ class RepeatTest(unittest.TestCase):
                                str(BAG_SECONDS), "--speed", "2.0", "--out", bag], stdout=subprocess.DEVNULL)
         return bag
 
-    def offline_observations(self, bag):
+    def offline_run(self, bag):
+        """The offline tool on the bag with the shipped files: (feature names, rows, map file
+        bytes of the last scheduled re-fit, re-fits run)."""
         config = os.path.join(rospkg.RosPack().get_path("topo_em"), "launch", "config")
         out = os.path.join(self.tmp, "features.csv")
-        subprocess.check_call(["rosrun", "topo_em", "offline", "--bag", bag,
-                               "--features-params", os.path.join(config, "features.yaml"),
-                               "--mapper-params", os.path.join(config, "mapper.yaml"),
-                               "--localizer-params", os.path.join(config, "localizer.yaml"),
-                               "--features-out", out, "--no-progress"], stdout=subprocess.DEVNULL)
+        map_out = os.path.join(self.tmp, "offline_map.yaml")
+        report = subprocess.check_output(["rosrun", "topo_em", "offline", "--bag", bag,
+                                          "--features-params", os.path.join(config, "features.yaml"),
+                                          "--mapper-params", os.path.join(config, "mapper.yaml"),
+                                          "--localizer-params", os.path.join(config, "localizer.yaml"),
+                                          "--no-final-refit", "--map-out", map_out,
+                                          "--features-out", out, "--no-progress"]).decode()
+        refits = [line for line in report.splitlines() if line.startswith("refits: ")]
+        self.assertEqual(len(refits), 1, report)
+        sys.stderr.write("repeat: offline %s\n" % refits[0])
         with open(out) as f:
             rows = list(csv.reader(f))
-        return rows[0][2:], [r[2:] for r in rows[1:]]
+        with open(map_out, "rb") as f:
+            offline_map = f.read()
+        left_out = int(refits[0].split("left out by --refit-growth: ")[1].split(")")[0])
+        return rows[0][2:], [r[2:] for r in rows[1:]], offline_map, int(refits[0].split()[1]), left_out
 
     def subscribed(self, topics):
         _, subscribers, _ = rosgraph.Master("/repeat_test").getSystemState()
@@ -174,8 +187,10 @@ class RepeatTest(unittest.TestCase):
 
     def test_two_live_runs_and_offline_agree(self):
         bag = self.make_bag()
-        names, offline = self.offline_observations(bag)
-        self.assertGreater(len(offline), 200)
+        names, offline, offline_map, offline_refits, offline_left_out = self.offline_run(bag)
+        self.assertGreater(len(offline), 350)
+        # ~400 observations, due every 50: the growth rule leaves out 300 (50 < 0.25 x 250) at least.
+        self.assertGreaterEqual(offline_left_out, 1)
         one = self.run_pass(bag, 1, 1.0, False)
         two = self.run_pass(bag, 2, 2.0, True)
 
@@ -189,11 +204,14 @@ class RepeatTest(unittest.TestCase):
                 self.assertEqual(live, want, "pass %d, Observation %d (stamp %.3f): live != offline" % (
                     n, k, msg.header.stamp.to_sec()))
         self.assertEqual([serialised(m) for m in one.observations], [serialised(m) for m in two.observations])
-        self.assertGreaterEqual(len(one.maps), 3)  # re-fits every 50 of ~240 observations
+        self.assertGreaterEqual(len(one.maps), 5)  # due every 50 of ~400: 50, 100, 150, 200, 250, 350 run
         self.assertEqual(len(one.maps), len(two.maps))
         for k, (a, b) in enumerate(zip(one.maps, two.maps)):
             self.assertEqual(serialised(a), serialised(b), "TopoMap %d differs" % k)
         self.assertEqual(one.map_file, two.map_file)
+        # What the user saw live is what the offline tool gives with the same files.
+        self.assertEqual(len(one.maps), offline_refits)
+        self.assertEqual(one.map_file, offline_map, "the live map differs from offline --no-final-refit's")
         for n, result in ((1, one), (2, two)):
             self.check_sync_counters(result, n)
         sys.stderr.write("repeat: %d Observations and %d TopoMaps identical in both passes (last map: %d states)\n" % (

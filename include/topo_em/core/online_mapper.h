@@ -5,6 +5,7 @@
 // Eigen + STL only.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -28,20 +29,56 @@ struct OnlineMapperParams {
   std::string validate() const;
 };
 
-/// When to re-fit: after `period_observations` observations (>= 1) and/or `period_seconds` of
-/// stamp time (0 = off) since the last re-fit; a stamp going back restarts the clock there. The
-/// mapper nodelet and the offline tool both count with it, whatever batches the nodelet's worker
-/// gets, so their maps agree at every re-fit. The periods are arguments of each call because
-/// dynamic_reconfigure may change them between observations.
+/// When the mapper re-fits (the mapper nodelet's ~refit_* parameters). A re-fit is *due* after
+/// `period_observations` observations and/or `period_seconds` of stamp time since the last due
+/// one; a due re-fit *runs* only when the store has grown enough since the last re-fit that ran
+/// (`growth`), or when that one is `max_interval` of stamp time old. Growth makes the total
+/// re-fit work O(t) instead of O(t^2) while the store fills (each re-fit costs O(store)), and
+/// the bound keeps a live map refreshing once the store is large.
+struct RefitScheduleParams {
+  int period_observations = 50;  ///< a re-fit is due after this many observations [observations], >= 1
+  double period_seconds = 0.0;   ///< and/or after this much stamp time [s], >= 0; 0 = off
+  /// A due re-fit runs when the observations since the last re-fit that ran are >= growth x
+  /// the store size then [1], >= 0; 0 = every due re-fit runs (no growth rule).
+  double growth = 0.25;
+  /// ... or when this much stamp time has passed since the last re-fit that ran [s], >= 0;
+  /// 0 = no bound (growth alone). 60 s: at 10 Hz the growth rule alone would leave 125 s
+  /// between maps at a 5,000-observation store and 500 s at the full 20,000; with the bound a
+  /// live map is at most ~60 s (plus one period) old, for one warm full-store re-fit a minute.
+  double max_interval = 60.0;
+
+  std::string validate() const;  ///< "" or what is wrong
+};
+
+/// The re-fit schedule of RefitScheduleParams. The mapper nodelet and the offline tool both
+/// decide with it, one observation at a time whatever batches the nodelet's worker gets, so
+/// their maps agree at every re-fit: it depends on the observation sequence, its stamps and the
+/// store sizes only, never on wall time. A stamp going back (a rosbag loop) restarts both
+/// clocks at it. The parameters are arguments of each call because dynamic_reconfigure may
+/// change them between observations.
 class RefitSchedule {
  public:
-  /// Counts one observation at `stamp` [s]; true when a re-fit is due at it (the count and the
-  /// clock then restart at this observation).
-  bool observe(double stamp, int period_observations, double period_seconds);
+  enum class Decision {
+    kNotDue,   ///< no re-fit due at this observation
+    kRefit,    ///< due and runs: the caller re-fits now
+    kSkipped,  ///< due, but the store has not grown enough and the last re-fit is recent
+  };
+
+  /// Counts one observation at `stamp` [s], after which the mapper's store holds `store_size`
+  /// observations (DynamicEm::storeSize(): all-missing observations are not stored). kRefit
+  /// counts as the re-fit having run at this observation.
+  Decision observe(double stamp, std::size_t store_size, const RefitScheduleParams& params);
+
+  /// Due re-fits left out so far (Decision::kSkipped).
+  std::size_t skipped() const { return skipped_; }
 
  private:
-  int since_ = 0;      // observations since the last re-fit
-  double last_ = -1.0;  // stamp of the last re-fit, or of the first observation [s]; < 0: none yet
+  int since_due_ = 0;            // observations since the last due re-fit (run or skipped)
+  double last_due_ = -1.0;       // stamp of that, or of the first observation [s]; < 0: none yet
+  std::size_t since_run_ = 0;    // observations since the last re-fit that ran
+  std::size_t store_at_run_ = 0;  // the store size at it (0 before the first)
+  double last_run_ = -1.0;       // its stamp, or the first observation's [s]; < 0: none yet
+  std::size_t skipped_ = 0;
 };
 
 class OnlineMapper {

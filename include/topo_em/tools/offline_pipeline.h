@@ -53,14 +53,13 @@ struct PipelineConfig {
   FeaturesSection features;
   MapperSection mapper;
   core::HmmParams localizer;
-  /// Offline only (`offline --refit-growth`): of the mapper's scheduled re-fits (every
-  /// refit_period_observations / refit_period, as the nodelet), run only those at which the
-  /// observations mapped since the last re-fit are at least this fraction of the store then
-  /// (capped at store_capacity) [1], >= 0. The re-fits only warm-start the final searched
-  /// re-fit, whose map the localizer uses for every scan, so a schedule that grows with the
-  /// store keeps the final map and costs O(t) instead of O(t^2): on a 5,000-scan log 17 re-fits
-  /// instead of 100. 0 = every scheduled re-fit (the nodelet's maps at each of them).
-  double refit_growth = 0.25;
+  /// The re-fit schedule is the mapper section's (refit_period_observations, refit_period,
+  /// refit_growth, refit_max_interval: core::RefitSchedule, the nodelet's code), so a mapper
+  /// file gives the live schedule exactly; `offline --refit-growth` replaces refit_growth.
+  /// Offline only: after the last observation one more re-fit, searched, makes the map of the
+  /// whole recording (`offline --no-final-refit`: none, the map is the last scheduled re-fit's,
+  /// what the mapper nodelet holds at the end of the same recording).
+  bool final_refit = true;
 };
 
 enum class ConfigSection { kFeatures, kMapper, kLocalizer };
@@ -115,7 +114,7 @@ struct PipelineCounters {
   std::size_t complete_observations = 0;  ///< every mapped feature present
   std::size_t empty_observations = 0;     ///< every mapped feature missing
   std::size_t refits = 0;                 ///< periodic refits, plus the final one
-  std::size_t refits_skipped = 0;         ///< scheduled re-fits left out by refit_growth
+  std::size_t refits_skipped = 0;         ///< due re-fits left out (mapper refit_growth / refit_max_interval)
   std::size_t refits_not_fitted = 0;      ///< refits that did not fit (too few observations)
   std::size_t refits_unconverged = 0;     ///< hit the outer cap or EM did not converge
   double refit_wall_ms = 0.0;             ///< wall time spent in refits [ms]
@@ -207,9 +206,7 @@ class OfflinePipeline {
   bool have_newest_ = false;
   double next_tick_ = 0.0;
   bool clock_started_ = false;
-  core::RefitSchedule schedule_;
-  std::size_t mapped_since_refit_ = 0;  // observations given to the mapper since its last re-fit
-  std::size_t store_at_refit_ = 0;      // its store size at that re-fit
+  core::RefitSchedule schedule_;  // the mapper nodelet's
   std::vector<ObservationRecord> observations_;
   PipelineCounters counters_;
 };

@@ -59,6 +59,8 @@ max_gap: 5.0                 # consecutive observations further apart are not a 
 # --- node ---
 refit_period_observations: 50  # re-fit after this many new observations (dynamic_reconfigure)
 refit_period: 0.0            # and/or after this much sensor time [s]; 0 = off (dynamic_reconfigure)
+refit_growth: 0.25           # of those, run one when the observations since the last re-fit are >= this x the store [1]; 0 = every one (dynamic_reconfigure)
+refit_max_interval: 60.0     # ... or when the last re-fit is this much sensor time old [s]; 0 = no bound (dynamic_reconfigure)
 features: []                 # feature names to map, in order; [] = all features of the first Observation
 # feature_lower: []          # override the physical bounds the observations carry [feature units]
 # feature_upper: []

@@ -11,7 +11,7 @@
 # port, default 11391), PIPELINE_WINDOW (offline in-flight scans, default 32; keep it below the
 # features nodelet's scan queue of 50, or scans are dropped), MAPPER_PARAMS (the mapper file the
 # pipeline runs load, default launch/config/mapper.yaml; e.g. a copy with refit_growth: 0 for
-# every due re-fit, the nodelet before the growth rule).
+# every due re-fit, the nodelet before the growth rule), PIPELINE_RT (0: no live_rt run).
 set -eo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
@@ -81,7 +81,7 @@ run_pipeline() {
   # live_no_sync: sync_slop 0, readings in arrival order (the features nodelet before issue 16),
   # for the cost of the wait measured in the same session. PIPELINE_MODES picks runs.
   local modes="${PIPELINE_MODES:-offline offline_every_scan live live_every_scan live_unaligned live_no_sync}"
-  chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
+  [ "${PIPELINE_RT:-1}" = 1 ] && chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
   for run in $modes; do
     local mode=${run%%_*} prefix=()
     [ "$run" = live_rt ] && prefix=(chrt -f 10)

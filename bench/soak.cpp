@@ -1,6 +1,6 @@
 // Soak of the online mapper and localizer (issue 7a): a long seeded stream of the paper's four
-// features through core::FeatureExtractor -> core::OnlineMapper (refit every
-// refit_period_observations, as the mapper nodelet's worker does) -> core::HmmFilter (every
+// features through core::FeatureExtractor -> core::OnlineMapper (re-fit on core::RefitSchedule
+// with mapper.yaml's refit_* parameters, as the mapper nodelet's worker does) -> core::HmmFilter (every
 // observation; setMap after each fitted refit, as the localizer nodelet does on each TopoMap),
 // with the shipped parameters of launch/config/{features,mapper,localizer}.yaml.
 // Every block of observations it samples VmRSS/VmHWM from /proc/self/status and the wall and
@@ -344,15 +344,18 @@ int main(int argc, char** argv) {
   HmmFilter filter(config.localizer);
   const int period = config.mapper.refit_period_observations;
   const double period_s = config.mapper.refit_period;
+  const topo_em::core::RefitScheduleParams schedule_params = config.mapper.refitSchedule();
+  topo_em::core::RefitSchedule schedule;
 
   Stream stream(opt.seed, opt.places);
   std::printf("soak: %zu observations (%.1f h of robot time at %.0f Hz), %d places, seed %llu\n",
               opt.observations, static_cast<double>(opt.observations) / Stream::kLaserRate / 3600.0,
               Stream::kLaserRate, stream.numPlaces(), static_cast<unsigned long long>(opt.seed));
-  std::printf("params: %s/{features,mapper,localizer}.yaml: store_capacity %zu, refit every %d observations%s, "
-              "window %.1f s, penalty_factor %.1f, max_states %d%s\n",
+  std::printf("params: %s/{features,mapper,localizer}.yaml: store_capacity %zu, refit due every %d observations%s, "
+              "run at growth %.2f or after %.0f s, window %.1f s, penalty_factor %.1f, max_states %d%s\n",
               opt.config_dir.c_str(), mapper_params.dynamic_em.store_capacity, period,
-              period_s > 0.0 ? " (and refit_period)" : "", config.features.extractor.window,
+              period_s > 0.0 ? " (and refit_period)" : "", schedule_params.growth, schedule_params.max_interval,
+              config.features.extractor.window,
               mapper_params.dynamic_em.penalty_factor, mapper_params.dynamic_em.max_states,
               opt.store_capacity > 0 || opt.refit_period > 0 ? " (OVERRIDDEN on the command line)" : "");
   std::printf("block = %zu observations; a row every %zu; RSS in MiB; cost per observation in us (block time /\n"
@@ -378,8 +381,6 @@ int main(int argc, char** argv) {
   Block cur;
   double block_wall0 = wallSeconds(), block_cpu0 = cpuSeconds();
   const double start_wall = block_wall0;
-  int since_refit = 0;
-  double last_refit_stamp = -1.0;
   std::size_t refits_total = 0, refits_unconverged = 0, refits_not_fitted = 0, unlikely = 0, missing_obs = 0;
   bool time_limited = false;
   Eigen::VectorXd o(extractor.numFeatures());
@@ -399,15 +400,12 @@ int main(int argc, char** argv) {
     }
     missing_obs += any_missing ? 1 : 0;
 
-    // The mapper nodelet's worker: store, refit at fixed observation counts (or sensor time).
+    // The mapper nodelet's worker: store, re-fit when its schedule says so.
     mapper.addObservation(o, stamp);
-    ++since_refit;
-    if (last_refit_stamp < 0.0 || stamp < last_refit_stamp) last_refit_stamp = stamp;
-    if (since_refit >= period || (period_s > 0.0 && stamp - last_refit_stamp >= period_s)) {
+    if (schedule.observe(stamp, mapper.dynamicEm().storeSize(), schedule_params) ==
+        topo_em::core::RefitSchedule::Decision::kRefit) {
       const double t0 = wallSeconds();
       const topo_em::core::FitResult fit = mapper.refit();
-      since_refit = 0;
-      last_refit_stamp = stamp;
       ++refits_total;
       ++cur.refits;
       if (!fit.fitted) ++refits_not_fitted;

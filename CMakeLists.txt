@@ -270,4 +270,7 @@ if(CATKIN_ENABLE_TESTING)
   catkin_run_tests_target(pyunit test_floorplan pyunit-test_floorplan.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_floorplan.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_floorplan.xml"
     DEPENDENCIES ${PROJECT_NAME}_generate_messages_py topo_em_offline_tool)
+  # The EM benchmark's best-of-rounds summary (bench/em_bench_summary.py).
+  catkin_run_tests_target(pyunit test_em_bench_summary pyunit-test_em_bench_summary.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/bench/test_em_bench_summary.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_em_bench_summary.xml")
 endif()

@@ -6,7 +6,10 @@
 # TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx512 forces EM's kernels in both builds (em_kernels.h);
 # default: the best this CPU runs, printed as "kernel that ran".
 # Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
-# for the main build; by default -O3 only, like the catkin Release build).
+# for the main build; by default -O3 only, like the catkin Release build), TOPO_EM_BENCH_ROUNDS
+# (rounds of the full comparison, default 3: the summary is the best of each figure over them),
+# TOPO_EM_BENCH_PREFIX (a command each round's processes run under, e.g. "chrt -f 50" on a busy
+# machine; the peers inherit it).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(dirname "$here")"
@@ -22,6 +25,7 @@ if ((${#need[@]})); then
 fi
 out="${TOPO_EM_BENCH_DIR:-/tmp/topo_em_bench}"
 mkdir -p "$out"
+rm -f "$out"/round_*.txt
 build() {  # build OUTPUT EXTRA_FLAGS...
   local exe="$1"; shift
   # shellcheck disable=SC2046
@@ -43,5 +47,20 @@ if [[ "${1:-}" == --ours-only ]]; then
   echo "-march=native: $("$out/bench_em_native" --ours-only "$@")"
   exit 0
 fi
-native="$("$out/bench_em_native" --ours-only "$@")"
-"$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@"
+# Rounds: this is a shared VM whose speed moves by up to 1.5x between runs minutes apart (both
+# builds and the peers alike; the GEMM rate measured beside them moves with it). Each round runs
+# the native build, then the -O3 build with the peers and the bound; the summary takes every
+# figure's best over the rounds (the least disturbed speed of each, as each run already takes
+# the best of 3-5 repetitions) and prints every round, so the spread is visible.
+rounds="${TOPO_EM_BENCH_ROUNDS:-3}"
+prefix="${TOPO_EM_BENCH_PREFIX:-}"  # e.g. "chrt -f 50" (as root): every process of a round, peers included
+for ((r = 1; r <= rounds; ++r)); do
+  echo "=== round $r of $rounds ($(cut -d' ' -f1-3 /proc/loadavg) load average)"
+  # shellcheck disable=SC2086  # $prefix is a command and its arguments
+  native="$($prefix "$out/bench_em_native" --ours-only "$@")"
+  # shellcheck disable=SC2086
+  $prefix "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@" | tee "$out/round_$r.txt"
+done
+files=()
+for ((r = 1; r <= rounds; ++r)); do files+=("$out/round_$r.txt"); done
+/usr/bin/python3 "$here/em_bench_summary.py" "${files[@]}"

@@ -248,6 +248,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_metrics topo_em_offline)
   topo_em_add_gtest(test_offline_pipeline test/core/test_offline_pipeline.cpp)
   target_link_libraries(test_offline_pipeline topo_em_offline)
+  # launch/config/*.yaml against the compiled defaults (param_tables.h), key by key.
+  topo_em_add_gtest(test_shipped_defaults test/core/test_shipped_defaults.cpp)
+  target_include_directories(test_shipped_defaults PRIVATE ${YAML_CPP_INCLUDE_DIRS})
+  target_link_libraries(test_shipped_defaults topo_em_offline ${YAML_CPP_LIBRARIES})
   # Its YAML readers against the nodelets' rosparam readers (needs a master).
   add_rostest_gtest(test_offline_params test/ros/offline_params.test test/ros/test_offline_params.cpp)
   target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})

@@ -11,8 +11,8 @@
 # The offline tool runs with the shipped parameter files, as for any robot (CONFIG_DIR: the
 # directory of features.yaml, mapper.yaml, localizer.yaml, default launch/config;
 # FEATURES_PARAMS and MAPPER_PARAMS replace its features and mapper files): --carmen takes the laser entry (its place_range
-# cap) and the laser features of the features file. SHIPPED=0 gives no files (the bare --carmen
-# defaults: the core's parameters and the laser area pair).
+# cap) and the laser features of the features file. SHIPPED=0 gives no files: the bare --carmen
+# defaults, which are the shipped configuration too (the same tables).
 # Prints two tables. First, every CARMEN log in $TOPO_EM_DATA_DIR/carmen (11 in ../shared), labels
 # or not: the final map's states, the states the localizer used, the stay (the fraction of
 # consecutive scans in the same state: a map of places stays above 0.9; issue 15 asks <= 8

@@ -40,6 +40,45 @@
 
 namespace topo_em {
 
+// The shipped configuration (issue 15: what did best on the buildings benchmark and the CARMEN
+// logs) is these structs' defaults: the nodelets started without a parameter file, the offline
+// tool's bare --carmen and launch/config/*.yaml all give the same map.
+// test_shipped_defaults fails when the files and these defaults drift apart, listing the keys
+// that differ on purpose (sensor geometry, the paper preset's keys) with the reason. The core
+// classes keep the paper's neutral defaults (no place cap, its 4-vector, a 1e-3 resolution
+// floor), which their unit tests and equations describe.
+namespace defaults {
+/// Laser scan geometry under a 20 m place cap [m] (features.yaml's laser place_range).
+constexpr double kPlaceRange = 20.0;
+/// Beams without return count at this range unless a sensor says otherwise [m] (SICK LMS 2xx).
+constexpr double kLaserMaxRange = 80.0;
+/// The features, for the laser named `laser`: its range std, capped-beam share and centroid distance.
+inline std::vector<std::string> features(const std::string& laser = "laser") {
+  return {laser + "_range_std", laser + "_capped_ratio", laser + "_centroid_distance"};
+}
+/// publish_on messages closer than this to the last published one are skipped [s]: the
+/// mapper's store and re-fit periods assume ~10 Hz observations.
+constexpr double kMinPublishInterval = 0.1;
+/// The smallest state std as a fraction of a feature's spread [1]: places, not metres (mapper.yaml).
+constexpr double kResolutionFraction = 0.2;
+
+inline core::LaserFreeAreaCalculator::Params laser() {
+  core::LaserFreeAreaCalculator::Params p;
+  p.place_range = kPlaceRange;
+  return p;
+}
+inline core::FeatureExtractor::Params extractor() {
+  core::FeatureExtractor::Params p;
+  p.features = features();
+  return p;
+}
+inline core::OnlineMapperParams online() {
+  core::OnlineMapperParams p;
+  p.dynamic_em.em.resolution_fraction = kResolutionFraction;
+  return p;
+}
+}  // namespace defaults
+
 /// One sensor input of the features nodelet (an entry of `sensors`).
 struct SensorInput {
   enum Type { kLaserScan, kSonarRange, kSonarPointCloud, kSonarPointCloud2 };
@@ -47,7 +86,7 @@ struct SensorInput {
   std::string topic;  ///< relative topic name, e.g. "scan"
   Type type = kLaserScan;
   core::SensorKind kind = core::SensorKind::kLaser;
-  core::LaserFreeAreaCalculator::Params laser;
+  core::LaserFreeAreaCalculator::Params laser = defaults::laser();  ///< place_range 20 m
   core::SonarFreeAreaCalculator::Params sonar;  ///< transducers in base_frame
   std::vector<std::string> transducer_frames;   ///< frame_id of each transducer (Range input)
 };
@@ -65,14 +104,16 @@ inline const char* toString(SensorInput::Type type) {
 
 /// Everything the features nodelet reads.
 struct FeaturesConfig {
-  core::FeatureExtractor::Params extractor;  ///< sensors (aligned with `sources`), features, window, ...
+  /// sensors (aligned with `sources`), features (defaults::features()), window, ...
+  core::FeatureExtractor::Params extractor = defaults::extractor();
   std::vector<SensorInput> sources;
   std::string base_frame = "base_link";  ///< frame of the sonar geometry and the Observation
   std::string publish_on;                ///< publish one observation per message of this sensor ("" = the first)
   double publish_rate = 0.0;             ///< > 0: publish at this rate instead [Hz]
   /// publish_on messages closer than this to the last published one are not published on
-  /// (core::StampDecimator) [s]; 0 = every message.
-  double min_publish_interval = 0.0;
+  /// (core::StampDecimator) [s]; 0 = every message. Default 0.1: the mapper's store and re-fit
+  /// periods assume ~10 Hz observations.
+  double min_publish_interval = defaults::kMinPublishInterval;
   /// sync_slop [s of stamp time], sync_timeout [s of wall time]: how long a reading waits for
   /// the other sensors' older ones (core::StampSync). time_reset_threshold is the extractor's.
   core::StampSync::Params sync;
@@ -81,7 +122,7 @@ struct FeaturesConfig {
 /// Everything the mapper nodelet reads. The feature bounds of online.dynamic_em are not read:
 /// they come with the observations (Feature.lower/upper), overridden by feature_lower/upper.
 struct MapperNodeParams {
-  core::OnlineMapperParams online;
+  core::OnlineMapperParams online = defaults::online();  ///< em.resolution_fraction 0.2
   /// Refit after this many observations [observations] and/or this much stamp time [s] (0 = off).
   int refit_period_observations = 50;
   double refit_period = 0.0;
@@ -138,6 +179,28 @@ std::string fromString(const std::string& key, const std::string& text, const En
   return key + " must be " + list + ", not \"" + text + "\"";
 }
 
+/// A laser input's feature bounds (sc->max_range, sc->max_area) from its calculator's max_range
+/// (> 0) and place cap over `field_of_view` [rad]: the place cap's when one is set (the
+/// features cannot exceed it).
+inline void laserBounds(const core::LaserFreeAreaCalculator::Params& laser, double field_of_view,
+                        core::SensorConfig* sc) {
+  sc->max_range = laser.place_range > 0.0 ? std::min(laser.max_range, laser.place_range) : laser.max_range;
+  sc->max_area = core::laserMaxFreeArea(field_of_view, sc->max_range);
+}
+
+/// ~sample_size's text -> *out: "" or what is wrong (the parameter reader and dynamic_reconfigure).
+inline std::string sampleSizeFromString(const std::string& text, core::SampleSize* out) {
+  static constexpr core::SampleSize kSizes[] = {core::SampleSize::Effective, core::SampleSize::Independent};
+  return fromString("sample_size", text, kSizes, true, out);
+}
+
+/// ~covariance_type's text -> *out: "" or what is wrong.
+inline std::string covarianceTypeFromString(const std::string& text, core::CovarianceType* out) {
+  static constexpr core::CovarianceType kTypes[] = {core::CovarianceType::Full, core::CovarianceType::Diagonal,
+                                                    core::CovarianceType::Tied, core::CovarianceType::TiedDiagonal};
+  return fromString("covariance_type", text, kTypes, true, out);
+}
+
 template <class Source>
 bool readTransducers(const Source& list, SensorInput* in, std::string* error) {
   if (list.size() == 0)
@@ -165,7 +228,7 @@ template <class Source>
 bool readSensor(const Source& v, SensorInput* in, core::SensorConfig* sc, std::string* error) {
   std::string type = toString(in->type);
   double field_of_view = M_PI;
-  sc->max_range = 80.0;  // SICK LMS 2xx
+  sc->max_range = defaults::kLaserMaxRange;
   if (!(v.get("name", &in->name, error) && v.get("type", &type, error) && v.get("topic", &in->topic, error) &&
         v.get("timeout", &sc->timeout, error)))
     return false;
@@ -186,9 +249,7 @@ bool readSensor(const Source& v, SensorInput* in, core::SensorConfig* sc, std::s
       return false;
     in->laser.max_range = sc->max_range;
     problem = in->laser.validate();
-    // The feature bounds: the place cap's when one is set (the features cannot exceed it).
-    if (in->laser.place_range > 0.0) sc->max_range = std::min(sc->max_range, in->laser.place_range);
-    sc->max_area = core::laserMaxFreeArea(field_of_view, sc->max_range);
+    laserBounds(in->laser, field_of_view, sc);
   } else {
     // transducers_param names a parameter holding the list (e.g. one the simulator wrote); it
     // wins over an inline `transducers`.
@@ -273,14 +334,8 @@ bool readParams(const Source& src, core::DynamicEmParams* p, std::string* error)
   std::string problem = param_tables::fromString("entropy_mode", entropy_mode, kModes, true, &p->entropy_mode);
   if (problem.empty())
     problem = param_tables::fromString("new_state_init", new_state_init, kInits, true, &p->new_state_init);
-  static constexpr core::SampleSize kSizes[] = {core::SampleSize::Effective, core::SampleSize::Independent};
-  if (problem.empty()) problem = param_tables::fromString("sample_size", sample_size, kSizes, true, &p->sample_size);
-  static constexpr core::CovarianceType kCovarianceTypes[] = {core::CovarianceType::Full, core::CovarianceType::Diagonal,
-                                                              core::CovarianceType::Tied,
-                                                              core::CovarianceType::TiedDiagonal};
-  if (problem.empty())
-    problem = param_tables::fromString("covariance_type", covariance_type, kCovarianceTypes, true,
-                                       &p->em.covariance_type);
+  if (problem.empty()) problem = param_tables::sampleSizeFromString(sample_size, &p->sample_size);
+  if (problem.empty()) problem = param_tables::covarianceTypeFromString(covariance_type, &p->em.covariance_type);
   if (problem.empty() && (store_capacity < 1 || min_observations < 0 || seed < 0))
     problem = "store_capacity must be >= 1, min_observations and seed >= 0";
   if (!problem.empty()) return param_tables::validated(src, problem, error);

@@ -1,5 +1,5 @@
 # topo_em/localizer nodelet: private parameters, each set to its built-in default.
-# (test_offline_pipeline fails when a value here and the code's default disagree.)
+# (test_shipped_defaults fails when a value here and the code's default disagree.)
 default_self_transition: 0.9   # P(stay) used when the map has no transitions [1]
 transition_floor: 0.0001       # mixed into every transition row so any state can be reached [1]
 new_state_prior: 0.01          # belief a state gets when it appears in the map [1]

@@ -1,7 +1,6 @@
-# topo_em/mapper nodelet: private parameters, each set to its built-in default but one
-# (em_resolution_fraction, explained below: the paper's "low accuracy").
-# test_offline_pipeline fails when they disagree. The paper preset (launch/config/paper/) counts
-# every observation as independent with penalty_factor 20 instead.
+# topo_em/mapper nodelet: private parameters, each set to its built-in default (param_tables.h;
+# the offline tool's too). test_shipped_defaults fails when they disagree. The paper preset
+# (launch/config/paper/) counts every observation as independent with penalty_factor 20 instead.
 
 # --- dynamic EM (paper sections 3.1-3.3) ---
 initial_states: 1            # N0, states of the first fit [states]
@@ -30,7 +29,7 @@ seed: 1                      # all randomness (initialisations); same data + see
 em_max_iterations: 500       # EM iteration cap per stabilisation (reported when hit)
 em_stability_window: 3       # L of eq. (11) [iterations]
 em_delta_threshold: 0.001    # Delta_delta of eq. (12), per stored observation [1] (dynamic_reconfigure)
-# The second departure (code default 0.001): a state may be no narrower than 0.2 of a
+# The nodelet's default, not the core EM's (0.001): a state may be no narrower than 0.2 of a
 # feature's spread over the store. Places, not metres: with 0.001 the corridor of the demo
 # splits into states that differ by 1 m^4 in sonar-area variance (specular misses or not);
 # with 0.2 the paper's three places come out for 10 of 10 simulator seeds (README, Demo).

@@ -56,14 +56,17 @@ input (exactly one):
                            resolve to /name), one observation per message of publish_on
   --carmen FILE            CARMEN log, plain or .gz; one observation per front-laser scan
                            (FLASER, else ROBOTLASER1), index = 0-based order of those scans
-parameters:
+parameters (without any, the nodelets' defaults: the shipped launch/config/*.yaml's, with
+a SICK LMS 2xx laser, 80 m, 180 degrees, under a 20 m place cap; --bag needs the sensors of
+a features file):
   --params FILE            YAML with the sections features:, mapper:, localizer:, each holding
                            that nodelet's private parameters (keys of launch/config/*.yaml)
   --features-params FILE   a features nodelet file (e.g. launch/config/features.yaml): replaces
   --mapper-params FILE     the section; likewise for the mapper and the localizer
   --localizer-params FILE
-  --features A,B,...       the features to compute (overrides features/features); --carmen
-                           default: laser_area_mean,laser_area_variance
+  --features A,B,...       the features to compute (overrides features/features); default:
+                           the features file's (--carmen: its laser's), else the shipped
+                           laser_range_std,laser_capped_ratio,laser_centroid_distance
   --carmen-window N        --carmen: statistics window in scans (default 5)
   --carmen-min-count N     --carmen: usable scans a window needs (default 3)
   --remap FROM:=TO         --bag: topic remapping, repeatable (e.g. --remap scan:=/base_scan)

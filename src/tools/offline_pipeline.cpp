@@ -671,16 +671,21 @@ void OfflinePipeline::runLocalizer(bool viterbi, PipelineResult* out) {
 std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* config) {
   FeaturesSection& f = config->features;
   if (!config->has_features_section) {
-    // No features section: one source per default sensor of the core extractor, with the
-    // calculators' defaults (the laser capped at its sensor's range, as the nodelet does).
+    // No features section: one source per default sensor of the core extractor (a laser, a
+    // sonar ring), with the nodelet's defaults (param_tables.h): the laser a SICK LMS 2xx
+    // (80 m) over 180 degrees under the shipped 20 m place cap, with the bounds the features
+    // nodelet gives that laser, so a bare --carmen run is the shipped configuration's.
     f.sources.clear();
-    for (const core::SensorConfig& sc : f.extractor.sensors) {
+    for (core::SensorConfig& sc : f.extractor.sensors) {
       SensorSource s;
       s.name = sc.name;
       s.topic = sc.name;
       s.kind = sc.kind;
       s.type = sc.kind == core::SensorKind::kLaser ? SensorInputType::kLaserScan : SensorInputType::kSonarPointCloud;
-      s.laser.max_range = sc.max_range;
+      if (sc.kind == core::SensorKind::kLaser) {
+        s.laser.max_range = defaults::kLaserMaxRange;
+        param_tables::laserBounds(s.laser, M_PI, &sc);
+      }
       f.sources.push_back(s);
     }
   }
@@ -692,14 +697,15 @@ std::string configureForCarmen(const CarmenOptions& options, PipelineConfig* con
   f.extractor.window = options.window_scans;
   f.extractor.min_count = options.min_count;
   std::vector<std::string> features = options.features;
-  if (features.empty() && config->has_features_section) {
-    // The file's features of this laser (a CARMEN log has a front laser only), so a robot's
-    // features file (the shipped one) means the same on a CARMEN log as on a bag.
+  if (features.empty()) {
+    // The configured features of this laser (a CARMEN log has a front laser only; without a
+    // features section, the shipped ones), so a robot's features file means the same on a
+    // CARMEN log as on a bag.
     const std::string prefix = laser->name + "_";
     for (const std::string& name : f.extractor.features)
       if (name.compare(0, prefix.size(), prefix) == 0) features.push_back(name);
   }
-  if (features.empty()) features = {laser->name + "_area_mean", laser->name + "_area_variance"};
+  if (features.empty()) features = defaults::features(laser->name);
   f.extractor.features = features;
   const std::string problem = f.extractor.validate();
   return problem.empty() ? "" : "features for the CARMEN log: " + problem;

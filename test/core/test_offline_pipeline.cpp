@@ -18,6 +18,7 @@
 #include "topo_em/io/carmen_file.h"
 #include "topo_em/tools/metrics.h"
 #include "topo_em/tools/offline_pipeline.h"
+#include "../repo_files.h"
 #include "../shared_data.h"
 
 using topo_em::core::FreeAreaReading;
@@ -27,18 +28,8 @@ using topo_em::tools::PipelineConfig;
 
 namespace {
 
-std::string repoDir() {
-  const std::string here = __FILE__;  // <repo>/test/core/test_offline_pipeline.cpp
-  const std::string tail = "test/core/test_offline_pipeline.cpp";
-  const std::string repo = here.substr(0, here.size() - tail.size());
-  return repo.empty() ? "." : repo.substr(0, repo.size() - 1);
-}
-
-std::string readFile(const std::string& path) {
-  std::string text, error;
-  EXPECT_TRUE(topo_em::tools::readTextFile(path, &text, &error)) << error;
-  return text;
-}
+using topo_em::test::readFile;
+using topo_em::test::repoDir;
 
 // A laser and a 3-transducer sonar ring, the paper's four features.
 const char* const kTwoSensors = R"(
@@ -582,14 +573,14 @@ TEST(OfflinePipeline, BadConfigurationsAreRefusedWithTheReason) {
   EXPECT_TRUE(p3.ok()) << p3.error();
   EXPECT_EQ(p3.featureNames(), std::vector<std::string>{"laser_area_mean"});
   EXPECT_DOUBLE_EQ(p3.featureUpper()[0], topo_em::core::laserMaxFreeArea(M_PI, 20.0));
-  // A laser-only robot with the default (paper) feature list parses, so that --features can
+  // A sonar-only robot with the default (laser) feature list parses, so that --features can
   // replace the list, but no pipeline is built from it as it is.
-  PipelineConfig laser_only = parse("features: {sensors: [{name: laser}]}");
-  OfflinePipeline p4(laser_only);
+  PipelineConfig sonar_only = parse("features: {sensors: [{name: sonar, type: sonar_pointcloud, transducers: [{x: 0, y: 0, yaw: 0}]}]}");
+  OfflinePipeline p4(sonar_only);
   EXPECT_FALSE(p4.ok());
-  EXPECT_NE(p4.error().find("unknown feature 'sonar_area_mean'"), std::string::npos) << p4.error();
-  laser_only.features.extractor.features = {"laser_area_mean"};
-  EXPECT_TRUE(OfflinePipeline(laser_only).ok());
+  EXPECT_NE(p4.error().find("unknown feature 'laser_range_std'"), std::string::npos) << p4.error();
+  sonar_only.features.extractor.features = {"sonar_area_mean"};
+  EXPECT_TRUE(OfflinePipeline(sonar_only).ok());
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -621,8 +612,15 @@ TEST(OfflineCarmen, SyntheticLogOfThreePlacesGivesThreeStates) {
   rear.tag = "RLASER";
   log.lasers.push_back(rear);
 
-  PipelineConfig config;  // no parameter file: the core defaults
-  ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &config), "");
+  // The configuration this test was written for (the bare defaults before they became the
+  // shipped ones, which test_shipped_defaults checks): the laser's free-area mean and variance,
+  // the core EM's resolution floor. On these circular "places" the shipped features have only
+  // the centroid distance to go by (every range std ~0.05 m, nothing capped).
+  PipelineConfig config;
+  topo_em::tools::CarmenOptions options;
+  options.features = {"laser_area_mean", "laser_area_variance"};
+  ASSERT_EQ(topo_em::tools::configureForCarmen(options, &config), "");
+  config.mapper.online.dynamic_em.em.resolution_fraction = 1e-3;
   EXPECT_EQ(config.features.extractor.features,
             (std::vector<std::string>{"laser_area_mean", "laser_area_variance"}));
   OfflinePipeline pipeline(config);
@@ -678,7 +676,7 @@ features:
   ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &config), "");
   EXPECT_EQ(config.features.extractor.features, (std::vector<std::string>{"front_range_std", "front_max_range_ratio"}));
   EXPECT_EQ(config.features.publish_on, "front");
-  // --features wins; a file without laser features falls back to the laser's area pair.
+  // --features wins; a file without laser features falls back to the shipped ones, of that laser.
   topo_em::tools::CarmenOptions options;
   options.features = {"front_area_mean"};
   PipelineConfig chosen = parse(R"(
@@ -697,7 +695,7 @@ features:
 )");
   ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &sonar_features), "");
   EXPECT_EQ(sonar_features.features.extractor.features,
-            (std::vector<std::string>{"front_area_mean", "front_area_variance"}));
+            (std::vector<std::string>{"front_range_std", "front_capped_ratio", "front_centroid_distance"}));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -772,10 +770,15 @@ TEST(OfflineRealData, IntelLogRunsEndToEnd) {
   topo_em::io::CarmenLog log;
   std::string error;
   ASSERT_TRUE(topo_em::io::readCarmenLog(log_path, &log, &error)) << error;
-  PipelineConfig config;
-  ASSERT_EQ(topo_em::tools::configureForCarmen(topo_em::tools::CarmenOptions(), &config), "");
-  // The NMI bound below was measured with every observation counted independent (plain BIC, the
-  // code's default before issue 15). intel's labels cannot be recovered from these features by
+  // The NMI bound below was measured with the bare defaults before issue 15: the laser's area
+  // pair with no place cap (80 m), the core EM's resolution floor, every observation counted
+  // independent (plain BIC).
+  PipelineConfig config = parse("features: {sensors: [{name: laser, type: laser, max_range: 80, place_range: 0}]}");
+  topo_em::tools::CarmenOptions options;
+  options.features = {"laser_area_mean", "laser_area_variance"};
+  ASSERT_EQ(topo_em::tools::configureForCarmen(options, &config), "");
+  config.mapper.online.dynamic_em.em.resolution_fraction = 1e-3;
+  // (The shipped configuration gives 2 states and an NMI of 0.003 here: README, "Real robot logs".) intel's labels cannot be recovered from these features by
   // any method (issue 15, README "Real robot logs"); with t / tau the map has fewer states and an
   // NMI of 0.014, as uninformative as 0.03. What this test checks is the pipeline end to end.
   config.mapper.online.dynamic_em.sample_size = topo_em::core::SampleSize::Independent;

@@ -17,24 +17,15 @@
 
 #include "topo_em/ros/params.h"
 #include "topo_em/tools/offline_pipeline.h"
+#include "../repo_files.h"
 
 using topo_em::tools::ConfigSection;
 using topo_em::tools::PipelineConfig;
 
 namespace {
 
-std::string repoDir() {
-  const std::string here = __FILE__;  // <repo>/test/ros/test_offline_params.cpp
-  const std::string tail = "test/ros/test_offline_params.cpp";
-  const std::string repo = here.substr(0, here.size() - tail.size());
-  return repo.empty() ? "." : repo.substr(0, repo.size() - 1);
-}
-
-std::string readFile(const std::string& path) {
-  std::string text, error;
-  EXPECT_TRUE(topo_em::tools::readTextFile(path, &text, &error)) << error;
-  return text;
-}
+using topo_em::test::readFile;
+using topo_em::test::repoDir;
 
 // `rosparam load` of the text into namespace ns, as <rosparam command="load"> does.
 void rosparamLoad(const std::string& yaml, const std::string& ns) {

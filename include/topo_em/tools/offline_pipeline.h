@@ -48,7 +48,8 @@ using MapperSection = MapperNodeParams;   ///< the mapper nodelet's; map_file, q
 
 struct PipelineConfig {
   /// Without a features section there are no sensor inputs (bags then cannot be read) and the
-  /// extractor keeps core::FeatureExtractor::Params' defaults (CARMEN logs need only those).
+  /// extractor keeps FeaturesConfig's defaults: the core's sensors, the shipped features
+  /// (CARMEN logs need only those; configureForCarmen() adds the sources).
   bool has_features_section = false;
   FeaturesSection features;
   MapperSection mapper;
@@ -225,9 +226,10 @@ class OfflinePipeline {
 struct CarmenOptions {
   double window_scans = 5.0;  ///< features window [scans]: the statistics of the last 5 scans
   int min_count = 3;          ///< usable scans the window needs [scans]
-  /// Features to compute; empty = the features file's features of the first laser sensor (with
-  /// a features section that names any), else "<laser>_area_mean,<laser>_area_variance" (these
-  /// logs have no sonar, so the sonar features would always be missing).
+  /// Features to compute; empty = the configured features of the first laser sensor (the
+  /// features section's, else the shipped defaults::features()), else, when that names none,
+  /// defaults::features() of that laser (these logs have no sonar, so the sonar features would
+  /// always be missing).
   std::vector<std::string> features;
 };
 

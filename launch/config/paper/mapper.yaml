@@ -7,7 +7,7 @@
 # config_dir:=$(find topo_em)/launch/config/paper, or offline --features-params/--mapper-params/
 # --localizer-params on these files.
 # topo_em/mapper nodelet: private parameters, each set to its built-in default but two
-# (penalty_factor and em_resolution_fraction, explained below: the paper's "low accuracy").
+# (penalty_factor and sample_size, explained below: the paper's "low accuracy").
 # test_offline_pipeline checks them.
 
 # --- dynamic EM (paper sections 3.1-3.3) ---
@@ -16,7 +16,7 @@ max_states: 32               # hard cap on N [states]
 entropy_mode: normalized     # reading of eq. (13): normalized (entropy of q_ij = w_ij / sum_i w_ij) or paper (sum_i w_ij log w_ij)
 entropy_threshold: 2.995732273553991  # H_min [nats]; normalized: log(20), remove a state representing < 20 observations (dynamic_reconfigure)
 new_state_init: poorly_represented    # section 3.3: combination | uniform | poorly_represented
-# The one value here that is not the code's default (1, right for independent observations):
+# Not the code's default (1, with sample_size effective below):
 # consecutive observations are 2 s windows at 10 Hz and share ~20 samples; their measured
 # autocorrelation time is 15-80 observations, so BIC over-counts the evidence for a split by
 # about that much. 20 = window x rate. Use window [s] x observation rate [Hz] for your robot.
@@ -38,7 +38,7 @@ seed: 1                      # all randomness (initialisations); same data + see
 em_max_iterations: 500       # EM iteration cap per stabilisation (reported when hit)
 em_stability_window: 3       # L of eq. (11) [iterations]
 em_delta_threshold: 0.001    # Delta_delta of eq. (12), per stored observation [1] (dynamic_reconfigure)
-# The second departure (code default 0.001): a state may be no narrower than 0.2 of a
+# The nodelet's default, not the core EM's (0.001): a state may be no narrower than 0.2 of a
 # feature's spread over the store. Places, not metres: with 0.001 the corridor of the demo
 # splits into states that differ by 1 m^4 in sonar-area variance (specular misses or not);
 # with 0.2 the paper's three places come out for 10 of 10 simulator seeds (README, Demo).

@@ -18,9 +18,9 @@ time_reset_threshold: 0.5  # time going back by more than this resets every wind
 base_frame: base_link      # frame of the sonar geometry; sonar clouds are transformed into it (tf)
 publish_on: laser          # one Observation per message of this sensor ...
 publish_rate: 0.0          # ... or, when > 0, at this rate [Hz] (ROS time: works with use_sim_time)
-# With publish_on: skip its messages less than 0.9 x this after the last published one [s]; the
-# code's default is 0 (every message). 0.1 here: the mapper's parameters (penalty_factor 20 =
-# window x 10 Hz, a 20,000-observation store = 33 min, a re-fit per 50 = 5 s) assume ~10 Hz
+# With publish_on: skip its messages less than 0.9 x this after the last published one [s]; 0 =
+# every message. 0.1 (the code's default too): the mapper's parameters (a 20,000-observation
+# store = 33 min, a re-fit per 50 = 5 s) assume ~10 Hz
 # observations, whatever the laser's rate (a 40 Hz one publishes on every 4th scan; every scan
 # still feeds the windows). A 10 Hz laser's jittered stamps all pass.
 min_publish_interval: 0.1

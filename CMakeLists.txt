@@ -235,6 +235,8 @@ if(CATKIN_ENABLE_TESTING)
   endforeach()
   # Live runs repeat: one bag played twice (1x, then 2x under CPU load), identical maps.
   add_rostest(test/ros/repeat.test)
+  # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.
+  add_rostest(test/ros/reconfigure.test)
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)

@@ -73,6 +73,8 @@ class MapperNodelet : public nodelet::Nodelet {
     config.em_delta_threshold = params_.dynamic_em.em.delta_threshold;
     config.refit_period_observations = refit_period_observations_;
     config.refit_period = refit_period_;
+    config.sample_size = core::toString(params_.dynamic_em.sample_size);
+    config.covariance_type = core::toString(params_.dynamic_em.em.covariance_type);
     reconfigure_->updateConfig(config);
     reconfigure_->setCallback([this](MapperConfig& c, uint32_t level) { onReconfigure(c, level); });
 
@@ -89,17 +91,25 @@ class MapperNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     refit_period_observations_ = std::max(1, config.refit_period_observations);
     refit_period_ = std::max(0.0, config.refit_period);
-    if (config.entropy_threshold == params_.dynamic_em.entropy_threshold &&
-        config.em_delta_threshold == params_.dynamic_em.em.delta_threshold)
-      return;  // also the call setCallback() makes with the values just read
     core::OnlineMapperParams changed = params_;
-    changed.dynamic_em.entropy_threshold = config.entropy_threshold;
-    changed.dynamic_em.em.delta_threshold = config.em_delta_threshold;
-    const std::string problem = mapper_ ? changed.validate() : changed.dynamic_em.em.validate();
+    core::DynamicEmParams& em = changed.dynamic_em;
+    em.entropy_threshold = config.entropy_threshold;
+    em.em.delta_threshold = config.em_delta_threshold;
+    // A string parameter takes any text (the enum only guides the GUI): refused below.
+    std::string problem = param_tables::sampleSizeFromString(config.sample_size, &em.sample_size);
+    if (problem.empty()) problem = param_tables::covarianceTypeFromString(config.covariance_type, &em.em.covariance_type);
+    const core::DynamicEmParams& now = params_.dynamic_em;
+    if (problem.empty() && em.entropy_threshold == now.entropy_threshold &&
+        em.em.delta_threshold == now.em.delta_threshold && em.sample_size == now.sample_size &&
+        em.em.covariance_type == now.em.covariance_type)
+      return;  // also the call setCallback() makes with the values just read
+    if (problem.empty()) problem = mapper_ ? changed.validate() : changed.dynamic_em.em.validate();
     if (!problem.empty()) {
       NODELET_WARN("reconfigure refused: %s", problem.c_str());
-      config.entropy_threshold = params_.dynamic_em.entropy_threshold;
-      config.em_delta_threshold = params_.dynamic_em.em.delta_threshold;
+      config.entropy_threshold = now.entropy_threshold;
+      config.em_delta_threshold = now.em.delta_threshold;
+      config.sample_size = core::toString(now.sample_size);
+      config.covariance_type = core::toString(now.em.covariance_type);
       return;
     }
     if (!mapper_) {
@@ -108,6 +118,8 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     pending_entropy_threshold_ = config.entropy_threshold;
     pending_delta_threshold_ = config.em_delta_threshold;
+    pending_sample_size_ = em.sample_size;
+    pending_covariance_type_ = em.em.covariance_type;
     params_changed_ = true;
   }
 
@@ -195,6 +207,8 @@ class MapperNodelet : public nodelet::Nodelet {
         rebuild_params = params_;  // with the feature bounds the first observation brought
         rebuild_params.dynamic_em.entropy_threshold = pending_entropy_threshold_;
         rebuild_params.dynamic_em.em.delta_threshold = pending_delta_threshold_;
+        rebuild_params.dynamic_em.sample_size = pending_sample_size_;
+        rebuild_params.dynamic_em.em.covariance_type = pending_covariance_type_;
         params_changed_ = false;
         period = refit_period_observations_;
         period_s = refit_period_;
@@ -339,6 +353,8 @@ class MapperNodelet : public nodelet::Nodelet {
   std::deque<Queued> queue_;
   core::OnlineMapperParams params_;
   double pending_entropy_threshold_ = 0.0, pending_delta_threshold_ = 0.0;
+  core::SampleSize pending_sample_size_ = core::SampleSize::Effective;
+  core::CovarianceType pending_covariance_type_ = core::CovarianceType::Full;
   bool params_changed_ = false;
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;

@@ -1,4 +1,5 @@
 // The mapper as one object: dynamic EM + transitions (core/online_mapper.h).
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -156,6 +157,49 @@ TEST(OnlineMapper, ThresholdsChangeAtRunTimeButNotTheBounds) {
   p.max_gap = -1.0;
   EXPECT_NE(mapper.setParams(p), "");
   EXPECT_TRUE(mapper.refit().fitted);
+}
+
+// ~sample_size and ~covariance_type at run time (the mapper nodelet's dynamic_reconfigure):
+// the map keeps its structure until the next re-fit, which searches with the new rule and
+// model. AR(1) noise (phi 0.9) within each place makes tau > 1 under the effective rule.
+TEST(OnlineMapper, SampleSizeAndCovarianceTypeChangeAtRunTime) {
+  OnlineMapper mapper(params2d(), {"a", "b"}, {"", ""});
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const Eigen::Vector2d centre[2] = {{20, 20}, {70, 60}};
+  Eigen::Vector2d noise = Eigen::Vector2d::Zero();
+  double t = 0.0;
+  auto feed = [&](int place, int n) {
+    for (int k = 0; k < n; ++k, t += 0.1) {
+      noise = 0.9 * noise + std::sqrt(1.0 - 0.81) * 3.0 * Eigen::Vector2d(unit(rng), unit(rng));
+      mapper.addObservation(centre[place] + noise, t);
+    }
+  };
+  feed(0, 300);
+  feed(1, 300);
+  ASSERT_TRUE(mapper.refit().fitted);
+  EXPECT_EQ(mapper.map().covariance_type, "full");
+  EXPECT_GT(mapper.map().report.autocorrelation_time, 1.5);
+  bool off_diagonal = false;
+  for (const MapState& s : mapper.map().states) off_diagonal = off_diagonal || s.covariance(0, 1) != 0.0;
+  EXPECT_TRUE(off_diagonal);
+
+  OnlineMapperParams p = mapper.params();
+  p.dynamic_em.sample_size = SampleSize::Independent;
+  p.dynamic_em.em.covariance_type = CovarianceType::Diagonal;
+  ASSERT_EQ(mapper.setParams(p), "");
+  EXPECT_EQ(mapper.map().covariance_type, "full");  // the states are still the full ones
+  feed(1, 50);
+  const FitResult fit = mapper.refit();
+  ASSERT_TRUE(fit.fitted);
+  EXPECT_TRUE(fit.searched);  // new parameters: the add/remove search runs at once
+  EXPECT_EQ(mapper.map().covariance_type, "diagonal");
+  for (const MapState& s : mapper.map().states) {
+    EXPECT_EQ(s.covariance(0, 1), 0.0) << "state " << s.id;
+    EXPECT_EQ(s.covariance(1, 0), 0.0) << "state " << s.id;
+  }
+  EXPECT_EQ(mapper.map().report.autocorrelation_time, 1.0);
+  EXPECT_DOUBLE_EQ(mapper.map().report.effective_observations, 650.0);
 }
 
 }  // namespace

@@ -147,6 +147,17 @@ CarmenParseResult success(T&& record) {
   return r;
 }
 
+// The trailer every record ends with ("timestamp host logger_timestamp"), then the record, or
+// the first error the reader met in it.
+template <class Record>
+CarmenParseResult finish(Reader* r, Record* record) {
+  record->timestamp = r->number("timestamp");
+  record->host = r->word("host");
+  r->number("logger_timestamp");
+  if (!r->ok()) return failure(r->error());
+  return success(std::move(*record));
+}
+
 CarmenParseResult parseParam(const std::vector<std::string>& t) {
   // Written as "PARAM name value ipc_ts host logger_ts" by the CARMEN logger and as
   // "PARAM name value host ts" in older logs; a value may have several tokens.
@@ -177,11 +188,7 @@ CarmenParseResult parseOdom(const std::vector<std::string>& t) {
   o.tv = r.number("tv");
   o.rv = r.number("rv");
   o.accel = r.number("accel");
-  o.timestamp = r.number("timestamp");
-  o.host = r.word("host");
-  r.number("logger_timestamp");
-  if (!r.ok()) return failure(r.error());
-  return success(std::move(o));
+  return finish(&r, &o);
 }
 
 CarmenParseResult parseFlaser(const std::vector<std::string>& t) {
@@ -193,11 +200,7 @@ CarmenParseResult parseFlaser(const std::vector<std::string>& t) {
   r.numbers(n, "range", &l.ranges);
   l.pose = r.pose("pose");
   l.odom_pose = r.pose("odom pose");
-  l.timestamp = r.number("timestamp");
-  l.host = r.word("host");
-  r.number("logger_timestamp");
-  if (!r.ok()) return failure(r.error());
-  return success(std::move(l));
+  return finish(&r, &l);
 }
 
 CarmenParseResult parseRobotLaser(const std::vector<std::string>& t) {
@@ -231,11 +234,7 @@ CarmenParseResult parseRobotLaser(const std::vector<std::string>& t) {
   l.forward_safety_dist = r.number("forward_safety_dist");
   l.side_safety_dist = r.number("side_safety_dist");
   l.turn_axis = r.number("turn_axis");
-  l.timestamp = r.number("timestamp");
-  l.host = r.word("host");
-  r.number("logger_timestamp");
-  if (!r.ok()) return failure(r.error());
-  return success(std::move(l));
+  return finish(&r, &l);
 }
 
 CarmenParseResult parseSonar(const std::vector<std::string>& t) {
@@ -247,11 +246,7 @@ CarmenParseResult parseSonar(const std::vector<std::string>& t) {
   r.numbers(n, "range", &s.ranges);
   s.offsets.resize(n);
   for (std::size_t k = 0; k < n && r.ok(); ++k) s.offsets[k] = r.pose("sonar offset");
-  s.timestamp = r.number("timestamp");
-  s.host = r.word("host");
-  r.number("logger_timestamp");
-  if (!r.ok()) return failure(r.error());
-  return success(std::move(s));
+  return finish(&r, &s);
 }
 
 }  // namespace

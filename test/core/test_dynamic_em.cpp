@@ -13,50 +13,22 @@
 
 #include <gtest/gtest.h>
 
+#include "places_stream.h"
+
 using namespace topo_em::core;
 
 namespace {
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// Places in a 2-feature space with very different units: free area [m^2] in 0..100 and its
-// variance [m^4] in 0..1000. The robot dwells 50 observations in a place, then moves on.
-struct Places {
-  std::vector<Eigen::Vector2d> mu{{10, 100}, {50, 600}, {80, 200}, {30, 900}};
-  Eigen::Vector2d sd{2.0, 30.0};
-  std::mt19937_64 rng;
-  std::normal_distribution<double> g;
-  explicit Places(std::uint64_t seed) : rng(seed) {}
-  Eigen::VectorXd draw(int place) {
-    return Eigen::Vector2d(mu[static_cast<std::size_t>(place)][0] + sd[0] * g(rng),
-                           mu[static_cast<std::size_t>(place)][1] + sd[1] * g(rng));
-  }
-};
-
-DynamicEmParams params2d() {
-  DynamicEmParams p;
-  p.feature_lower = Eigen::Vector2d(0, 0);
-  p.feature_upper = Eigen::Vector2d(100, 1000);
-  return p;
-}
+using topo_em::test::params2d;
+using topo_em::test::Places;
 
 void feed(DynamicEm* d, Places* pl, int t, int num_places, int first_place = 0, double t0 = 0.0) {
   for (int i = 0; i < t; ++i) d->addObservation(pl->draw(first_place + (i / 50) % num_places), t0 + 0.1 * i);
 }
 
-// Index of the map state nearest (in sd units) to a place mean, and that distance.
-std::pair<int, double> nearest(const TopoMap& m, const Eigen::Vector2d& mu, const Eigen::Vector2d& sd) {
-  int best = -1;
-  double bd = 1e300;
-  for (int j = 0; j < m.numStates(); ++j) {
-    const double d = (m.states[static_cast<std::size_t>(j)].mean - mu).cwiseQuotient(sd).norm();
-    if (d < bd) {
-      bd = d;
-      best = j;
-    }
-  }
-  return {best, bd};
-}
+using topo_em::test::nearest;
 
 void expectThreePlaces(const DynamicEm& d, const Places& pl, int first_place = 0) {
   const TopoMap m = d.map();

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "places_stream.h"
+
 using namespace topo_em::core;
 
 namespace {
@@ -160,41 +162,16 @@ TEST(StateMatching, NoPreviousStatesGivesFreshIds) {
 
 namespace {
 
-// Two features in very different units; places dwell 50 observations each, in turn.
-struct Places {
-  std::vector<Eigen::Vector2d> mu{{10, 100}, {50, 600}, {80, 200}};
-  Eigen::Vector2d sd{2.0, 30.0};
-  std::mt19937_64 rng;
-  std::normal_distribution<double> g;
-  explicit Places(std::uint64_t seed) : rng(seed) {}
-  Eigen::VectorXd draw(int place) {
-    return Eigen::Vector2d(mu[static_cast<std::size_t>(place)][0] + sd[0] * g(rng),
-                           mu[static_cast<std::size_t>(place)][1] + sd[1] * g(rng));
-  }
-};
-
-DynamicEmParams params2d() {
-  DynamicEmParams p;
-  p.feature_lower = Eigen::Vector2d(0, 0);
-  p.feature_upper = Eigen::Vector2d(100, 1000);
-  return p;
-}
+// The places stream of test_dynamic_em (places_stream.h); these tests visit the first three.
+using topo_em::test::params2d;
+using topo_em::test::Places;
 
 void feed(DynamicEm* d, Places* pl, int t, const std::vector<int>& places, double t0 = 0.0) {
   for (int i = 0; i < t; ++i) d->addObservation(pl->draw(places[static_cast<std::size_t>(i / 50) % places.size()]), t0 + 0.1 * i);
 }
 
 int nearestState(const TopoMap& m, const Eigen::Vector2d& mu, const Eigen::Vector2d& sd) {
-  int best = -1;
-  double bd = 1e300;
-  for (int j = 0; j < m.numStates(); ++j) {
-    const double d = (m.states[static_cast<std::size_t>(j)].mean - mu).cwiseQuotient(sd).norm();
-    if (d < bd) {
-      bd = d;
-      best = j;
-    }
-  }
-  return best;
+  return topo_em::test::nearest(m, mu, sd).first;
 }
 
 }  // namespace

@@ -235,6 +235,8 @@ if(CATKIN_ENABLE_TESTING)
   endforeach()
   # Live runs repeat: one bag played twice (1x, then 2x under CPU load), identical maps.
   add_rostest(test/ros/repeat.test)
+  # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.
+  add_rostest(test/ros/reconfigure.test)
 
   # CARMEN importer (the test compiles the tool's source itself, without its main()).
   topo_em_add_gtest(test_carmen_to_bag test/ros/test_carmen_to_bag.cpp)
@@ -248,6 +250,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_metrics topo_em_offline)
   topo_em_add_gtest(test_offline_pipeline test/core/test_offline_pipeline.cpp)
   target_link_libraries(test_offline_pipeline topo_em_offline)
+  # launch/config/*.yaml against the compiled defaults (param_tables.h), key by key.
+  topo_em_add_gtest(test_shipped_defaults test/core/test_shipped_defaults.cpp)
+  target_include_directories(test_shipped_defaults PRIVATE ${YAML_CPP_INCLUDE_DIRS})
+  target_link_libraries(test_shipped_defaults topo_em_offline ${YAML_CPP_LIBRARIES})
   # Its YAML readers against the nodelets' rosparam readers (needs a master).
   add_rostest_gtest(test_offline_params test/ros/offline_params.test test/ros/test_offline_params.cpp)
   target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})
@@ -270,4 +276,7 @@ if(CATKIN_ENABLE_TESTING)
   catkin_run_tests_target(pyunit test_floorplan pyunit-test_floorplan.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_floorplan.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_floorplan.xml"
     DEPENDENCIES ${PROJECT_NAME}_generate_messages_py topo_em_offline_tool)
+  # The EM benchmark's best-of-rounds summary (bench/em_bench_summary.py).
+  catkin_run_tests_target(pyunit test_em_bench_summary pyunit-test_em_bench_summary.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/bench/test_em_bench_summary.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_em_bench_summary.xml")
 endif()

@@ -122,10 +122,7 @@ class MapperNodelet : public nodelet::Nodelet {
       params_ = changed;  // no mapper yet: it will be built with these
       return;
     }
-    pending_entropy_threshold_ = config.entropy_threshold;
-    pending_delta_threshold_ = config.em_delta_threshold;
-    pending_sample_size_ = em.sample_size;
-    pending_covariance_type_ = em.em.covariance_type;
+    pending_params_ = changed;  // params_ (with the first observation's feature bounds) + config
     params_changed_ = true;
   }
 
@@ -209,11 +206,7 @@ class MapperNodelet : public nodelet::Nodelet {
         if (stop_) return;
         batch.swap(queue_);
         rebuild = params_changed_;
-        rebuild_params = params_;  // with the feature bounds the first observation brought
-        rebuild_params.dynamic_em.entropy_threshold = pending_entropy_threshold_;
-        rebuild_params.dynamic_em.em.delta_threshold = pending_delta_threshold_;
-        rebuild_params.dynamic_em.sample_size = pending_sample_size_;
-        rebuild_params.dynamic_em.em.covariance_type = pending_covariance_type_;
+        if (rebuild) rebuild_params = pending_params_;
         params_changed_ = false;
         schedule = schedule_params_;
       }
@@ -245,7 +238,6 @@ class MapperNodelet : public nodelet::Nodelet {
     const double ms = (ros::WallTime::now() - start).toSec() * 1e3;
     std::lock_guard<std::mutex> lock(mutex_);
     ++refits_;
-    refits_skipped_ = schedule_.skipped();
     last_refit_ms_ = ms;
     if (!result.fitted) {
       last_fit_message_ = result.message;
@@ -362,9 +354,7 @@ class MapperNodelet : public nodelet::Nodelet {
   bool stop_ = false;
   std::deque<Queued> queue_;
   core::OnlineMapperParams params_;
-  double pending_entropy_threshold_ = 0.0, pending_delta_threshold_ = 0.0;
-  core::SampleSize pending_sample_size_ = core::SampleSize::Effective;
-  core::CovarianceType pending_covariance_type_ = core::CovarianceType::Full;
+  core::OnlineMapperParams pending_params_;  // dynamic_reconfigure's, for the worker (params_changed_)
   bool params_changed_ = false;
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;

@@ -330,12 +330,12 @@ constexpr int kSub = 64;
 constexpr int kMomentStates = 32;
 static_assert(kSub % W == 0 && kBlock % kSub == 0, "sub-block");
 
-// acc[j][p] += sum over the sub-block of w_j z_p for states j0 .. j0 + JT and moments p0 ..
+// acc[state[j]][p] += sum over the sub-block of w_j z_p for j = j0 .. j0 + JT and moments p0 ..
 // p0 + PT (w_j at wp[j], z_p at zp[p], whole vectors): JT x PT independent accumulators, JT + PT
 // loads per JT x PT FMAs.
 template <int JT, int PT>
-void momentTile(const double* const* wp, const double* const* zp, std::ptrdiff_t rows, int j0, int p0, int kz,
-                double* lanes) {
+void momentTile(const double* const* wp, const int* state, const double* const* zp, std::ptrdiff_t rows, int j0,
+                int p0, int kz, double* lanes) {
   V acc[JT][PT];
   for (int j = 0; j < JT; ++j)
     for (int p = 0; p < PT; ++p) acc[j][p] = Simd::set1(0.0);
@@ -356,28 +356,41 @@ void momentTile(const double* const* wp, const double* const* zp, std::ptrdiff_t
   }
   for (int j = 0; j < JT; ++j)
     for (int p = 0; p < PT; ++p) {
-      double* dst = lanes + (static_cast<std::ptrdiff_t>(j0 + j) * kz + p0 + p) * kLanes;
+      double* dst = lanes + (static_cast<std::ptrdiff_t>(state[j0 + j]) * kz + p0 + p) * kLanes;
       Simd::store(dst, Simd::add(Simd::load(dst), acc[j][p]));
     }
 }
 
 // The tile of jt <= JT states and pt <= PT moments.
 template <int JT, int PT>
-void momentTileUpTo(int jt, int pt, const double* const* wp, const double* const* zp, std::ptrdiff_t rows, int j0,
-                    int p0, int kz, double* lanes) {
+void momentTileUpTo(int jt, int pt, const double* const* wp, const int* state, const double* const* zp,
+                    std::ptrdiff_t rows, int j0, int p0, int kz, double* lanes) {
   if constexpr (JT > 1) {
-    if (jt < JT) return momentTileUpTo<JT - 1, PT>(jt, pt, wp, zp, rows, j0, p0, kz, lanes);
+    if (jt < JT) return momentTileUpTo<JT - 1, PT>(jt, pt, wp, state, zp, rows, j0, p0, kz, lanes);
   }
   if constexpr (PT > 1) {
-    if (pt < PT) return momentTileUpTo<JT, PT - 1>(jt, pt, wp, zp, rows, j0, p0, kz, lanes);
+    if (pt < PT) return momentTileUpTo<JT, PT - 1>(jt, pt, wp, state, zp, rows, j0, p0, kz, lanes);
   }
-  momentTile<JT, PT>(wp, zp, rows, j0, p0, kz, lanes);
+  momentTile<JT, PT>(wp, state, zp, rows, j0, p0, kz, lanes);
+}
+
+// True when any of the `padded` (whole vectors) weights at w (>= 0) is not 0: w < the smallest
+// denormal holds only for 0 (and a NaN is "not 0", so it still reaches the sums).
+inline bool anyNonZero(const double* w, std::ptrdiff_t padded) {
+  const V smallest = Simd::set1(4.9406564584124654e-324);  // std::numeric_limits<double>::denorm_min()
+  for (std::ptrdiff_t i = 0; i < padded; i += W)
+    if (!Simd::allLess(Simd::load(w + i), smallest)) return true;
+  return false;
 }
 
 // 1.0 in every row: z_0 (a padding row's weight is 0, so its 1 adds nothing).
-alignas(64) constexpr double kOnes[kSub] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1,
-                                            1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1,
-                                            1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+struct Ones {
+  alignas(64) double v[kSub];
+  constexpr Ones() : v() {
+    for (double& one : v) one = 1.0;
+  }
+};
+constexpr Ones kOnes{};
 
 // z of one sub-block's rows: zp[0] = ones, zp[1 + k] = feature k (x itself, or a zero-padded
 // copy in xpad for a partial sub-block), zp[1 + M + ..] = the products x_k x_l (l <= k) in prod.
@@ -385,7 +398,7 @@ template <int kM>
 void momentFeatures(const double* x, std::ptrdiff_t ld, std::ptrdiff_t rows, double* xpad, double* prod,
                     const double** zp) {
   const std::ptrdiff_t padded = (rows + W - 1) / W * W;
-  zp[0] = kOnes;
+  zp[0] = kOnes.v;
   for (int k = 0; k < kM; ++k) {
     if (rows == kSub) {
       zp[1 + k] = x + k * ld;
@@ -417,23 +430,34 @@ void momentsFixed(const double* x, std::ptrdiff_t ld, const double* w, std::ptrd
   double* wpad = prod + (kz - 1 - kM) * kSub;    // n x kSub
   const double* zp[kz];
   const double* wp[kMomentStates];
+  int state[kMomentStates];
   for (std::ptrdiff_t s0 = 0; s0 < nb; s0 += kSub) {
     const std::ptrdiff_t rows = nb - s0 < kSub ? nb - s0 : kSub;
     const std::ptrdiff_t padded = (rows + W - 1) / W * W;
     momentFeatures<kM>(x + s0, ld, rows, xpad, prod, zp);
+    // The states with a weight in this sub-block. A state whose weights here are all 0 (the
+    // E-step's negligible terms, normalise: most states away from one place's rows) would add
+    // fma(0, z, acc) = acc to every accumulator, exactly (z is finite; acc is never -0, as it
+    // starts at +0 and +0 + -0 = +0): it is left out, the same sums to the bit in fewer FMAs.
+    int na = 0;
     for (int j = 0; j < n; ++j) {
       const double* src = w + j * ldw + s0;
+      const double* row;
       if (rows == kSub) {
-        wp[j] = src;
+        row = src;
       } else {
         double* dst = wpad + j * kSub;
         for (std::ptrdiff_t i = 0; i < padded; i += W) Simd::store(dst + i, loadRows(src + i, rows - i));
-        wp[j] = dst;
+        row = dst;
       }
+      if (!anyNonZero(row, padded)) continue;
+      wp[na] = row;
+      state[na++] = j;
     }
-    for (int j0 = 0; j0 < n; j0 += JT)
+    for (int j0 = 0; j0 < na; j0 += JT)
       for (int p0 = 0; p0 < kz; p0 += PT)
-        momentTileUpTo<JT, PT>(n - j0 < JT ? n - j0 : JT, kz - p0 < PT ? kz - p0 : PT, wp, zp, padded, j0, p0, kz, lanes);
+        momentTileUpTo<JT, PT>(na - j0 < JT ? na - j0 : JT, kz - p0 < PT ? kz - p0 : PT, wp, state, zp, padded, j0, p0,
+                               kz, lanes);
   }
 }
 

@@ -217,6 +217,54 @@ TEST(EmKernels, BlockKernelsAgainstDirectSums) {
   EXPECT_GT(delta_ref, 0.0);
 }
 
+// The moments leave out a state's sub-block (64 rows) where all its weights are 0: each state's
+// sums must still land in its own lanes. nb = 200 rows (sub-blocks 0-63, 64-127, 128-191 and a
+// partial 192-199) of 3 features, 5 states: state 0 weighs only rows 0-63, state 1 only rows
+// 130-199 (two sub-blocks, one partial), state 2 nowhere, state 3 everywhere, state 4 on every
+// third row. The lanes start at 7 (the kernel adds to them): state 2's stay 7 exactly.
+TEST(EmKernels, MomentsOfStatesWithoutWeightInASubBlock) {
+  constexpr int m = 3, n = 5, nb = 200, ld = ek::kColumn;
+  static_assert(nb <= ek::kBlock, "one block");
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(0.1, 1.0);
+  std::vector<double> x(static_cast<std::size_t>(m * ld), 0.0), w(static_cast<std::size_t>(n * ek::kColumn), 0.0);
+  for (int k = 0; k < m; ++k)
+    for (int i = 0; i < nb; ++i) x[static_cast<std::size_t>(k * ld + i)] = 2.0 * g(rng) + k;
+  auto weigh = [&](int j, int i) { w[static_cast<std::size_t>(j * ek::kColumn + i)] = u(rng); };
+  for (int i = 0; i < nb; ++i) {
+    if (i < 64) weigh(0, i);
+    if (i >= 130) weigh(1, i);
+    weigh(3, i);
+    if (i % 3 == 0) weigh(4, i);
+  }
+  const int kz = 1 + m + m * (m + 1) / 2;
+  Eigen::MatrixXd mom = Eigen::MatrixXd::Zero(kz, n);
+  for (int i = 0; i < nb; ++i) {
+    Eigen::VectorXd z(kz);
+    z[0] = 1.0;
+    int c = 1 + m;
+    for (int k = 0; k < m; ++k) {
+      z[1 + k] = x[static_cast<std::size_t>(k * ld + i)];
+      for (int q = 0; q <= k; ++q) z[c++] = x[static_cast<std::size_t>(k * ld + i)] * x[static_cast<std::size_t>(q * ld + i)];
+    }
+    for (int j = 0; j < n; ++j) mom.col(j) += w[static_cast<std::size_t>(j * ek::kColumn + i)] * z;
+  }
+  for (const std::string& k : ek::availableKernels()) {
+    SCOPED_TRACE(k);
+    std::vector<double> lanes(static_cast<std::size_t>(kz * n * ek::kLanes), 7.0);
+    ek::findKernels(k)->moments(x.data(), ld, m, w.data(), ek::kColumn, n, nb, lanes.data());
+    for (int j = 0; j < n; ++j)
+      for (int p = 0; p < kz; ++p) {
+        double s = 0.0;
+        for (int q = 0; q < ek::kLanes; ++q) s += lanes[static_cast<std::size_t>((j * kz + p) * ek::kLanes + q)] - 7.0;
+        EXPECT_NEAR(s, mom(p, j), 1e-12 * std::max(1.0, std::abs(mom(p, j)))) << "state " << j << " moment " << p;
+        if (j == 2)
+          for (int q = 0; q < ek::kLanes; ++q) EXPECT_EQ(lanes[static_cast<std::size_t>((j * kz + p) * ek::kLanes + q)], 7.0);
+      }
+  }
+}
+
 // Data for the fit comparisons: places of full covariance, a fraction of values missing.
 Eigen::MatrixXd places(int t, int m, int places, double missing, std::uint64_t seed, Mixture* start, int n) {
   std::mt19937_64 rng(seed);

@@ -2,7 +2,9 @@
 """Summary of bench/run_em_bench.sh's rounds: each figure's best over the rounds.
 
 Reads the `em_round key=value ...` line of each round's output (bench_em.cpp prints it) and
-prints one line per round and the best-of-rounds table with the issue 17 targets. Times are
+prints one line per round and the best-of-rounds table with the issue 17 targets, and the
+median -O3 / native ratio of the rounds' ABBA quads (`em_abba` lines: the two builds head to
+head, native, -O3, -O3, native). Times are
 the smallest, rates (GEMM, exp) the largest over the rounds: on a shared machine a run is
 only ever slowed down by others, so the best is the closest to the machine's own speed.
 Usage: em_bench_summary.py ROUND_OUTPUT...
@@ -10,12 +12,34 @@ Usage: em_bench_summary.py ROUND_OUTPUT...
 import sys
 
 
+def fields(line):
+    return dict(kv.split("=", 1) for kv in line.split()[1:])
+
+
 def parse(path):
+    """The round's em_round fields, with its ABBA quads (a list of em_abba fields) as "abba"."""
+    row, abba = None, []
     with open(path) as f:
         for line in f:
             if line.startswith("em_round "):
-                return dict(kv.split("=", 1) for kv in line.split()[1:])
-    raise SystemExit(f"{path}: no em_round line (the round failed?)")
+                row = fields(line)
+            elif line.startswith("em_abba "):
+                abba.append(fields(line))
+    if row is None:
+        raise SystemExit(f"{path}: no em_round line (the round failed?)")
+    row["abba"] = abba
+    return row
+
+
+def abba_ratio(q):
+    """-O3 / native of one quad native, -O3, -O3, native: a linear drift of the machine's speed
+    over the quad weighs on both sums alike."""
+    return (float(q["o3_1_ms"]) + float(q["o3_2_ms"])) / (float(q["native1_ms"]) + float(q["native2_ms"]))
+
+
+def median(values):
+    v = sorted(values)
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
 
 
 def bound_ms(mflop, mexp, gflops, mexp_per_s):
@@ -46,8 +70,15 @@ def main(paths):
           f"scikit-learn {sk:.2f} ms, OpenCV {cv:.1f} ms; bound {b:.3f} ms at GEMM {g:.2f} GFLOP/s, exp {e:.0f} M/s")
     print(f"  -O3: topo_em/bound {o3 / b:.2f} (target <= 1.5), sklearn/topo_em {sk / o3:.1f} (>= 25), "
           f"opencv/topo_em {cv / o3:.1f}, -O3/native {o3 / nat:.3f} (<= 1)")
+    ratios = [abba_ratio(q) for r in rows for q in r["abba"]]
+    abba = ""
+    if ratios:
+        m = median(ratios)
+        print(f"  -O3/native head to head: median {m:.3f} of {len(ratios)} ABBA quads (range {min(ratios):.3f}-"
+              f"{max(ratios):.3f}; {sum(x <= 1.0 for x in ratios)} of {len(ratios)} <= 1)")
+        abba = f" abba_median={m:.4f} abba_quads={len(ratios)}"
     print(f"em_best o3_ms={o3:.3f} native_ms={nat:.3f} sklearn_ms={sk:.3f} opencv_ms={cv:.3f} bound_ms={b:.3f} "
-          f"kernel={k} gemm_gflops={g:.2f} exp_mps={e:.0f}")
+          f"kernel={k} gemm_gflops={g:.2f} exp_mps={e:.0f}{abba}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@
 # for the main build; by default -O3 only, like the catkin Release build), TOPO_EM_BENCH_ROUNDS
 # (rounds of the full comparison, default 3: the summary is the best of each figure over them),
 # TOPO_EM_BENCH_PREFIX (a command each round's processes run under, e.g. "chrt -f 50" on a busy
-# machine; the peers inherit it).
+# machine; the peers inherit it), TOPO_EM_BENCH_ABBA (per round, the ABBA quads of the two builds
+# run head to head, default 3: the summary's -O3/native is their median).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(dirname "$here")"
@@ -53,13 +54,24 @@ fi
 # figure's best over the rounds (the least disturbed speed of each, as each run already takes
 # the best of 3-5 repetitions) and prints every round, so the spread is visible.
 rounds="${TOPO_EM_BENCH_ROUNDS:-3}"
+abba="${TOPO_EM_BENCH_ABBA:-3}"  # ABBA quads of --ours-only runs per round (-O3 against native)
 prefix="${TOPO_EM_BENCH_PREFIX:-}"  # e.g. "chrt -f 50" (as root): every process of a round, peers included
 for ((r = 1; r <= rounds; ++r)); do
   echo "=== round $r of $rounds ($(cut -d' ' -f1-3 /proc/loadavg) load average)"
-  # shellcheck disable=SC2086  # $prefix is a command and its arguments
+  # The two builds head to head: ABBA quads (native, -O3, -O3, native, ~3 s), so that a drift of
+  # the machine's speed within a quad weighs on both builds alike; one em_abba line per quad.
+  : >"$out/round_$r.txt"
+  for ((q = 1; q <= abba; ++q)); do
+    # shellcheck disable=SC2086  # $prefix is a command and its arguments
+    n1="$($prefix "$out/bench_em_native" --ours-only "$@")"; o1="$($prefix "$out/bench_em" --ours-only "$@")"
+    # shellcheck disable=SC2086
+    o2="$($prefix "$out/bench_em" --ours-only "$@")"; n2="$($prefix "$out/bench_em_native" --ours-only "$@")"
+    echo "em_abba native1_ms=${n1%% *} o3_1_ms=${o1%% *} o3_2_ms=${o2%% *} native2_ms=${n2%% *}" | tee -a "$out/round_$r.txt"
+  done
+  # shellcheck disable=SC2086
   native="$($prefix "$out/bench_em_native" --ours-only "$@")"
   # shellcheck disable=SC2086
-  $prefix "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@" | tee "$out/round_$r.txt"
+  $prefix "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@" | tee -a "$out/round_$r.txt"
 done
 files=()
 for ((r = 1; r <= rounds; ++r)); do files+=("$out/round_$r.txt"); done

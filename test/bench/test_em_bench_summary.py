@@ -54,6 +54,23 @@ class EmBenchSummaryTest(unittest.TestCase):
         self.assertEqual(float(best["exp_mps"]), 1100.0)
         self.assertAlmostEqual(float(best["bound_ms"]), 2.0 + 800.0 / 1100.0, places=3)
 
+    def test_abba_ratio_and_median(self):
+        # (3 + 5) / (2 + 6) = 1; median of {0.5, 1.0, 2.0} = 1.0, of {0.5, 1.0, 2.0, 3.0} = 1.5.
+        q = {"native1_ms": "2", "o3_1_ms": "3", "o3_2_ms": "5", "native2_ms": "6"}
+        self.assertEqual(em_bench_summary.abba_ratio(q), 1.0)
+        self.assertEqual(em_bench_summary.median([2.0, 0.5, 1.0]), 1.0)
+        self.assertEqual(em_bench_summary.median([3.0, 0.5, 2.0, 1.0]), 1.5)
+
+    def test_the_head_to_head_figure_is_the_median_over_every_rounds_quads(self):
+        quad = lambda n1, o1, o2, n2: f"em_abba native1_ms={n1} o3_1_ms={o1} o3_2_ms={o2} native2_ms={n2}\n"
+        line = round_line(5.0, 3.5, 110.0, 560.0, 9.0, 600.0, 20.0, 1000.0)
+        # Quad ratios: 7/8 = 0.875, 8/8 = 1.0 (round 1); 12/8 = 1.5 (round 2): median 1.0.
+        best = self.summarise(quad(4, 3, 4, 4) + quad(4, 4, 4, 4) + line, quad(4, 6, 6, 4) + line)
+        self.assertEqual(float(best["abba_median"]), 1.0)
+        self.assertEqual(int(best["abba_quads"]), 3)
+        # Rounds without quads (an older run's files): no head-to-head figure, the rest as before.
+        self.assertNotIn("abba_median", self.summarise(line))
+
     def test_a_round_without_its_line_is_an_error(self):
         with self.assertRaises(SystemExit):
             self.summarise(round_line(5.0, 3.5, 110.0, 560.0, 9.0, 600.0, 20.0, 1000.0), "the round crashed\n")

@@ -383,6 +383,17 @@ class Engine {
   // floor at 1e-12, came out of the rebuild not positive definite and its Cholesky factor was
   // used anyway). Returns whether R changed.
   bool floorCovariance(Eigen::MatrixXd* r, bool force) const {
+    if (!force && !isDiagonal() && r->rows() <= kSmall) {
+      // The usual case of every M-step (R - F positive definite: nothing to do) without the heap:
+      // for a small fit (a re-fit of a few thousand observations) three allocations per state
+      // and iteration cost more than the check. The same factorisation (Eigen's LLT is unblocked
+      // below 32 rows whatever the storage), so the same answer.
+      using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kSmall, kSmall>;
+      Small shifted = *r;
+      shifted.diagonal() -= floor_std_.array().square().matrix();
+      if (Eigen::LLT<Small>(shifted).info() == Eigen::Success) return false;
+      force = true;  // not positive definite: the rebuild below, as without the shortcut
+    }
     const Eigen::VectorXd f2 = floor_std_.array().square();
     if (isDiagonal()) {
       // R diagonal: R - F is positive definite iff every r_k > f_k^2, and raising the
@@ -565,6 +576,7 @@ class Engine {
   const Eigen::MatrixXd& incomplete_;
   const EmParams& params_;
   Eigen::VectorXd floor_std_;
+  static constexpr int kSmall = 8;  // features held on the stack by floorCovariance's check
   int n_, m_;
   Eigen::Index nc_, nu_;
   std::vector<Group> groups_;

@@ -112,9 +112,18 @@ Eigen::MatrixXd standardisedResiduals(const Eigen::MatrixXd& x, const Mixture& m
   const Eigen::Index m = x.cols();
   if (n == 0 || resp.rows() != x.rows() || resp.cols() != n || mixture.dimension() != m) return Eigen::MatrixXd();
   Eigen::MatrixXd z = Eigen::MatrixXd::Constant(x.rows(), m, std::numeric_limits<double>::quiet_NaN());
-  // One factorisation per (missing pattern, state), as chiSquareTails in dynamic_em.cpp.
-  std::map<std::pair<std::vector<int>, int>, Eigen::LLT<Eigen::MatrixXd>> factor;
+  // One factorisation per (missing pattern, state), as chiSquareTails in dynamic_em.cpp, with a
+  // scratch vector the row's offset is solved in place in (no heap per row).
+  struct Factor {
+    Eigen::LLT<Eigen::MatrixXd> llt;
+    Eigen::VectorXd d;
+  };
+  using Key = std::pair<std::vector<int>, int>;
+  std::map<Key, Factor> factor;
   std::vector<int> o;
+  o.reserve(static_cast<std::size_t>(m));
+  Factor* last = nullptr;  // consecutive rows mostly share their pattern and state
+  const Key* last_key = nullptr;
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
     o.clear();
     for (int k = 0; k < m; ++k)
@@ -123,13 +132,20 @@ Eigen::MatrixXd standardisedResiduals(const Eigen::MatrixXd& x, const Mixture& m
     Eigen::Index j = 0;
     resp.row(i).maxCoeff(&j);
     const std::size_t js = static_cast<std::size_t>(j);
-    auto key = std::make_pair(o, static_cast<int>(j));
-    auto it = factor.find(key);
-    if (it == factor.end()) it = factor.emplace(key, Eigen::LLT<Eigen::MatrixXd>(mixture.covariances[js](o, o))).first;
-    if (it->second.info() != Eigen::Success) continue;  // not SPD: no residual (left missing)
-    const Eigen::VectorXd d = x.row(i)(o).transpose() - mixture.means[js](o);
-    const Eigen::VectorXd w = it->second.matrixL().solve(d);
-    for (std::size_t b = 0; b < o.size(); ++b) z(i, o[b]) = w[static_cast<Eigen::Index>(b)];
+    if (last == nullptr || last_key->second != static_cast<int>(j) || last_key->first != o) {
+      Key key(o, static_cast<int>(j));
+      auto it = factor.find(key);
+      if (it == factor.end())
+        it = factor.emplace(std::move(key), Factor{Eigen::LLT<Eigen::MatrixXd>(mixture.covariances[js](o, o)),
+                                                   Eigen::VectorXd(static_cast<Eigen::Index>(o.size()))}).first;
+      last = &it->second;
+      last_key = &it->first;
+    }
+    if (last->llt.info() != Eigen::Success) continue;  // not SPD: no residual (left missing)
+    const Eigen::VectorXd& mu = mixture.means[js];
+    for (std::size_t b = 0; b < o.size(); ++b) last->d[static_cast<Eigen::Index>(b)] = x(i, o[b]) - mu[o[b]];
+    last->llt.matrixL().solveInPlace(last->d);
+    for (std::size_t b = 0; b < o.size(); ++b) z(i, o[b]) = last->d[static_cast<Eigen::Index>(b)];
   }
   return z;
 }

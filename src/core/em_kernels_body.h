@@ -230,22 +230,35 @@ void normalise(double* l, int n, std::ptrdiff_t nb, const double* mx, double* su
   // Where every term of the kExp vectors is negligible (a state far from kExp W consecutive
   // rows: one place's rows, for every other place's state), their w is 0 whatever the exp
   // gives: it is not computed. The same results to the bit (sum + 0 = sum), in fewer exps.
+  // Where every term is e^0 (this state is the rows' most likely one: a = 0 in every lane), w is
+  // 1 whatever, as expNonPositive gives exp(0) = 1 exactly (k = 0, r = 0, the polynomial's last
+  // coefficient 1): not computed either. -a < the smallest denormal holds for a = 0 only (a <= 0).
   const std::ptrdiff_t padded = (nb + W - 1) / W * W;
   constexpr int kExp = 4;
-  const V zero = Simd::set1(0.0);
+  const V zero = Simd::set1(0.0), smallest = Simd::set1(4.9406564584124654e-324);
   for (int j = 0; j < n; ++j) {
     double* lj = l + j * kColumn;
     for (std::ptrdiff_t i = 0; i < padded; i += kExp * W) {
       const int vectors = padded - i >= kExp * W ? kExp : static_cast<int>((padded - i) / W);
       V a[kExp], e[kExp];
-      bool negligible_all = true;
+      bool negligible_all = true, one_all = true;
 #pragma GCC unroll 4
       for (int q = 0; q < kExp; ++q) {
         // max(-708, a): a < -708 ? -708 : a, NaN kept (expNonPositive's range; 0 below anyway).
         a[q] = q < vectors ? Simd::max(lowest, Simd::sub(Simd::load(lj + i + q * W), Simd::load(mx + i + q * W)))
-                           : lowest;
+                           : Simd::set1(0.0);
         e[q] = a[q];
-        negligible_all = negligible_all && Simd::allLess(a[q], negligible);
+        negligible_all = negligible_all && (q >= vectors || Simd::allLess(a[q], negligible));
+        one_all = one_all && Simd::allLess(Simd::sub(zero, a[q]), smallest);
+      }
+      if (one_all) {
+#pragma GCC unroll 4
+        for (int q = 0; q < kExp; ++q) {
+          if (q >= vectors) break;
+          Simd::store(lj + i + q * W, one);
+          Simd::store(sum + i + q * W, j == 0 ? one : Simd::add(Simd::load(sum + i + q * W), one));
+        }
+        continue;
       }
       if (negligible_all) {
 #pragma GCC unroll 4

@@ -217,6 +217,42 @@ TEST(EmKernels, BlockKernelsAgainstDirectSums) {
   EXPECT_GT(delta_ref, 0.0);
 }
 
+// normalise leaves the exp out of a group of rows where a state is the most likely in every row
+// (w = 1 before normalisation: exp(0) = 1 exactly) or negligible in every row (w = 0). 45 rows
+// (no multiple of a group) of 3 states: state 0 the most likely in rows 0-31, state 1 in 32-44;
+// state 2 far below in rows 0-15 (negligible there), close elsewhere. Against exp row by row.
+TEST(EmKernels, NormaliseOfRowsWhereAStateIsCertainOrNegligible) {
+  constexpr int n = 3, nb = 45;
+  std::vector<double> l(static_cast<std::size_t>(n * ek::kColumn), 0.0);
+  auto at = [&](int j, int i) -> double& { return l[static_cast<std::size_t>(j * ek::kColumn + i)]; };
+  for (int i = 0; i < nb; ++i) {
+    at(0, i) = i < 32 ? -1.0 - 0.01 * i : -9.0 - 0.1 * i;
+    at(1, i) = i < 32 ? -4.0 : -2.0 + 0.01 * i;
+    at(2, i) = i < 16 ? -300.0 : -3.0 - 0.05 * i;
+  }
+  Eigen::MatrixXd w(nb, n);
+  for (int i = 0; i < nb; ++i) {
+    const double mx = std::max({at(0, i), at(1, i), at(2, i)});
+    for (int j = 0; j < n; ++j) w(i, j) = at(j, i) - mx < ek::kNegligibleLog ? 0.0 : std::exp(at(j, i) - mx);
+    w.row(i) /= w.row(i).sum();
+  }
+  for (const std::string& k : ek::availableKernels()) {
+    SCOPED_TRACE(k);
+    std::vector<double> buf = l, mx(ek::kColumn, 0.0), sum(ek::kColumn, -1.0);
+    for (int i = 0; i < nb; ++i) mx[static_cast<std::size_t>(i)] = std::max({at(0, i), at(1, i), at(2, i)});
+    ek::findKernels(k)->normalise(buf.data(), n, nb, mx.data(), sum.data());
+    for (int i = 0; i < nb; ++i)
+      for (int j = 0; j < n; ++j) {
+        const double got = buf[static_cast<std::size_t>(j * ek::kColumn + i)];
+        if (w(i, j) == 0.0) EXPECT_EQ(got, 0.0) << "row " << i << " state " << j;
+        else EXPECT_NEAR(got, w(i, j), 1e-15) << "row " << i << " state " << j;
+      }
+    // The sums before normalisation: rows 0-15 hold 1 + e^-3 (state 2 left out), exactly as
+    // 1.0 + exp would add them.
+    for (int i = 0; i < 16; ++i) EXPECT_NEAR(sum[static_cast<std::size_t>(i)], 1.0 + std::exp(-3.0 + 0.01 * i), 1e-15);
+  }
+}
+
 // The moments leave out a state's sub-block (64 rows) where all its weights are 0: each state's
 // sums must still land in its own lanes. nb = 200 rows (sub-blocks 0-63, 64-127, 128-191 and a
 // partial 192-199) of 3 features, 5 states: state 0 weighs only rows 0-63, state 1 only rows

@@ -231,24 +231,28 @@ class MapperNodelet : public nodelet::Nodelet {
     }
   }
 
-  // Caller holds mapper_mutex_.
+  // Caller holds mapper_mutex_ (which orders the map publications: the worker's and load_map's).
+  // The map is converted and published outside mutex_: the Observation callback waits for
+  // mutex_, and this thread runs below it (SCHED_IDLE), so it must not be preempted holding it.
   void refit() {
     const ros::WallTime start = ros::WallTime::now();
     const core::FitResult result = mapper_->refit();
     const double ms = (ros::WallTime::now() - start).toSec() * 1e3;
-    std::lock_guard<std::mutex> lock(mutex_);
-    ++refits_;
-    last_refit_ms_ = ms;
-    if (!result.fitted) {
-      last_fit_message_ = result.message;
-      return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++refits_;
+      last_refit_ms_ = ms;
+      if (!result.fitted) {
+        last_fit_message_ = result.message;
+        return;
+      }
+      last_fit_message_.clear();
+      if (result.hit_outer_cap || !result.report.converged) ++refits_unconverged_;
+      if (result.searched) ++refits_searched_;
+      autocorrelation_time_ = result.autocorrelation_time;
+      effective_observations_ = result.effective_observations;
+      num_states_ = mapper_->map().numStates();
     }
-    last_fit_message_.clear();
-    if (result.hit_outer_cap || !result.report.converged) ++refits_unconverged_;
-    if (result.searched) ++refits_searched_;
-    autocorrelation_time_ = result.autocorrelation_time;
-    effective_observations_ = result.effective_observations;
-    num_states_ = mapper_->map().numStates();
     map_pub_.publish(toMsg(mapper_->map()));
     NODELET_DEBUG("re-fit: %d states, %d EM iterations, %.1f ms", result.num_states, result.report.em_iterations, ms);
   }

@@ -217,8 +217,42 @@ const char* toString(AddStatus status) {
     case AddStatus::kBadStamp: return "bad_stamp";
     case AddStatus::kUnknownSensor: return "unknown_sensor";
     case AddStatus::kWrongKind: return "wrong_sensor_kind";
+    case AddStatus::kUnusedSensor: return "unused_sensor";
   }
   return "unknown";
+}
+
+const char* toString(SensorUse use) {
+  switch (use) {
+    case SensorUse::kUnused: return "unused";
+    case SensorUse::kTrigger: return "trigger";
+    case SensorUse::kFeatures: return "features";
+  }
+  return "unknown";
+}
+
+NeededSensors neededSensors(const FeatureExtractor::Params& params, const std::string& publish_on) {
+  NeededSensors n;
+  n.use.assign(params.sensors.size(), SensorUse::kUnused);
+  for (const std::string& feature : params.features) {
+    const std::vector<Resolved> r = resolve(feature, params.sensors);
+    if (r.size() == 1) n.use[static_cast<std::size_t>(r.front().sensor)] = SensorUse::kFeatures;
+  }
+  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
+    if (!publish_on.empty() && params.sensors[k].name == publish_on && n.use[k] == SensorUse::kUnused)
+      n.use[k] = SensorUse::kTrigger;
+  }
+  n.slot.assign(params.sensors.size(), -1);
+  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
+    if (n.use[k] == SensorUse::kUnused) continue;
+    n.slot[k] = static_cast<int>(n.sensor.size());
+    n.sensor.push_back(k);
+  }
+  n.publish_slot = n.sensor.size();
+  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
+    if (!publish_on.empty() && params.sensors[k].name == publish_on) n.publish_slot = static_cast<std::size_t>(n.slot[k]);
+  }
+  return n;
 }
 
 bool Observation::allMissing() const {
@@ -366,15 +400,20 @@ int FeatureExtractor::sensorIndex(const std::string& name) const {
 }
 
 AddStatus FeatureExtractor::addLaser(const std::string& sensor, double stamp, const LaserFreeArea& reading) {
-  return add(sensor, SensorKind::kLaser, stamp, reading);
+  return add(sensor, SensorKind::kLaser, stamp, &reading);
 }
 
 AddStatus FeatureExtractor::addSonar(const std::string& sensor, double stamp, const SonarFreeArea& reading) {
-  return add(sensor, SensorKind::kSonar, stamp, reading);
+  return add(sensor, SensorKind::kSonar, stamp, &reading);
+}
+
+AddStatus FeatureExtractor::addStamp(const std::string& sensor, double stamp) {
+  const int i = sensorIndex(sensor);
+  return add(sensor, i < 0 ? SensorKind::kLaser : params_.sensors[static_cast<std::size_t>(i)].kind, stamp, nullptr);
 }
 
 AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, double stamp,
-                                const FreeAreaReading& reading) {
+                                const FreeAreaReading* reading) {
   const int i = sensorIndex(sensor);
   if (i < 0) {
     ++counters_.unknown_sensor;
@@ -382,7 +421,8 @@ AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, doub
   }
   SensorCounters& c = counters_.sensors[i];
   ++c.messages;
-  if (params_.sensors[i].kind != kind) {
+  // A stamp alone is for a sensor without features: one with features needs its readings.
+  if (params_.sensors[i].kind != kind || (!reading && !state_[i].scalars.empty())) {
     ++c.wrong_kind;
     return AddStatus::kWrongKind;
   }
@@ -410,21 +450,27 @@ AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, doub
     }
   }
   SensorState& st = state_[i];
-  c.ranges += reading.counts;
   st.seen = true;
   st.last_stamp = stamp;
-  st.last_usable = reading.usable;
-  if (!reading.usable) {
+  if (!reading) {  // addStamp(): no reading to judge; the sensor reports, so its status is ok
+    st.last_usable = true;
+    st.last_usable_stamp = stamp;
+    st.readings.add(stamp, 0.0);
+    return status;
+  }
+  c.ranges += reading->counts;
+  st.last_usable = reading->usable;
+  if (!reading->usable) {
     ++c.unusable;
     return status == AddStatus::kTimeReset ? status : AddStatus::kUnusable;
   }
   ++c.usable;
   st.last_usable_stamp = stamp;
   st.readings.add(stamp, 0.0);
-  if (kind == SensorKind::kLaser && !reading.shape_defined) ++c.shape_undefined;
+  if (kind == SensorKind::kLaser && !reading->shape_defined) ++c.shape_undefined;
   for (std::size_t w = 0; w < st.windows.size(); ++w) {
     // An undefined scalar (the shape of a polygon without area) is NaN: not in its window.
-    const double v = scalarOf(reading, st.scalars[w]);
+    const double v = scalarOf(*reading, st.scalars[w]);
     if (std::isfinite(v)) st.windows[w].add(stamp, v);
   }
   return status;

@@ -2,7 +2,9 @@
 // Converts each message into the core's per-reading free area (core/free_area.h), puts the
 // readings of all sensors in stamp order (core/stamp_sync.h: each waits up to ~sync_slop of
 // stamp time for the other sensors' older ones), feeds them to the windowed feature registry
-// (core/features.h) and publishes the observation of each publish_on reading.
+// (core/features.h) and publishes the observation of each publish_on reading. A sensor that no
+// selected feature uses (core::neededSensors) is not subscribed to, and no reading waits for it;
+// a publish_on sensor that no feature uses is subscribed to for its stamps only.
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -78,8 +80,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
     publish_on_ = config.publish_on;
     publish_on_timer_ = config.publish_rate > 0.0;  // the timer replaces per-message publication
     decimator_ = core::StampDecimator(config.min_publish_interval);
-    sync_ = std::make_unique<core::StampSync>(config.sync, config.sources.size(),
-                                              static_cast<std::size_t>(extractor_->sensorIndex(publish_on_)));
+    // Only the sensors a selected feature uses, and publish_on (it makes the observations), are
+    // read; the stamp-order buffer is over those alone, so a scan never waits for the others.
+    needed_ = core::neededSensors(config.extractor, publish_on_timer_ ? "" : publish_on_);
+    sync_ = std::make_unique<core::StampSync>(config.sync, needed_.count(), needed_.publish_slot);
     const auto bounds = extractor_->featureBounds();
     features_ = FeatureSet{extractor_->featureNames(), extractor_->featureUnits(), bounds.first, bounds.second};
 
@@ -100,6 +104,11 @@ class FeaturesNodelet : public nodelet::Nodelet {
       for (std::size_t t = 0; t < n; ++t) s.transducer_by_frame[s.input.transducer_frames[t]] = t;
       s.sweeps = core::RangeSweepAssembler(n);
       const std::string& topic = s.input.topic;
+      if (!needed_.needed(k)) {
+        NODELET_INFO("sensor '%s' (%s) on %s: no selected feature uses it, not subscribed", s.input.name.c_str(),
+                     toString(s.input.type), nh.resolveName(topic).c_str());
+        continue;
+      }
       switch (s.input.type) {
         case SensorInput::kLaserScan:
           s.sub = nh.subscribe<sensor_msgs::LaserScan>(
@@ -122,7 +131,12 @@ class FeaturesNodelet : public nodelet::Nodelet {
               ros::VoidConstPtr(), hints);
           break;
       }
-      NODELET_INFO("sensor '%s' (%s) on %s", s.input.name.c_str(), toString(s.input.type), nh.resolveName(topic).c_str());
+      if (needed_.use[k] == core::SensorUse::kTrigger)
+        NODELET_INFO("sensor '%s' (%s) on %s: no selected feature uses it; subscribed for publish_on only (its "
+                     "stamps: no free area computed)", s.input.name.c_str(), toString(s.input.type),
+                     nh.resolveName(topic).c_str());
+      else
+        NODELET_INFO("sensor '%s' (%s) on %s", s.input.name.c_str(), toString(s.input.type), nh.resolveName(topic).c_str());
     }
     if (config.publish_rate > 0.0)
       timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
@@ -143,6 +157,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   void onLaser(std::size_t k, const sensor_msgs::LaserScan& msg) {
     try {
       std::lock_guard<std::mutex> lock(mutex_);
+      if (trigger(k)) return add(k, msg.header.stamp, core::FreeAreaReading());
       Sensor& s = sensors_[k];
       core::ScanGeometryStatus geometry;
       const core::LaserFreeArea reading = laserReading(s.laser, msg, &geometry);
@@ -177,7 +192,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
       }
       sweeps_done_.clear();  // a ring reading is one sweep of the transducers' Range messages
       s.sweeps.add(it->second, msg.header.stamp.toSec(), msg.range, msg.max_range, &sweeps_done_);
-      for (const core::RangeSweep& sweep : sweeps_done_) add(k, toRosTime(sweep.stamp), s.sonar.compute(sweep.ranges));
+      for (const core::RangeSweep& sweep : sweeps_done_)
+        add(k, toRosTime(sweep.stamp), trigger(k) ? core::FreeAreaReading() : s.sonar.compute(sweep.ranges));
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "Range callback: %s", e.what());
     }
@@ -196,6 +212,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {
     try {
+      if (trigger(k)) return addStamp(k, msg.header.stamp);
       std::vector<core::Point2> points = toPoints(msg);
       onPoints(k, msg.header, &points, false);
     } catch (const std::exception& e) {
@@ -205,6 +222,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud2(std::size_t k, const sensor_msgs::PointCloud2& msg) {
     try {
+      if (trigger(k)) return addStamp(k, msg.header.stamp);
       bool malformed = false;
       std::vector<core::Point2> points = toPoints(msg, &malformed);
       onPoints(k, msg.header, &points, malformed);
@@ -237,14 +255,24 @@ class FeaturesNodelet : public nodelet::Nodelet {
     add(k, header.stamp, s.sonar.compute(echoes.ranges));
   }
 
+  // A sensor read for its stamps only (publish_on, no feature of its own): no reading computed.
+  bool trigger(std::size_t k) const { return needed_.use[k] == core::SensorUse::kTrigger; }
+
+  void addStamp(std::size_t k, const ros::Time& stamp) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    add(k, stamp, core::FreeAreaReading());
+  }
+
   static double wallNow() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
   }
 
-  // Caller holds mutex_. Into the stamp-order buffer; what is due goes on to the extractor.
+  // Caller holds mutex_. Into the stamp-order buffer (its index: the sensor's slot among the
+  // needed ones); what is due goes on to the extractor.
   void add(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading) {
     released_.clear();
-    sync_->add(k, stamp.toSec(), wallNow(), reading, &released_, static_cast<long long>(stamp.toNSec()));
+    sync_->add(static_cast<std::size_t>(needed_.slot[k]), stamp.toSec(), wallNow(), reading, &released_,
+               static_cast<long long>(stamp.toNSec()));
     processReleased();
   }
 
@@ -265,14 +293,15 @@ class FeaturesNodelet : public nodelet::Nodelet {
     for (const core::StampSync::Released& r : released_) {
       ros::Time stamp;
       stamp.fromNSec(static_cast<std::uint64_t>(r.tag));
+      const std::size_t k = needed_.sensor[r.sensor];  // r.sensor: the slot
       if (r.late) {
-        const Sensor& s = sensors_[r.sensor];
+        const Sensor& s = sensors_[k];
         NODELET_WARN_THROTTLE(10.0, "%s: reading stamped %.6f arrived after newer readings were used (more than "
                               "sync_slop = %.3f s of stamp time behind the newest): it feeds later observations "
                               "only [%zu late]", s.input.name.c_str(), r.stamp, sync_->params().slop,
                               sync_->counters().late[r.sensor]);
       }
-      feed(r.sensor, stamp, r.reading, r.late);
+      feed(k, stamp, r.reading, r.late);
     }
     released_.clear();
   }
@@ -280,7 +309,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
   // Caller holds mutex_.
   void feed(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading, bool late) {
     Sensor& s = sensors_[k];
-    const core::AddStatus status = s.input.kind == core::SensorKind::kLaser
+    const core::AddStatus status = trigger(k) ? extractor_->addStamp(s.input.name, stamp.toSec())
+                                   : s.input.kind == core::SensorKind::kLaser
                                        ? extractor_->addLaser(s.input.name, stamp.toSec(), reading)
                                        : extractor_->addSonar(s.input.name, stamp.toSec(), reading);
     switch (status) {
@@ -333,10 +363,23 @@ class FeaturesNodelet : public nodelet::Nodelet {
       if (idx < 0) continue;
       const core::SensorCounters& sc = c.sensors[static_cast<std::size_t>(idx)];
       const std::string p = s.input.name + ": ";
+      if (!needed_.needed(k)) {  // never subscribed: not silent, not timed out
+        status.add(p + "status", "not used (no selected feature uses it: not subscribed)");
+        continue;
+      }
       all_ok = all_ok && o.sensor_status[static_cast<std::size_t>(idx)] == core::SensorStatus::kOk;
       status.add(p + "status", core::toString(o.sensor_status[static_cast<std::size_t>(idx)]));
       status.add(p + "messages", sc.messages);
       status.add(p + "input rate [Hz, wall]", static_cast<double>(sc.messages) / elapsed);
+      const std::size_t slot = static_cast<std::size_t>(needed_.slot[k]);
+      if (trigger(k)) {  // its stamps only: no reading to count anything in
+        status.add(p + "use", "publish_on only (no selected feature uses it): stamps, no free area");
+        status.add(p + "duplicate stamps", sc.duplicate);
+        status.add(p + "out-of-order stamps", sc.out_of_order);
+        status.add(p + "time resets", sc.time_resets);
+        status.add(p + "late readings (past sync_slop)", sync_->counters().late[slot]);
+        continue;
+      }
       status.add(p + "unusable readings", sc.unusable);
       if (s.input.kind == core::SensorKind::kLaser) status.add(p + "scans whose free polygon has no area", sc.shape_undefined);
       status.add(p + "duplicate stamps", sc.duplicate);
@@ -354,7 +397,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
       status.add(p + "non-finite points", s.non_finite_points);
       status.add(p + "points outside their cone", s.points_outside_cones);
       status.add(p + "tf failures", s.tf_failures);
-      status.add(p + "late readings (past sync_slop)", sync_->counters().late[k]);
+      status.add(p + "late readings (past sync_slop)", sync_->counters().late[slot]);
     }
     status.add("readings waiting for the other sensors", sync_->pending());
     status.add("readings released by sync_timeout", sync_->counters().released_by_wall_timeout);
@@ -367,6 +410,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   std::mutex mutex_;
   std::unique_ptr<core::FeatureExtractor> extractor_;
   std::vector<Sensor> sensors_;
+  core::NeededSensors needed_;  // which of sensors_ are read, and their StampSync slots
   std::vector<core::RangeSweep> sweeps_done_;  // onRange's scratch (caller holds mutex_)
   FeatureSet features_;
   std::string base_frame_, publish_on_;

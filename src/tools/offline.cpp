@@ -356,6 +356,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   rosbag::Bag bag;
   if (!openBag(opt.bag, &bag, &data->bag_needs_reindex, error)) return false;
   std::vector<BagSensor> sensors(config.features.sources.size());
+  const core::NeededSensors& needed = pipeline->neededSensors();
   std::map<std::string, std::size_t> sensor_by_topic;
   std::vector<std::string> topics;
   for (std::size_t k = 0; k < sensors.size(); ++k) {
@@ -371,8 +372,18 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
       return false;
     }
     sensor_by_topic[topic] = k;
+    // The features nodelet's rule (core::neededSensors): a sensor no selected feature uses is not
+    // read (its messages are not even deserialised); publish_on without features, its stamps only.
+    const core::SensorUse use = needed.use[k];
+    if (use == core::SensorUse::kUnused) {
+      std::cout << "sensor: " << s.source.name << " (" << toString(s.source.type) << ") on " << topic
+                << ": no selected feature uses it, not read\n";
+      continue;
+    }
     topics.push_back(topic);
-    std::cout << "sensor: " << s.source.name << " (" << toString(s.source.type) << ") on " << topic << "\n";
+    std::cout << "sensor: " << s.source.name << " (" << toString(s.source.type) << ") on " << topic
+              << (use == core::SensorUse::kTrigger ? ": publish_on only (no selected feature uses it): its stamps" : "")
+              << "\n";
   }
   const std::string label_topic = resolveTopic(opt.label_topic, opt.remap);
   const std::string pose_topic = opt.pose_topic.empty() ? "" : resolveTopic(opt.pose_topic, opt.remap);
@@ -392,19 +403,19 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   // The features nodelet's stamp-order buffer (core/stamp_sync.h), with the bag's order and
   // record times as the arrivals and no wall bound: rosbag's order at equal stamps is its view's (arbitrary),
   // the buffer's is the nodelet's, so the observations are the live ones.
+  // Over the needed sensors only, as the nodelet's (indices: their slots).
   core::StampSync::Params sync_params = config.features.sync;
   sync_params.wall_timeout = 0.0;
-  const int publish_index = pipeline->sourceIndex(config.features.publish_on);
-  core::StampSync sync(sync_params, sensors.size(), publish_index < 0 ? 0 : static_cast<std::size_t>(publish_index));
+  core::StampSync sync(sync_params, needed.count(), needed.publish_slot);
   std::vector<core::StampSync::Released> released;
   std::size_t late = 0;
   double bag_time = 0.0;  // the message's record time: its arrival, as rosbag play replays it
   auto feed = [&](std::size_t k, double stamp, const core::FreeAreaReading& reading) {
     released.clear();
-    sync.add(k, stamp, bag_time, reading, &released);
+    sync.add(static_cast<std::size_t>(needed.slot[k]), stamp, bag_time, reading, &released);
     for (const core::StampSync::Released& r : released) {
       late += r.late ? 1 : 0;
-      pipeline->addReading(r.sensor, r.stamp, r.reading, !r.late);
+      pipeline->addReading(needed.sensor[r.sensor], r.stamp, r.reading, !r.late);
     }
   };
 
@@ -460,6 +471,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
     if (it == sensor_by_topic.end()) continue;
     const std::size_t k = it->second;
     BagSensor& s = sensors[k];
+    const bool trigger = needed.use[k] == core::SensorUse::kTrigger;  // its stamps only, as the nodelet
 
     // The features nodelet's callbacks, message by message.
     switch (s.source.type) {
@@ -467,6 +479,10 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
         const auto msg = m.instantiate<sensor_msgs::LaserScan>();
         if (!msg) {
           ++s.wrong_type;
+          break;
+        }
+        if (trigger) {
+          feed(k, msg->header.stamp.toSec(), core::FreeAreaReading());
           break;
         }
         core::ScanGeometryStatus geometry;
@@ -489,7 +505,8 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
         }
         finished.clear();
         s.sweeps->add(t->second, msg->header.stamp.toSec(), msg->range, msg->max_range, &finished);
-        for (const RangeSweep& sweep : finished) feed(k, sweep.stamp, s.sonar.compute(sweep.ranges));
+        for (const RangeSweep& sweep : finished)
+          feed(k, sweep.stamp, trigger ? core::FreeAreaReading() : s.sonar.compute(sweep.ranges));
         break;
       }
       case SensorInputType::kSonarPointCloud:
@@ -503,7 +520,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
             break;
           }
           header = msg->header;
-          points = toPoints(*msg);
+          if (!trigger) points = toPoints(*msg);
         } else {
           const auto msg = m.instantiate<sensor_msgs::PointCloud2>();
           if (!msg) {
@@ -511,7 +528,11 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
             break;
           }
           header = msg->header;
-          points = toPoints(*msg);
+          if (!trigger) points = toPoints(*msg);
+        }
+        if (trigger) {
+          feed(k, header.stamp.toSec(), core::FreeAreaReading());
+          break;
         }
         if (points.empty()) ++s.empty_clouds;
         if (!cloudToBase(tf, config.features.base_frame, header, &points, nullptr)) {
@@ -526,7 +547,7 @@ bool runBag(const Options& opt, OfflinePipeline* pipeline, RunData* data, Progre
   }
   released.clear();
   sync.flush(&released);
-  for (const core::StampSync::Released& r : released) pipeline->addReading(r.sensor, r.stamp, r.reading, true);
+  for (const core::StampSync::Released& r : released) pipeline->addReading(needed.sensor[r.sensor], r.stamp, r.reading, true);
   bar->update("reading", total, total);
   bar->done();
   bag.close();
@@ -596,6 +617,7 @@ bool runCarmen(const Options& opt, OfflinePipeline* pipeline, RunData* data, Pro
             << report.other_lasers_ignored << " other laser scans ignored; " << report.sonar_readings
             << " sonar readings";
   if (report.sonar_ignored) std::cout << ", " << report.sonar_ignored << " without a sonar sensor";
+  if (report.sonar_unused) std::cout << ", " << report.sonar_unused << " not read: no selected feature uses the sonar";
   std::cout << ")\n";
   std::cout << "carmen " << report.stamps.summary() << "\n";
   std::cout << "carmen clock: scan index; window " << pipeline->config().features.extractor.window << " scans, min_count "
@@ -765,7 +787,9 @@ int run(int argc, char** argv) {
   std::snprintf(buf, sizeof buf, "observations: %zu (complete features: %zu = %.1f%%, none: %zu)\n", c.observations,
                 c.complete_observations, pct, c.empty_observations);
   std::cout << buf;
-  std::cout << "readings: " << c.readings << " (ignored: " << c.readings_ignored << ", time resets: " << c.time_resets << ")\n";
+  std::cout << "readings: " << c.readings << " (ignored: " << c.readings_ignored << ", time resets: " << c.time_resets;
+  if (c.readings_unused) std::cout << ", of sensors no selected feature uses: " << c.readings_unused;
+  std::cout << ")\n";
   std::snprintf(buf, sizeof buf, "refits: %zu (not fitted: %zu, unconverged: %zu, scheduled but left out by --refit-growth: %zu), %.1f ms\n",
                 c.refits, c.refits_not_fitted, c.refits_unconverged, c.refits_skipped, c.refit_wall_ms);
   std::cout << buf;

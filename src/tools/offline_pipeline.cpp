@@ -443,6 +443,9 @@ std::string OfflinePipeline::setUp() {
   const int publish_index = extractor_->sensorIndex(publish_on);
   if (publish_index < 0) return ("features: publish_on names no configured sensor: " + publish_on);
   publish_on_ = static_cast<std::size_t>(publish_index);
+  // The features nodelet's rule: the sensors no selected feature uses are not read; publish_on
+  // is, for its stamps, unless a timer publishes (publish_rate > 0).
+  needed_ = core::neededSensors(extractor_->params(), config_.features.publish_rate > 0.0 ? "" : publish_on);
   decimator_ = core::StampDecimator(config_.features.min_publish_interval);
   if (!(config_.features.publish_rate >= 0.0) || !std::isfinite(config_.features.publish_rate))
     return ("features: publish_rate must be finite and >= 0");
@@ -477,9 +480,15 @@ OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, d
     ++counters_.readings_ignored;
     return result;
   }
+  if (!needed_.needed(source)) {
+    ++counters_.readings_unused;
+    result.status = core::AddStatus::kUnusedSensor;
+    return result;
+  }
   const core::SensorConfig& sensor = sensors[source];
-  result.status = sensor.kind == core::SensorKind::kLaser ? extractor_->addLaser(sensor.name, stamp, reading)
-                                                          : extractor_->addSonar(sensor.name, stamp, reading);
+  result.status = needed_.use[source] == core::SensorUse::kTrigger ? extractor_->addStamp(sensor.name, stamp)
+                  : sensor.kind == core::SensorKind::kLaser      ? extractor_->addLaser(sensor.name, stamp, reading)
+                                                                 : extractor_->addSonar(sensor.name, stamp, reading);
   switch (result.status) {
     case core::AddStatus::kAdded:
     case core::AddStatus::kUnusable:
@@ -758,6 +767,10 @@ bool feedCarmenLog(const io::CarmenLog& raw_log, OfflinePipeline* pipeline, Carm
       const core::CarmenSonar& rec = log.sonars[next_sonar++];
       if (sonar_index < 0) {
         ++rep.sonar_ignored;
+        continue;
+      }
+      if (!pipeline->neededSensors().needed(static_cast<std::size_t>(sonar_index))) {
+        ++rep.sonar_unused;  // no selected feature uses the sonar: the nodelet would not subscribe
         continue;
       }
       double clock;

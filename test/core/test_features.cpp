@@ -2,9 +2,12 @@
 #include "topo_em/core/features.h"
 
 #include <cmath>
+#include <vector>
 #include <limits>
 
 #include <gtest/gtest.h>
+
+#include "topo_em/core/stamp_sync.h"
 
 namespace topo_em {
 namespace core {
@@ -430,6 +433,129 @@ TEST(SelectFeatures, Refused) {
   // Three features mapped, two bounds given.
   EXPECT_NE(selectFeatures(threeFeatures(), {}, {0.0, 1.0}, {}, &out).find("must have 3 values"), std::string::npos);
   EXPECT_NE(selectFeatures(FeatureSet{}, {}, {}, {}, &out).find("no features"), std::string::npos);
+}
+
+// ---- which sensors a pipeline reads (the features nodelet and the offline tool) ------------
+
+TEST(NeededSensors, LaserOnlyFeaturesLeaveAConfiguredSonarOut) {
+  FeatureExtractor::Params p = twoSensors();  // laser, sonar
+  p.features = {"laser_range_std", "laser_capped_ratio", "laser_centroid_distance"};  // the shipped features
+  ASSERT_EQ(p.validate(), "");
+  const NeededSensors n = neededSensors(p, "laser");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kFeatures, SensorUse::kUnused}));
+  EXPECT_EQ(n.slot, (std::vector<int>{0, -1}));
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{0}));
+  EXPECT_EQ(n.count(), 1u);
+  EXPECT_EQ(n.publish_slot, 0u);
+  EXPECT_TRUE(n.needed(0));
+  EXPECT_FALSE(n.needed(1));
+  EXPECT_FALSE(n.needed(2));  // no such sensor
+  // publish_on does not change it when it is the laser: with a timer (""), the same.
+  EXPECT_EQ(neededSensors(p, "").use, n.use);
+  EXPECT_EQ(neededSensors(p, "").publish_slot, 1u);  // no slot: count()
+}
+
+TEST(NeededSensors, ThePapersFourVectorNeedsBoth) {
+  const FeatureExtractor::Params p;  // the paper's laser and sonar free-area mean and variance
+  const NeededSensors n = neededSensors(p, "laser");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kFeatures, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{0, 1}));
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(n.publish_slot, 0u);
+  EXPECT_EQ(neededSensors(p, "sonar").publish_slot, 1u);
+  // One feature of a sensor is enough.
+  FeatureExtractor::Params q = p;
+  q.features = {"laser_area_mean", "sonar_max_range_ratio"};
+  EXPECT_EQ(neededSensors(q, "laser").use, n.use);
+}
+
+TEST(NeededSensors, PublishOnASensorNoFeatureUsesIsATrigger) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"sonar_area_mean", "sonar_area_variance"};
+  NeededSensors n = neededSensors(p, "laser");
+  // The laser's messages make the observations: read for their stamps, no free area.
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kTrigger, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{0, 1}));
+  EXPECT_EQ(n.publish_slot, 0u);
+  // With a timer (publish_rate > 0) nothing triggers: the laser is not read at all.
+  n = neededSensors(p, "");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kUnused, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{-1, 0}));
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{1}));
+  EXPECT_EQ(n.publish_slot, 1u);
+
+  // Slots follow the configuration order of the needed sensors; sensor names that prefix each
+  // other resolve as validate() resolves them; a name that resolves to nothing is skipped.
+  p.sensors.push_back({"laser_rear", SensorKind::kLaser, 1.0, 20.0, 200.0});
+  p.features = {"laser_rear_area_mean", "nothing_area_mean"};
+  n = neededSensors(p, "sonar");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kUnused, SensorUse::kTrigger, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{-1, 0, 1}));
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{1, 2}));
+  EXPECT_EQ(n.publish_slot, 0u);
+  EXPECT_STREQ(toString(SensorUse::kUnused), "unused");
+  EXPECT_STREQ(toString(SensorUse::kTrigger), "trigger");
+  EXPECT_STREQ(toString(SensorUse::kFeatures), "features");
+  EXPECT_STREQ(toString(AddStatus::kUnusedSensor), "unused_sensor");
+}
+
+TEST(NeededSensors, AScanNeverWaitsForASensorLeftOut) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"laser_area_mean"};
+  const NeededSensors n = neededSensors(p, "laser");
+  StampSync::Params sp;
+  sp.slop = 0.05;
+  sp.wall_timeout = 0.0;
+  std::vector<StampSync::Released> out;
+  // Over both sensors (before): the scan waits for a sonar reading stamped at or after it.
+  StampSync both(sp, 2, 0);
+  both.add(0, 10.0, 0.0, reading(1.0), &out);
+  EXPECT_TRUE(out.empty());
+  EXPECT_EQ(both.pending(), 1u);
+  // Over the needed sensors only: released at once.
+  StampSync needed(sp, n.count(), n.publish_slot);
+  needed.add(static_cast<std::size_t>(n.slot[0]), 10.0, 0.0, reading(1.0), &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(n.sensor[out[0].sensor], 0u);
+  EXPECT_DOUBLE_EQ(out[0].stamp, 10.0);
+  EXPECT_FALSE(out[0].late);
+  EXPECT_EQ(needed.pending(), 0u);
+}
+
+TEST(FeatureExtractor, StampsOnlyForATriggerWithoutFeatures) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"sonar_area_mean"};
+  FeatureExtractor fx(p);
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(fx.addSonar("sonar", 10.0 + 0.1 * i, reading(2.0 + i)), AddStatus::kAdded);
+    EXPECT_EQ(fx.addStamp("laser", 10.05 + 0.1 * i), AddStatus::kAdded);
+  }
+  Observation o = fx.observe(10.3);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kOk);  // three stamps in the window: reporting
+  EXPECT_EQ(o.sensor_status[1], SensorStatus::kOk);
+  EXPECT_DOUBLE_EQ(o.values[0], 3.0);  // (2 + 3 + 4) / 3
+  EXPECT_EQ(fx.addStamp("laser", 10.05 + 0.1 * 2), AddStatus::kDuplicate);
+  EXPECT_EQ(fx.addStamp("laser", 10.0), AddStatus::kOutOfOrder);
+  EXPECT_EQ(fx.addStamp("laser", std::nan("")), AddStatus::kBadStamp);
+  EXPECT_EQ(fx.addStamp("sonar", 10.4), AddStatus::kWrongKind);  // a sensor with features needs its readings
+  EXPECT_EQ(fx.addStamp("rear", 10.4), AddStatus::kUnknownSensor);
+  const SensorCounters& laser = fx.counters().sensors[0];
+  EXPECT_EQ(laser.messages, 6u);
+  EXPECT_EQ(laser.usable + laser.unusable, 0u);  // no reading to judge
+  EXPECT_EQ(laser.ranges.total, 0u);
+  EXPECT_EQ(laser.duplicate, 1u);
+  EXPECT_EQ(laser.out_of_order, 1u);
+  EXPECT_EQ(laser.bad_stamp, 1u);
+  EXPECT_EQ(fx.counters().sensors[1].wrong_kind, 1u);
+  // Its timeout applies: silent for longer than 1 s, timed out.
+  EXPECT_EQ(fx.observe(11.4).sensor_status[0], SensorStatus::kTimedOut);
+  // Time going back on its stamps resets every window, as a reading's would.
+  EXPECT_EQ(fx.addStamp("laser", 2.0), AddStatus::kTimeReset);
+  o = fx.observe(2.0);
+  EXPECT_EQ(o.sensor_status[1], SensorStatus::kNeverSeen);
+  EXPECT_TRUE(o.missing[0]);
+  EXPECT_EQ(fx.counters().time_resets, 1u);
 }
 
 }  // namespace

@@ -553,6 +553,51 @@ TEST(OfflinePipeline, ObservationsFollowTheNodeletsRules) {
   EXPECT_NE(result.error.find("no map"), std::string::npos);
 }
 
+// The features nodelet's rule (core::neededSensors): a configured sensor no selected feature
+// uses is not read, so its readings (and their stamps) change nothing.
+TEST(OfflinePipeline, ASensorNoFeatureUsesIsNotRead) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.extractor.features = {"laser_area_mean", "laser_area_variance"};
+  OfflinePipeline pipeline(config);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.error();
+  EXPECT_EQ(pipeline.neededSensors().use,
+            (std::vector<topo_em::core::SensorUse>{topo_em::core::SensorUse::kFeatures,
+                                                   topo_em::core::SensorUse::kUnused}));
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(pipeline.addReading(0, 100.0 + 0.1 * k, reading(50.0 + k)).emitted);
+  // The sonar's stamp jumping back by 99 s would reset every window if it were read.
+  const auto sonar = pipeline.addReading(1, 1.0, reading(5.0));
+  EXPECT_EQ(sonar.status, topo_em::core::AddStatus::kUnusedSensor);
+  EXPECT_FALSE(sonar.emitted);
+  EXPECT_TRUE(pipeline.addReading(0, 100.5, reading(55.0)).emitted);
+  EXPECT_EQ(pipeline.counters().time_resets, 0u);
+  EXPECT_EQ(pipeline.counters().readings_unused, 1u);
+  EXPECT_EQ(pipeline.counters().readings_ignored, 0u);
+  EXPECT_EQ(pipeline.extractor().counters().sensors[1].messages, 0u);
+  EXPECT_DOUBLE_EQ(pipeline.observations().back().values[0], 52.5);  // the 2 s window: 50 .. 55
+}
+
+// publish_on without features of its own: its messages make the observations, its stamps only.
+TEST(OfflinePipeline, APublishOnSensorWithoutFeaturesTriggersOnItsStamps) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.extractor.features = {"sonar_area_mean"};
+  OfflinePipeline pipeline(config);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.error();
+  EXPECT_EQ(pipeline.neededSensors().use[0], topo_em::core::SensorUse::kTrigger);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_FALSE(pipeline.addReading(1, 10.0 + 0.1 * k, reading(2.0 * k)).emitted);
+    // An unusable (empty) reading: the laser's content is not looked at.
+    const auto scan = pipeline.addReading(0, 10.05 + 0.1 * k, FreeAreaReading());
+    EXPECT_EQ(scan.status, topo_em::core::AddStatus::kAdded);
+    EXPECT_TRUE(scan.emitted);
+  }
+  ASSERT_EQ(pipeline.observations().size(), 4u);
+  EXPECT_TRUE(std::isnan(pipeline.observations()[1].values[0]));  // min_count 3
+  EXPECT_DOUBLE_EQ(pipeline.observations()[3].values[0], 3.0);    // (0 + 2 + 4 + 6) / 4
+  // With publish_rate > 0 a timer publishes: the laser is not read at all.
+  config.features.publish_rate = 10.0;
+  EXPECT_EQ(OfflinePipeline(config).neededSensors().use[0], topo_em::core::SensorUse::kUnused);
+}
+
 TEST(OfflinePipeline, PublishRateEmitsOnTheClock) {
   PipelineConfig config = parse(kTwoSensors);
   config.features.publish_rate = 2.0;  // every 0.5 s

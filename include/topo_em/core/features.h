@@ -107,7 +107,11 @@ enum class AddStatus {
   kOutOfOrder,     ///< earlier than this sensor's newest, by less than the reset threshold: ignored
   kBadStamp,       ///< NaN/Inf stamp: ignored
   kUnknownSensor,  ///< no sensor of that name: ignored
-  kWrongKind,      ///< e.g. addSonar() for a laser: ignored
+  kWrongKind,      ///< e.g. addSonar() for a laser, addStamp() for a sensor with features: ignored
+  /// A sensor no selected feature uses and that triggers no publication (SensorUse::kUnused):
+  /// never returned by the extractor; the callers that apply neededSensors() (OfflinePipeline)
+  /// say so for a reading they drop.
+  kUnusedSensor,
 };
 const char* toString(AddStatus status);
 
@@ -163,6 +167,28 @@ struct FeatureSet {
 std::string selectFeatures(const FeatureSet& available, const std::vector<std::string>& wanted,
                            const std::vector<double>& lower, const std::vector<double>& upper,
                            FeatureSet* selected, std::vector<int>* indices = nullptr);
+
+/// What a pipeline does with a configured sensor (neededSensors()).
+enum class SensorUse {
+  kUnused,    ///< no selected feature uses it, and it triggers no publication: not subscribed, not read
+  kTrigger,   ///< publish_on, but no selected feature uses it: its messages' stamps only (stamp
+              ///< order, publication; FeatureExtractor::addStamp), no free area computed
+  kFeatures,  ///< at least one selected feature uses it: every reading, free area and all
+};
+const char* toString(SensorUse use);  ///< "unused", "trigger", "features"
+
+/// The sensors a pipeline needs (SensorUse other than kUnused), numbered 0 .. count - 1 in
+/// configuration order: the sensor indices of a core::StampSync over the needed sensors only,
+/// so that a reading never waits for a sensor whose readings change no feature.
+struct NeededSensors {
+  std::vector<SensorUse> use;        ///< per configured sensor (Params::sensors)
+  std::vector<int> slot;             ///< per configured sensor: its index among the needed ones, -1 when unused
+  std::vector<std::size_t> sensor;   ///< per needed sensor (slot): its index in Params::sensors
+  /// The slot of publish_on; sensor.size() (no slot) when observations come from a timer.
+  std::size_t publish_slot = 0;
+  std::size_t count() const { return sensor.size(); }
+  bool needed(std::size_t k) const { return k < use.size() && use[k] != SensorUse::kUnused; }
+};
 
 /// Registry + windows: turns per-reading free areas into observations.
 ///
@@ -244,6 +270,13 @@ class FeatureExtractor {
   /// stamp: the sensor's message stamp [s].
   AddStatus addLaser(const std::string& sensor, double stamp, const LaserFreeArea& reading);
   AddStatus addSonar(const std::string& sensor, double stamp, const SonarFreeArea& reading);
+  /// A message of a sensor none of the features uses (SensorUse::kTrigger: the publish_on
+  /// sensor of a configuration whose features are another sensor's), stamp only: stamps
+  /// checked as add*() does (duplicate, out of order, bad, time reset: every window reset), the
+  /// message counted (not as usable or unusable: there is no reading to judge), its status that
+  /// of a sensor whose every reading is usable. kWrongKind for a sensor a feature uses (it needs
+  /// its readings).
+  AddStatus addStamp(const std::string& sensor, double stamp);
 
   /// The observation at `stamp` [s] (sensor time; normally the newest sensor stamp).
   Observation observe(double stamp) const;
@@ -263,7 +296,8 @@ class FeatureExtractor {
     std::vector<int> scalars;                ///< per-reading scalar ids this sensor needs
   };
 
-  AddStatus add(const std::string& sensor, SensorKind kind, double stamp, const FreeAreaReading& r);
+  /// reading null: addStamp().
+  AddStatus add(const std::string& sensor, SensorKind kind, double stamp, const FreeAreaReading* r);
 
   Params params_;
   bool ok_ = false;
@@ -279,6 +313,13 @@ class FeatureExtractor {
   std::vector<SensorState> state_;
   ExtractorCounters counters_;
 };
+
+/// Which configured sensors the features nodelet and the offline tool need: those with at least
+/// one of params.features (kFeatures), and the sensor named publish_on (its messages make the
+/// observations: kTrigger when no feature uses it). publish_on "" = observations at a timer
+/// (publish_rate > 0): no trigger. A feature name that resolves to no single (sensor, key) pair is
+/// skipped (validate() says what is wrong with it).
+NeededSensors neededSensors(const FeatureExtractor::Params& params, const std::string& publish_on);
 
 /// Thins the messages an observation is published on (publish_on) to at most about one per
 /// `interval` of sensor time, whatever the sensor's rate: a stamp passes when it is at least

@@ -110,6 +110,9 @@ struct StateEstimate {
 struct PipelineCounters {
   std::size_t readings = 0;           ///< addReading() calls
   std::size_t readings_ignored = 0;   ///< duplicate / out-of-order / bad stamp / unknown sensor
+  /// Readings of a sensor no selected feature uses (core::neededSensors: the features nodelet
+  /// does not subscribe to it): dropped, as if never read.
+  std::size_t readings_unused = 0;
   std::size_t time_resets = 0;        ///< feature windows cleared because time went back
   std::size_t observations = 0;
   std::size_t complete_observations = 0;  ///< every mapped feature present
@@ -151,6 +154,10 @@ class OfflinePipeline {
   const Eigen::VectorXd& featureUpper() const { return mapped_.upper; }
   /// Index of a sensor source by name, or -1.
   int sourceIndex(const std::string& name) const;
+  /// The sources the features nodelet would read (core::neededSensors with publish_on, or none
+  /// with publish_rate > 0): the bag and CARMEN readers skip the others; addReading() drops
+  /// their readings. Empty for an invalid pipeline.
+  const core::NeededSensors& neededSensors() const { return needed_; }
 
   /// What one addReading() did.
   struct ReadingResult {
@@ -162,6 +169,8 @@ class OfflinePipeline {
   /// observation when the source is publish_on and publish_rate is 0, as the nodelet does,
   /// feeds it to the mapper and refits when one is due. may_emit false: a late reading (see
   /// core::StampSync), which the nodelet feeds to the windows without an observation of its own.
+  /// A source no selected feature uses: dropped (kUnusedSensor, counters().readings_unused);
+  /// publish_on without features of its own: its stamp only (FeatureExtractor::addStamp).
   ReadingResult addReading(std::size_t source, double stamp, const core::FreeAreaReading& reading,
                            bool may_emit = true);
 
@@ -202,6 +211,7 @@ class OfflinePipeline {
   core::FeatureSet mapped_;  // the mapper's features (selection_ picks them from the extractor's)
   std::vector<int> selection_;  ///< extractor feature index of each mapped feature
   std::size_t publish_on_ = 0;
+  core::NeededSensors needed_;  // the sources read (core::neededSensors)
   core::StampDecimator decimator_;  // features.min_publish_interval
   double newest_ = 0.0;
   bool have_newest_ = false;
@@ -249,6 +259,7 @@ struct CarmenFeedReport {
   std::size_t other_lasers_ignored = 0;  ///< rear lasers, and ROBOTLASER1 when FLASER is present
   std::size_t sonar_readings = 0;        ///< SONAR records fed
   std::size_t sonar_ignored = 0;         ///< SONAR records without a configured sonar sensor
+  std::size_t sonar_unused = 0;          ///< SONAR records of a sonar no selected feature uses: not fed
   io::CarmenStampReport stamps;          ///< what io::repairCarmenStamps did to the log's stamps
 };
 

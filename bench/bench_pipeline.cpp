@@ -411,7 +411,11 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (!waitForSubscribers(scan_pub, "/scan", 10) || !waitForSubscribers(sonar_pub, "/sonar", 10)) return 2;
+  if (!waitForSubscribers(scan_pub, "/scan", 10)) return 2;
+  // The features nodelet subscribes to /sonar only when a selected feature uses the sonar (the
+  // shipped features.yaml: none); load() ran its onInit, so its subscriptions exist by now.
+  const bool sonar_used = sonar_pub.getNumSubscribers() > 0;
+  std::printf("/sonar: %s\n", sonar_used ? "subscribed" : "not subscribed (no selected feature uses the sonar)");
   for (int k = 0; k < 1000 && (obs_sub.getNumPublishers() == 0 || state_sub.getNumPublishers() == 0 ||
                                 map_sub.getNumPublishers() == 0);
        ++k)
@@ -531,7 +535,7 @@ int main(int argc, char** argv) {
       std::vector<std::size_t> still;
       for (std::size_t s : waiting) {
         const ros::Time t = items[s].scan->header.stamp;
-        if (newest_sonar >= t)
+        if (!sonar_used || newest_sonar >= t)  // without the sonar a scan waits for nothing
           wait_ms[t] = std::chrono::duration<double, std::milli>(published_at[i] - published_at[s]).count();
         else if ((newest - t).toSec() >= slop)
           wait_ms[t] = std::max(1e3 * slop,

@@ -144,8 +144,11 @@ class FeaturesNodelet : public nodelet::Nodelet {
     sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.005, std::min(0.2 * config.sync.slop,
                                                                                  0.2 * config.sync.wall_timeout))),
                                      [this](const ros::WallTimerEvent&) { pollSync(); });
-    NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
-                 "%.3f s of wall time at most (sync_timeout)", config.sync.slop, config.sync.wall_timeout);
+    if (needed_.count() > 1)
+      NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
+                   "%.3f s of wall time at most (sync_timeout)", config.sync.slop, config.sync.wall_timeout);
+    else
+      NODELET_INFO("one sensor read: its readings wait for nothing (sync_slop does not apply)");
 
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");

@@ -17,6 +17,7 @@ import time
 import unittest
 
 import rosbag
+import rosgraph
 import rospy
 import rostest
 from geometry_msgs.msg import Point32
@@ -52,6 +53,10 @@ class PipelineTest(unittest.TestCase):
             with self.lock:
                 store.append(msg)
         return cb
+
+    def subscribed(self, topic):
+        _, subscribers, _ = rosgraph.Master("/pipeline_test").getSystemState()
+        return any(t == topic and nodes for t, nodes in subscribers)
 
     def publish_sequence(self):
         """Writes the sequence into a bag, plays it, and returns the ground truth per scan."""
@@ -97,6 +102,12 @@ class PipelineTest(unittest.TestCase):
         return truth
 
     def test_pipeline(self):
+        # The paper preset's features use the sonar: the features nodelet subscribes to it (a
+        # sensor no selected feature uses it would leave out: core::neededSensors, repeat.test).
+        deadline = time.time() + 30.0
+        while time.time() < deadline and not self.subscribed("/sonar"):
+            time.sleep(0.1)
+        self.assertTrue(self.subscribed("/sonar"), "the features nodelet did not subscribe to /sonar")
         truth = self.publish_sequence()
         deadline = time.time() + 60.0
         while time.time() < deadline:

@@ -5,7 +5,8 @@ last bit, and the Observations are the offline tool's.
 A 40 s simulator bag of the paper world (10 Hz laser, 10 Hz sonar ring stamped like the scans
 and written just after them: the race of issue 16, where a sonar message arriving before the
 scan of its stamp changed that scan's Observation) is played through pipeline.launch (sim time,
-the shipped parameter files) twice, each time in a fresh nodelet manager:
+the shipped parameter files, or the preset of the test's config_dir argument) twice, each time in
+a fresh nodelet manager:
 
   pass 1   rosbag play at 1x, the machine as it is
   pass 2   rosbag play at 2x while a busy-loop process takes a core
@@ -19,6 +20,13 @@ re-fits as the tool ran; and the features nodelet
 counted no late reading and released nothing on its wall-time bound (every message arrived
 within ~sync_slop). States are not compared: which map the localizer holds when an Observation
 comes is a race between two nodelets by design.
+
+The shipped features are the laser's: the features nodelet does not subscribe to /sonar (no
+selected feature uses it; core::neededSensors), which is asserted (the master's subscriptions and
+/diagnostics' "not used"), and the offline tool does not read it either. The race of issue 16
+then needs a preset whose features use the sonar: `rostest topo_em repeat.test
+config_dir:=$(rospack find topo_em)/launch/config/paper` (the paper's 4-vector) runs the same test
+on it, the sonar subscribed.
 """
 import csv
 import io
@@ -31,6 +39,8 @@ import tempfile
 import threading
 import time
 import unittest
+
+import yaml
 
 import rosgraph
 import rospkg
@@ -100,10 +110,19 @@ class RepeatTest(unittest.TestCase):
                                str(BAG_SECONDS), "--speed", "2.0", "--out", bag], stdout=subprocess.DEVNULL)
         return bag
 
+    def config_dir(self):
+        return rospy.get_param("~config_dir", os.path.join(rospkg.RosPack().get_path("topo_em"), "launch", "config"))
+
+    def sonar_used(self):
+        """Whether a feature of the features file is the sonar's (the features nodelet then
+        subscribes to /sonar; otherwise it must not)."""
+        with open(os.path.join(self.config_dir(), "features.yaml")) as f:
+            return any(name.startswith("sonar_") for name in yaml.safe_load(f)["features"])
+
     def offline_run(self, bag):
-        """The offline tool on the bag with the shipped files: (feature names, rows, map file
+        """The offline tool on the bag with the test's files: (feature names, rows, map file
         bytes of the last scheduled re-fit, re-fits run)."""
-        config = os.path.join(rospkg.RosPack().get_path("topo_em"), "launch", "config")
+        config = self.config_dir()
         out = os.path.join(self.tmp, "features.csv")
         map_out = os.path.join(self.tmp, "offline_map.yaml")
         report = subprocess.check_output(["rosrun", "topo_em", "offline", "--bag", bag,
@@ -114,6 +133,9 @@ class RepeatTest(unittest.TestCase):
                                           "--features-out", out, "--no-progress"]).decode()
         refits = [line for line in report.splitlines() if line.startswith("refits: ")]
         self.assertEqual(len(refits), 1, report)
+        # The nodelet's rule: a sonar no feature uses is not read.
+        self.assertEqual("sensor: sonar (sonar_pointcloud) on /sonar: no selected feature uses it, not read" in report,
+                         not self.sonar_used(), report)
         sys.stderr.write("repeat: offline %s\n" % refits[0])
         with open(out) as f:
             rows = list(csv.reader(f))
@@ -132,13 +154,16 @@ class RepeatTest(unittest.TestCase):
         self.current = result
         log = open(os.path.join(self.tmp, "launch_%d.log" % n), "w")
         launch = subprocess.Popen(["roslaunch", "--wait", "--screen", "topo_em", "pipeline.launch", "use_sim_time:=true",
-                                   "manager:=repeat_manager_%d" % n], stdout=log, stderr=subprocess.STDOUT,
-                                  preexec_fn=os.setsid)
+                                   "manager:=repeat_manager_%d" % n, "config_dir:=" + self.config_dir()],
+                                  stdout=log, stderr=subprocess.STDOUT, preexec_fn=os.setsid)
         self.children.append(launch)
+        inputs = ["/scan", "/sonar"] if self.sonar_used() else ["/scan"]
         deadline = time.time() + 60.0
-        while time.time() < deadline and not self.subscribed(["/scan", "/sonar", "/observation", "/tf_static"]):
+        while time.time() < deadline and not self.subscribed(inputs + ["/observation", "/tf_static"]):
             time.sleep(0.2)
-        self.assertTrue(self.subscribed(["/scan", "/sonar", "/observation"]), "pass %d: the pipeline did not start" % n)
+        self.assertTrue(self.subscribed(inputs + ["/observation"]), "pass %d: the pipeline did not start" % n)
+        if not self.sonar_used():  # the nodelet subscribed to all it reads: /sonar is not among them
+            self.assertFalse(self.subscribed(["/sonar"]), "pass %d: /sonar subscribed, no feature uses it" % n)
         burner = None
         if load:
             burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
@@ -181,8 +206,12 @@ class RepeatTest(unittest.TestCase):
     def check_sync_counters(self, result, n):
         status = result.features_status
         self.assertTrue(status, "pass %d: no /diagnostics from the features nodelet" % n)
-        for sensor in ("laser", "sonar"):
+        for sensor in ("laser", "sonar") if self.sonar_used() else ("laser",):
             self.assertEqual(int(status[sensor + ": late readings (past sync_slop)"]), 0, "pass %d" % n)
+        if not self.sonar_used():  # not subscribed: neither silent nor timed out
+            self.assertEqual(status["sonar: status"], "not used (no selected feature uses it: not subscribed)",
+                             "pass %d" % n)
+            self.assertNotIn("sonar: late readings (past sync_slop)", status, "pass %d" % n)
         self.assertEqual(int(status["readings released by sync_timeout"]), 0, "pass %d" % n)
 
     def test_two_live_runs_and_offline_agree(self):

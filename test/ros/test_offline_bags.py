@@ -148,6 +148,12 @@ class RosAriaStaticTfTest(unittest.TestCase):
             subprocess.check_call(["/usr/bin/python3", SIMULATE, "--robot", "pioneer3dx_rosaria", "--duration", "6",
                                    "--clock-rate", "10", "--out", bag], stdout=subprocess.DEVNULL)
             preset = os.path.join(REPO, "launch", "config", "robots", "pioneer3dx_rosaria.yaml")
+            # The preset's own features are the laser's: the sonar is not read (as the features
+            # nodelet does not subscribe to it), so its missing transform costs nothing.
+            rc, out, err = run_offline(bag, preset)
+            self.assertEqual(rc, 0, err)
+            self.assertIn("sensor: sonar (sonar_pointcloud) on /RosAria/sonar: no selected feature uses it, not read\n", out)
+            self.assertNotIn("tf failures", out)
             # The shipped features are the laser's; map the sonar pair too, which needs the
             # sonar_frame transform RosAria does not publish.
             sonar = ["--features", "laser_range_std,sonar_area_mean,sonar_area_variance"]

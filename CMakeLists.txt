@@ -235,6 +235,8 @@ if(CATKIN_ENABLE_TESTING)
   endforeach()
   # Live runs repeat: one bag played twice (1x, then 2x under CPU load), identical maps.
   add_rostest(test/ros/repeat.test)
+  # Only the sensors a selected feature uses (or publish_on, for its stamps) are subscribed, ~5 s.
+  add_rostest(test/ros/sensors.test)
   # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.
   add_rostest(test/ros/reconfigure.test)
 

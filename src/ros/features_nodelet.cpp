@@ -1,6 +1,6 @@
 // Features: LaserScan and sonar rings (Range / PointCloud / PointCloud2) -> Observation.
 // Converts each message into the core's per-reading free area (core/free_area.h), puts the
-// readings of all sensors in stamp order (core/stamp_sync.h: each waits up to ~sync_slop of
+// readings of the sensors it reads in stamp order (core/stamp_sync.h: each waits up to ~sync_slop of
 // stamp time for the other sensors' older ones), feeds them to the windowed feature registry
 // (core/features.h) and publishes the observation of each publish_on reading. A sensor that no
 // selected feature uses (core::neededSensors) is not subscribed to, and no reading waits for it;
@@ -160,7 +160,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
   void onLaser(std::size_t k, const sensor_msgs::LaserScan& msg) {
     try {
       std::lock_guard<std::mutex> lock(mutex_);
-      if (trigger(k)) return add(k, msg.header.stamp, core::FreeAreaReading());
+      if (trigger(k)) {  // its stamp only: no free area
+        add(k, msg.header.stamp, core::FreeAreaReading());
+        return;
+      }
       Sensor& s = sensors_[k];
       core::ScanGeometryStatus geometry;
       const core::LaserFreeArea reading = laserReading(s.laser, msg, &geometry);
@@ -215,7 +218,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud(std::size_t k, const sensor_msgs::PointCloud& msg) {
     try {
-      if (trigger(k)) return addStamp(k, msg.header.stamp);
+      if (trigger(k)) {  // its stamp only: the points are not converted
+        addStamp(k, msg.header.stamp);
+        return;
+      }
       std::vector<core::Point2> points = toPoints(msg);
       onPoints(k, msg.header, &points, false);
     } catch (const std::exception& e) {
@@ -225,7 +231,10 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onCloud2(std::size_t k, const sensor_msgs::PointCloud2& msg) {
     try {
-      if (trigger(k)) return addStamp(k, msg.header.stamp);
+      if (trigger(k)) {  // its stamp only: the points are not converted
+        addStamp(k, msg.header.stamp);
+        return;
+      }
       bool malformed = false;
       std::vector<core::Point2> points = toPoints(msg, &malformed);
       onPoints(k, msg.header, &points, malformed);

@@ -235,6 +235,9 @@ if(CATKIN_ENABLE_TESTING)
   endforeach()
   # Live runs repeat: one bag played twice (1x, then 2x under CPU load), identical maps.
   add_rostest(test/ros/repeat.test)
+  # The same on the paper preset, which reads the sonar: issue 16's race (a sonar message of a
+  # scan's stamp arriving after the scan) through the shipped pipeline, ~80 s.
+  add_rostest(test/ros/repeat.test ARGS config_dir:=${PROJECT_SOURCE_DIR}/launch/config/paper)
   # Only the sensors a selected feature uses (or publish_on, for its stamps) are subscribed, ~5 s.
   add_rostest(test/ros/sensors.test)
   # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.

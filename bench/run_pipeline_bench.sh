@@ -11,7 +11,8 @@
 # port, default 11391), PIPELINE_WINDOW (offline in-flight scans, default 32; keep it below the
 # features nodelet's scan queue of 50, or scans are dropped), MAPPER_PARAMS (the mapper file the
 # pipeline runs load, default launch/config/mapper.yaml; e.g. a copy with refit_growth: 0 for
-# every due re-fit, the nodelet before the growth rule), PIPELINE_RT (0: no live_rt run).
+# every due re-fit, the nodelet before the growth rule), PIPELINE_RT (0: no live_rt run),
+# PIPELINE_REPEAT (rounds of every mode, default 1; the summary adds median and range).
 set -eo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
@@ -82,6 +83,13 @@ run_pipeline() {
   # for the cost of the wait measured in the same session. PIPELINE_MODES picks runs.
   local modes="${PIPELINE_MODES:-offline offline_every_scan live live_every_scan live_unaligned live_no_sync}"
   [ "${PIPELINE_RT:-1}" = 1 ] && chrt -f 10 true 2>/dev/null && modes="$modes live_rt"
+  # PIPELINE_REPEAT rounds of every mode, the modes taking turns (this VM's speed moves by up to
+  # 1.5x within minutes: a round of all modes, then the next): round k's outputs are
+  # pipeline_<run>.<k>.txt, the last round's also pipeline_<run>.txt; the summary gives each
+  # figure's median and range over the rounds.
+  local repeat=${PIPELINE_REPEAT:-1} k
+  rm -f "$out"/pipeline_*.[0-9]*.txt
+  for ((k = 1; k <= repeat; ++k)); do
   for run in $modes; do
     local mode=${run%%_*} prefix=()
     [ "$run" = live_rt ] && prefix=(chrt -f 10)
@@ -101,9 +109,11 @@ run_pipeline() {
     [ "$run" = live_unaligned ] && run_bag="$bag13"
     "${prefix[@]}" "$out/bench_pipeline" --bag "$run_bag" --mode "$mode" --window "${PIPELINE_WINDOW:-32}" \
       --latency-csv "$out/latency_$run.csv" 2>"$out/pipeline_$run.log" | grep -v 'INFO\]' >"$out/pipeline_$run.txt" || true
-    echo "-- $run"
+    echo "-- $run (round $k of $repeat)"
     cat "$out/pipeline_$run.txt"
+    cp "$out/pipeline_$run.txt" "$out/pipeline_$run.$k.txt"
     stop_roscore
+  done
   done
   flock -u 9
 }
@@ -150,5 +160,24 @@ if [ "$what" != soak ]; then
     proc=$(grep '^processing latency' "$f" | sed 's/.*p50 \([0-9.]*\), p90 [0-9.]*, p99 \([0-9.]*\),.*/\1 \/ \2/')
     printf '%-48s %-56s %s\n' "$mode   of which sync wait p50 / p99 [ms]" "$wait" ""
     printf '%-48s %-56s %s\n' "$mode   processing p50 / p99 [ms]" "$proc" ""
+    rounds=("$out/pipeline_$mode".[0-9]*.txt)
+    if [ "${PIPELINE_REPEAT:-1}" -gt 1 ] && [ -e "${rounds[0]}" ]; then
+      # Median (range) over the rounds: the real-time factor (States + final map) and the p99.
+      /usr/bin/python3 - "$mode" "${rounds[@]}" <<'PY'
+import re, statistics, sys
+mode, files = sys.argv[1], sys.argv[2:]
+rtf, p99 = [], []
+for f in files:
+    t = open(f).read()
+    m = re.search(r"^real-time factor: ([0-9.]+)x", t, re.M)
+    if m: rtf.append(float(m.group(1)))
+    m = re.search(r"^latency .* p99 ([0-9.]+),", t, re.M)
+    if m: p99.append(float(m.group(1)))
+show = lambda v, unit: f"{statistics.median(v):.2f}{unit} ({min(v):.2f}-{max(v):.2f}{unit}) over {len(v)} rounds" if v else "n/a"
+if mode.startswith("offline"):
+    print("%-48s %-56s %s" % (mode + " real-time factor, median (range)", show(rtf, "x"), ">= 500x"))
+print("%-48s %-56s %s" % (mode + " latency p99, median (range)", show(p99, " ms"), "p99 <= 2 ms" if mode.startswith("live") else ""))
+PY
+    fi
   done
 fi

@@ -33,6 +33,25 @@ bool hasKernel(const std::string& name) {
   return false;
 }
 
+// The weighted raw moments of nb rows (feature k of row i at x[k ld + i]), summed row by row:
+// column j = sum_i weight(i, j) z_i, z = [1, x, the products x_k x_l (l <= k) row by row].
+template <typename Weight>
+Eigen::MatrixXd directMoments(const std::vector<double>& x, int ld, int m, int nb, int n, Weight weight) {
+  const int kz = 1 + m + m * (m + 1) / 2;
+  Eigen::MatrixXd mom = Eigen::MatrixXd::Zero(kz, n);
+  for (int i = 0; i < nb; ++i) {
+    Eigen::VectorXd z(kz);
+    z[0] = 1.0;
+    int c = 1 + m;
+    for (int k = 0; k < m; ++k) {
+      z[1 + k] = x[static_cast<std::size_t>(k * ld + i)];
+      for (int q = 0; q <= k; ++q) z[c++] = x[static_cast<std::size_t>(k * ld + i)] * x[static_cast<std::size_t>(q * ld + i)];
+    }
+    for (int j = 0; j < n; ++j) mom.col(j) += weight(i, j) * z;
+  }
+  return mom;
+}
+
 double normwise(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
   return (a - b).cwiseAbs().maxCoeff() / std::max(a.cwiseAbs().maxCoeff(), 1e-300);
 }
@@ -156,17 +175,7 @@ TEST(EmKernels, BlockKernelsAgainstDirectSums) {
     w.row(i) /= w.row(i).sum();
   }
   const int kz = 1 + m + m * (m + 1) / 2;
-  Eigen::MatrixXd mom = Eigen::MatrixXd::Zero(kz, n);
-  for (int i = 0; i < nb; ++i) {
-    Eigen::VectorXd z(kz);
-    z[0] = 1.0;
-    int c = 1 + m;
-    for (int k = 0; k < m; ++k) {
-      z[1 + k] = x[static_cast<std::size_t>(k * ld + i)];
-      for (int q = 0; q <= k; ++q) z[c++] = x[static_cast<std::size_t>(k * ld + i)] * x[static_cast<std::size_t>(q * ld + i)];
-    }
-    for (int j = 0; j < n; ++j) mom.col(j) += w(i, j) * z;
-  }
+  const Eigen::MatrixXd mom = directMoments(x, ld, m, nb, n, [&](int i, int j) { return w(i, j); });
   double delta_ref = 0.0;
   std::vector<float> ring_ref;
   for (const std::string& k : ek::availableKernels()) {
@@ -244,8 +253,11 @@ TEST(EmKernels, NormaliseOfRowsWhereAStateIsCertainOrNegligible) {
     for (int i = 0; i < nb; ++i)
       for (int j = 0; j < n; ++j) {
         const double got = buf[static_cast<std::size_t>(j * ek::kColumn + i)];
-        if (w(i, j) == 0.0) EXPECT_EQ(got, 0.0) << "row " << i << " state " << j;
-        else EXPECT_NEAR(got, w(i, j), 1e-15) << "row " << i << " state " << j;
+        if (w(i, j) == 0.0) {
+          EXPECT_EQ(got, 0.0) << "row " << i << " state " << j;
+        } else {
+          EXPECT_NEAR(got, w(i, j), 1e-15) << "row " << i << " state " << j;
+        }
       }
     // The sums before normalisation: rows 0-15 hold 1 + e^-3 (state 2 left out), exactly as
     // 1.0 + exp would add them.
@@ -275,17 +287,8 @@ TEST(EmKernels, MomentsOfStatesWithoutWeightInASubBlock) {
     if (i % 3 == 0) weigh(4, i);
   }
   const int kz = 1 + m + m * (m + 1) / 2;
-  Eigen::MatrixXd mom = Eigen::MatrixXd::Zero(kz, n);
-  for (int i = 0; i < nb; ++i) {
-    Eigen::VectorXd z(kz);
-    z[0] = 1.0;
-    int c = 1 + m;
-    for (int k = 0; k < m; ++k) {
-      z[1 + k] = x[static_cast<std::size_t>(k * ld + i)];
-      for (int q = 0; q <= k; ++q) z[c++] = x[static_cast<std::size_t>(k * ld + i)] * x[static_cast<std::size_t>(q * ld + i)];
-    }
-    for (int j = 0; j < n; ++j) mom.col(j) += w[static_cast<std::size_t>(j * ek::kColumn + i)] * z;
-  }
+  const Eigen::MatrixXd mom =
+      directMoments(x, ld, m, nb, n, [&](int i, int j) { return w[static_cast<std::size_t>(j * ek::kColumn + i)]; });
   for (const std::string& k : ek::availableKernels()) {
     SCOPED_TRACE(k);
     std::vector<double> lanes(static_cast<std::size_t>(kz * n * ek::kLanes), 7.0);
@@ -295,8 +298,9 @@ TEST(EmKernels, MomentsOfStatesWithoutWeightInASubBlock) {
         double s = 0.0;
         for (int q = 0; q < ek::kLanes; ++q) s += lanes[static_cast<std::size_t>((j * kz + p) * ek::kLanes + q)] - 7.0;
         EXPECT_NEAR(s, mom(p, j), 1e-12 * std::max(1.0, std::abs(mom(p, j)))) << "state " << j << " moment " << p;
-        if (j == 2)
+        if (j == 2) {
           for (int q = 0; q < ek::kLanes; ++q) EXPECT_EQ(lanes[static_cast<std::size_t>((j * kz + p) * ek::kLanes + q)], 7.0);
+        }
       }
   }
 }

@@ -21,9 +21,10 @@ import rosgraph
 import rospy
 import rostest
 from geometry_msgs.msg import Point32
-from sensor_msgs.msg import LaserScan, PointCloud
+from sensor_msgs.msg import PointCloud
 from topo_em.msg import Observation, State, TopoMap
 from topo_em.srv import LoadMap, SaveMap
+from scans import half_turn_scan  # test/ros/scans.py
 
 PLACES = {  # laser range [m], laser noise std [m], sonar echo range [m]
     "A": (12.0, 0.05, 0.8),
@@ -70,15 +71,7 @@ class PipelineTest(unittest.TestCase):
             laser_r, noise, sonar_r = PLACES[place]
             for _ in range(int(VISIT_S * RATE_HZ)):
                 stamp = rospy.Time.from_sec(t)
-                scan = LaserScan()
-                scan.header.stamp = stamp
-                scan.header.frame_id = "laser"
-                scan.angle_min = -math.pi / 2
-                scan.angle_max = math.pi / 2
-                scan.angle_increment = math.pi / 180
-                scan.range_min = 0.05
-                scan.range_max = 30.0
-                scan.ranges = [max(0.1, laser_r + rng.gauss(0, noise)) for _ in range(181)]
+                scan = half_turn_scan(stamp, [max(0.1, laser_r + rng.gauss(0, noise)) for _ in range(181)])
                 if visit != silent_visit:
                     cloud = PointCloud()
                     cloud.header.stamp = stamp

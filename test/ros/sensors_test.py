@@ -21,6 +21,7 @@ import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import LaserScan, PointCloud
 from topo_em.msg import Observation
+from scans import half_turn_scan  # test/ros/scans.py
 
 RANGE = 5.0  # every beam [m]
 BEAMS = 181  # -90 .. 90 degrees, 1 degree apart
@@ -68,15 +69,7 @@ class SensorsTest(unittest.TestCase):
         stamps = []
         for k in range(10):
             stamp = start + rospy.Duration(0.1 * k)
-            scan = LaserScan()
-            scan.header.stamp = stamp
-            scan.header.frame_id = "laser"
-            scan.angle_min = -math.pi / 2
-            scan.angle_max = math.pi / 2
-            scan.angle_increment = math.pi / 180
-            scan.range_min = 0.05
-            scan.range_max = 30.0
-            scan.ranges = [RANGE] * BEAMS
+            scan = half_turn_scan(stamp, [RANGE] * BEAMS)
             cloud = PointCloud()  # empty: a reading without echoes, were the sonar's content used
             cloud.header.stamp = stamp
             cloud.header.frame_id = "base_link"

@@ -11,6 +11,10 @@
 
 // ---- small helpers ---------------------------------------------------------------------------
 
+// std::numeric_limits<double>::denorm_min(): for v >= 0, v < this holds for v = 0 alone (the
+// kernels' "every lane exactly 0" tests; a NaN fails it).
+constexpr double kSmallestDenormal = 4.9406564584124654e-324;
+
 using V = Simd::V;
 using Vf = Simd::Vf;
 constexpr int W = Simd::kWidth;
@@ -235,7 +239,7 @@ void normalise(double* l, int n, std::ptrdiff_t nb, const double* mx, double* su
   // coefficient 1): not computed either. -a < the smallest denormal holds for a = 0 only (a <= 0).
   const std::ptrdiff_t padded = (nb + W - 1) / W * W;
   constexpr int kExp = 4;
-  const V zero = Simd::set1(0.0), smallest = Simd::set1(4.9406564584124654e-324);
+  const V zero = Simd::set1(0.0), smallest = Simd::set1(kSmallestDenormal);
   for (int j = 0; j < n; ++j) {
     double* lj = l + j * kColumn;
     for (std::ptrdiff_t i = 0; i < padded; i += kExp * W) {
@@ -390,7 +394,7 @@ void momentTileUpTo(int jt, int pt, const double* const* wp, const int* state, c
 // True when any of the `padded` (whole vectors) weights at w (>= 0) is not 0: w < the smallest
 // denormal holds only for 0 (and a NaN is "not 0", so it still reaches the sums).
 inline bool anyNonZero(const double* w, std::ptrdiff_t padded) {
-  const V smallest = Simd::set1(4.9406564584124654e-324);  // std::numeric_limits<double>::denorm_min()
+  const V smallest = Simd::set1(kSmallestDenormal);
   for (std::ptrdiff_t i = 0; i < padded; i += W)
     if (!Simd::allLess(Simd::load(w + i), smallest)) return true;
   return false;

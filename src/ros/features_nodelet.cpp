@@ -159,11 +159,11 @@ class FeaturesNodelet : public nodelet::Nodelet {
 
   void onLaser(std::size_t k, const sensor_msgs::LaserScan& msg) {
     try {
-      std::lock_guard<std::mutex> lock(mutex_);
       if (trigger(k)) {  // its stamp only: no free area
-        add(k, msg.header.stamp, core::FreeAreaReading());
+        addStamp(k, msg.header.stamp);
         return;
       }
+      std::lock_guard<std::mutex> lock(mutex_);
       Sensor& s = sensors_[k];
       core::ScanGeometryStatus geometry;
       const core::LaserFreeArea reading = laserReading(s.laser, msg, &geometry);

@@ -263,6 +263,11 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_offline_params test/ros/offline_params.test test/ros/test_offline_params.cpp)
   target_link_libraries(test_offline_params topo_em_offline topo_em_nodelets ${catkin_LIBRARIES})
   add_dependencies(tests test_offline_params)
+  # The nodelets' messages reach the others in their manager without serialisation (pointers).
+  add_rostest_gtest(test_zero_copy test/ros/zero_copy.test test/ros/test_zero_copy.cpp)
+  target_include_directories(test_zero_copy PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_zero_copy topo_em_offline ${catkin_LIBRARIES})
+  add_dependencies(test_zero_copy ${PROJECT_NAME}_generate_messages_cpp topo_em_nodelets)
 
   # The offline tool on cut-off bags (unindexed, truncated, .bag.active: message and exit code)
   # and on a RosAria bag without its sonar_frame tf (--static-tf).

@@ -4,6 +4,7 @@
 #include <mutex>
 #include <string>
 
+#include <boost/make_shared.hpp>
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
@@ -122,7 +123,8 @@ class LocalizerNodelet : public nodelet::Nodelet {
       if (update.status == core::HmmUpdateStatus::kAllUnlikely) {
         NODELET_WARN_THROTTLE(10.0, "observation unlikely under every state: belief kept from the prediction");
       }
-      state_pub_.publish(toStateMsg(msg->header, update, filter_->model(), map_stamp_));
+      // A pointer: in-process subscribers share it, without serialisation (features nodelet).
+      state_pub_.publish(boost::make_shared<const State>(toStateMsg(msg->header, update, filter_->model(), map_stamp_)));
       ++states_published_;
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "Observation callback: %s", e.what());

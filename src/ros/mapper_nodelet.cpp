@@ -11,6 +11,7 @@
 #include <string>
 #include <thread>
 
+#include <boost/make_shared.hpp>
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <dynamic_reconfigure/server.h>
 #include <nodelet/nodelet.h>
@@ -253,7 +254,9 @@ class MapperNodelet : public nodelet::Nodelet {
       effective_observations_ = result.effective_observations;
       num_states_ = mapper_->map().numStates();
     }
-    map_pub_.publish(toMsg(mapper_->map()));
+    // A pointer: the localizer in this manager gets this message itself, not a deserialised copy
+    // (latched, it is still serialised once for the latch and for subscribers in other processes).
+    map_pub_.publish(boost::make_shared<const TopoMap>(toMsg(mapper_->map())));
     NODELET_DEBUG("re-fit: %d states, %d EM iterations, %.1f ms", result.num_states, result.report.em_iterations, ms);
   }
 
@@ -274,7 +277,7 @@ class MapperNodelet : public nodelet::Nodelet {
       return false;
     }
     num_states_ = mapper_->map().numStates();
-    map_pub_.publish(toMsg(mapper_->map()));
+    map_pub_.publish(boost::make_shared<const TopoMap>(toMsg(mapper_->map())));
     *message = "loaded " + std::to_string(map.numStates()) + " states from " + filename;
     return true;
   }

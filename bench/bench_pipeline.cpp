@@ -155,7 +155,9 @@ class Tracker {
   }
 
   void onObservation(const topo_em::Observation::ConstPtr& msg) {
+    const Clock::time_point now = Clock::now();
     std::lock_guard<std::mutex> lock(mutex_);
+    observed_at_[msg->header.stamp] = now;
     bool any = false;
     for (const auto& f : msg->features) any = any || !f.missing;
     observations_.emplace_back(msg->header.stamp, any);
@@ -216,7 +218,14 @@ class Tracker {
   // Read after the run (the lock makes the reads safe while callbacks still trickle in).
   std::mutex& mutex() { return mutex_; }
   std::vector<double> latenciesMs() const { return latencies_ms_; }
-  std::vector<std::pair<ros::Time, double>> latencyRows() const { return latency_rows_; }
+  /// A timed State: its stamp, scan publication -> State receipt, and -> receipt of the
+  /// Observation of that stamp here (-1: none received), both in ms.
+  struct LatencyRow {
+    ros::Time stamp;
+    double ms;
+    double to_observation_ms;
+  };
+  std::vector<LatencyRow> latencyRows() const { return latency_rows_; }
   std::size_t observations() const { return observations_.size(); }
   std::size_t states() const { return states_; }
   std::size_t maps() const { return maps_; }
@@ -261,9 +270,13 @@ class Tracker {
     }
     if (received) {
       const double ms = std::chrono::duration<double, std::milli>(*received - it->second.first).count();
+      const auto o = observed_at_.find(stamp);
+      const double to_observation =
+          o == observed_at_.end() ? -1.0 : std::chrono::duration<double, std::milli>(o->second - it->second.first).count();
       latencies_ms_.push_back(ms);
-      latency_rows_.emplace_back(stamp, ms);
+      latency_rows_.push_back({stamp, ms, to_observation});
     }
+    observed_at_.erase(observed_at_.begin(), observed_at_.upper_bound(stamp));
     while (pending_.begin() != it) eraseFirst();
     eraseFirst();
     changed_.notify_all();
@@ -278,7 +291,8 @@ class Tracker {
   std::map<ros::Time, std::pair<Clock::time_point, bool>> pending_;  // scans in flight, by stamp: published, observed
   std::size_t observed_pending_ = 0;
   std::vector<double> latencies_ms_;
-  std::vector<std::pair<ros::Time, double>> latency_rows_;
+  std::vector<LatencyRow> latency_rows_;
+  std::map<ros::Time, Clock::time_point> observed_at_;  // Observation receipt, by stamp, until its State
   std::vector<std::pair<ros::Time, bool>> observations_;  // stamp, a feature present; receipt order
   std::size_t states_ = 0, maps_ = 0, stuck_ = 0, unmatched_ = 0;
   bool have_map_ = false;
@@ -546,12 +560,16 @@ int main(int argc, char** argv) {
       waiting.swap(still);
     }
   }
-  std::vector<double> processing, waits;
+  std::vector<double> processing, waits, to_observation, observation_to_state;
   for (const auto& r : tracker.latencyRows()) {
-    const auto w = wait_ms.find(r.first);
+    if (r.to_observation_ms >= 0.0) {
+      to_observation.push_back(r.to_observation_ms);
+      observation_to_state.push_back(r.ms - r.to_observation_ms);
+    }
+    const auto w = wait_ms.find(r.stamp);
     if (w == wait_ms.end()) continue;  // released by the wall timeout (the end): not timed here
     waits.push_back(w->second);
-    processing.push_back(r.second - w->second);
+    processing.push_back(r.ms - w->second);
   }
   const auto proc_over_2ms = std::count_if(processing.begin(), processing.end(), [](double ms) { return ms > 2.0; });
   std::printf("sync wait (scan published -> the message completing its stamp published) [ms], sync_slop %.3f s: "
@@ -561,6 +579,17 @@ int main(int argc, char** argv) {
               "max %.3f; %td over 2 ms\n", processing.size(), percentile(processing, 0.5), percentile(processing, 0.9),
               percentile(processing, 0.99),
               processing.empty() ? 0.0 : *std::max_element(processing.begin(), processing.end()), proc_over_2ms);
+  // Where the latency goes: scan publication -> the Observation's receipt here (the features
+  // nodelet and one intra-process hop) and from there to the State's receipt (the localizer,
+  // which takes the same Observation, and one more hop). Each State's two parts add to its
+  // latency; the percentiles of the parts need not.
+  std::printf("split [ms] over %zu States: scan -> Observation p50 %.3f, p99 %.3f, max %.3f; "
+              "Observation -> State p50 %.3f, p99 %.3f, max %.3f\n", to_observation.size(),
+              percentile(to_observation, 0.5), percentile(to_observation, 0.99),
+              to_observation.empty() ? 0.0 : *std::max_element(to_observation.begin(), to_observation.end()),
+              percentile(observation_to_state, 0.5), percentile(observation_to_state, 0.99),
+              observation_to_state.empty() ? 0.0
+                                           : *std::max_element(observation_to_state.begin(), observation_to_state.end()));
   // Per-thread CPU during the run, largest first (the mapper's re-fit worker is its own thread).
   std::vector<std::pair<double, long>> per_thread;
   for (const auto& t : threads_after) {
@@ -576,8 +605,9 @@ int main(int argc, char** argv) {
   if (!opt.latency_csv.empty()) {
     std::FILE* f = std::fopen(opt.latency_csv.c_str(), "w");
     if (f) {
-      std::fprintf(f, "stamp,latency_ms\n");
-      for (const auto& r : tracker.latencyRows()) std::fprintf(f, "%.6f,%.6f\n", r.first.toSec(), r.second);
+      std::fprintf(f, "stamp,latency_ms,to_observation_ms\n");
+      for (const auto& r : tracker.latencyRows())
+        std::fprintf(f, "%.6f,%.6f,%.6f\n", r.stamp.toSec(), r.ms, r.to_observation_ms);
       std::fclose(f);
     }
   }

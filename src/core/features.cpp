@@ -232,26 +232,25 @@ const char* toString(SensorUse use) {
 }
 
 NeededSensors neededSensors(const FeatureExtractor::Params& params, const std::string& publish_on) {
+  const std::size_t m = params.sensors.size();
   NeededSensors n;
-  n.use.assign(params.sensors.size(), SensorUse::kUnused);
+  n.use.assign(m, SensorUse::kUnused);
   for (const std::string& feature : params.features) {
     const std::vector<Resolved> r = resolve(feature, params.sensors);
     if (r.size() == 1) n.use[static_cast<std::size_t>(r.front().sensor)] = SensorUse::kFeatures;
   }
-  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
-    if (!publish_on.empty() && params.sensors[k].name == publish_on && n.use[k] == SensorUse::kUnused)
-      n.use[k] = SensorUse::kTrigger;
-  }
-  n.slot.assign(params.sensors.size(), -1);
-  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
+  // One pass: publish_on without features of its own is a trigger; the needed ones get slots.
+  n.slot.assign(m, -1);
+  std::size_t publish_slot = m;  // none yet
+  for (std::size_t k = 0; k < m; ++k) {
+    const bool publishes = !publish_on.empty() && params.sensors[k].name == publish_on;
+    if (publishes && n.use[k] == SensorUse::kUnused) n.use[k] = SensorUse::kTrigger;
     if (n.use[k] == SensorUse::kUnused) continue;
+    if (publishes) publish_slot = n.sensor.size();
     n.slot[k] = static_cast<int>(n.sensor.size());
     n.sensor.push_back(k);
   }
-  n.publish_slot = n.sensor.size();
-  for (std::size_t k = 0; k < params.sensors.size(); ++k) {
-    if (!publish_on.empty() && params.sensors[k].name == publish_on) n.publish_slot = static_cast<std::size_t>(n.slot[k]);
-  }
+  n.publish_slot = publish_slot < m ? publish_slot : n.sensor.size();
   return n;
 }
 
@@ -410,6 +409,15 @@ AddStatus FeatureExtractor::addSonar(const std::string& sensor, double stamp, co
 AddStatus FeatureExtractor::addStamp(const std::string& sensor, double stamp) {
   const int i = sensorIndex(sensor);
   return add(sensor, i < 0 ? SensorKind::kLaser : params_.sensors[static_cast<std::size_t>(i)].kind, stamp, nullptr);
+}
+
+AddStatus FeatureExtractor::addMessage(std::size_t sensor, double stamp, const FreeAreaReading& reading) {
+  if (sensor >= params_.sensors.size() || sensor >= state_.size()) {
+    ++counters_.unknown_sensor;
+    return AddStatus::kUnknownSensor;
+  }
+  const SensorConfig& s = params_.sensors[sensor];
+  return add(s.name, s.kind, stamp, state_[sensor].scalars.empty() ? nullptr : &reading);
 }
 
 AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, double stamp,

@@ -322,10 +322,8 @@ class FeaturesNodelet : public nodelet::Nodelet {
   // Caller holds mutex_.
   void feed(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading, bool late) {
     Sensor& s = sensors_[k];
-    const core::AddStatus status = trigger(k) ? extractor_->addStamp(s.input.name, stamp.toSec())
-                                   : s.input.kind == core::SensorKind::kLaser
-                                       ? extractor_->addLaser(s.input.name, stamp.toSec(), reading)
-                                       : extractor_->addSonar(s.input.name, stamp.toSec(), reading);
+    // By the sensor's configuration: a trigger's stamp only, otherwise its reading.
+    const core::AddStatus status = extractor_->addMessage(k, stamp.toSec(), reading);
     switch (status) {
       case core::AddStatus::kTimeReset:
         NODELET_WARN("%s: time went back to %.3f: feature windows reset", s.input.name.c_str(), stamp.toSec());

@@ -485,10 +485,8 @@ OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, d
     result.status = core::AddStatus::kUnusedSensor;
     return result;
   }
-  const core::SensorConfig& sensor = sensors[source];
-  result.status = needed_.use[source] == core::SensorUse::kTrigger ? extractor_->addStamp(sensor.name, stamp)
-                  : sensor.kind == core::SensorKind::kLaser      ? extractor_->addLaser(sensor.name, stamp, reading)
-                                                                 : extractor_->addSonar(sensor.name, stamp, reading);
+  // As the features nodelet: a trigger's stamp only, otherwise the reading (addMessage).
+  result.status = extractor_->addMessage(source, stamp, reading);
   switch (result.status) {
     case core::AddStatus::kAdded:
     case core::AddStatus::kUnusable:

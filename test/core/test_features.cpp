@@ -558,6 +558,57 @@ TEST(FeatureExtractor, StampsOnlyForATriggerWithoutFeatures) {
   EXPECT_EQ(fx.counters().time_resets, 1u);
 }
 
+TEST(FeatureExtractor, AddMessageTakesWhatTheSensorsConfigurationSays) {
+  FeatureExtractor::Params p = twoSensors();
+  p.features = {"sonar_area_mean"};  // the laser (sensor 0) has no features of its own
+  FeatureExtractor fx(p);
+  ASSERT_TRUE(fx.ok()) << fx.error();
+  FreeAreaReading unusable = reading(50.0);
+  unusable.usable = false;
+  for (int i = 0; i < 3; ++i) {
+    // The sonar's reading goes into its window; the laser's is not looked at (an unusable one
+    // is not counted as unusable), its stamp counts.
+    EXPECT_EQ(fx.addMessage(1, 10.0 + 0.1 * i, reading(2.0 + i)), AddStatus::kAdded);
+    EXPECT_EQ(fx.addMessage(0, 10.05 + 0.1 * i, unusable), AddStatus::kAdded);
+  }
+  const Observation o = fx.observe(10.3);
+  EXPECT_EQ(o.sensor_status[0], SensorStatus::kOk);
+  EXPECT_DOUBLE_EQ(o.values[0], 3.0);  // (2 + 3 + 4) / 3
+  EXPECT_EQ(fx.counters().sensors[0].messages, 3u);
+  EXPECT_EQ(fx.counters().sensors[0].unusable, 0u);
+  EXPECT_EQ(fx.counters().sensors[1].usable, 3u);
+  // An unusable reading of a sensor with features is judged as addSonar judges it.
+  EXPECT_EQ(fx.addMessage(1, 10.35, unusable), AddStatus::kUnusable);
+  EXPECT_EQ(fx.counters().sensors[1].unusable, 1u);
+  // Stamps are checked as everywhere; an index past the configured sensors is unknown.
+  EXPECT_EQ(fx.addMessage(0, 10.25, reading(1.0)), AddStatus::kDuplicate);
+  EXPECT_EQ(fx.addMessage(2, 10.4, reading(1.0)), AddStatus::kUnknownSensor);
+  EXPECT_EQ(fx.counters().unknown_sensor, 1u);
+}
+
+TEST(NeededSensors, SlotsInConfigurationOrderAndThePublishSlot) {
+  FeatureExtractor::Params p = twoSensors();
+  SensorConfig rear = p.sensors[1];
+  rear.name = "rear";
+  p.sensors.push_back(rear);  // laser 0, sonar 1, rear 2
+  p.features = {"rear_area_mean"};
+  // publish_on the laser, which no feature uses: laser a trigger (slot 0), sonar unused, rear slot 1.
+  NeededSensors n = neededSensors(p, "laser");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kTrigger, SensorUse::kUnused, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{0, -1, 1}));
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{0, 2}));
+  EXPECT_EQ(n.publish_slot, 0u);
+  // publish_on rear, which has features: no trigger; rear is the only slot and publishes.
+  n = neededSensors(p, "rear");
+  EXPECT_EQ(n.use, (std::vector<SensorUse>{SensorUse::kUnused, SensorUse::kUnused, SensorUse::kFeatures}));
+  EXPECT_EQ(n.slot, (std::vector<int>{-1, -1, 0}));
+  EXPECT_EQ(n.publish_slot, 0u);
+  // A timer publishes (publish_on ""): no trigger, publish_slot past the slots.
+  n = neededSensors(p, "");
+  EXPECT_EQ(n.sensor, (std::vector<std::size_t>{2}));
+  EXPECT_EQ(n.publish_slot, 1u);
+}
+
 }  // namespace
 }  // namespace core
 }  // namespace topo_em

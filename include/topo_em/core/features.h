@@ -277,6 +277,12 @@ class FeatureExtractor {
   /// of a sensor whose every reading is usable. kWrongKind for a sensor a feature uses (it needs
   /// its readings).
   AddStatus addStamp(const std::string& sensor, double stamp);
+  /// A message of params().sensors[sensor] (by index: kUnknownSensor when out of range), taken as
+  /// that sensor's configuration says: a sensor with features of its own takes `reading` (as
+  /// addLaser / addSonar, by its kind); one without takes the stamp only (as addStamp: `reading`
+  /// is not looked at, and may be empty). The features nodelet and the offline tool feed every
+  /// message through here, so that they cannot disagree on which call a sensor gets.
+  AddStatus addMessage(std::size_t sensor, double stamp, const FreeAreaReading& reading);
 
   /// The observation at `stamp` [s] (sensor time; normally the newest sensor stamp).
   Observation observe(double stamp) const;

@@ -39,6 +39,7 @@ add_library(topo_em_core
   src/core/em_kernels.cpp
   src/core/dynamic_em.cpp
   src/core/autocorrelation.cpp
+  src/core/marginal_whitener.cpp
   src/core/transitions.cpp
   src/core/state_matching.cpp
   src/core/graph_edges.cpp
@@ -192,7 +193,7 @@ if(CATKIN_ENABLE_TESTING)
   endfunction()
 
   # Core (no ROS).
-  foreach(t gaussian em em_kernels dynamic_em autocorrelation online_mapper transitions state_matching graph_edges hmm free_area features stamp_sync worker_priority)
+  foreach(t gaussian em em_kernels dynamic_em autocorrelation marginal_whitener online_mapper transitions state_matching graph_edges hmm free_area features stamp_sync worker_priority)
     topo_em_add_gtest(test_${t} test/core/test_${t}.cpp)
     target_link_libraries(test_${t} topo_em_core)
   endforeach()

@@ -57,7 +57,7 @@ fi
 # Sources each target is built from, and the libraries it links.
 sources_features="src/core/free_area.cpp src/core/features.cpp src/core/topo_map.cpp src/ros/conversions.cpp"
 libs_features="-lroscpp_serialization -lrostime -ltf2"
-sources_dynamic_em="src/core/gaussian.cpp src/core/topo_map.cpp src/core/em.cpp src/core/em_kernels.cpp src/core/dynamic_em.cpp src/core/state_matching.cpp src/core/autocorrelation.cpp"
+sources_dynamic_em="src/core/gaussian.cpp src/core/topo_map.cpp src/core/em.cpp src/core/em_kernels.cpp src/core/dynamic_em.cpp src/core/state_matching.cpp src/core/autocorrelation.cpp src/core/marginal_whitener.cpp"
 libs_dynamic_em=""
 sources_map_file="src/core/topo_map.cpp src/core/graph_edges.cpp src/io/map_file.cpp"
 libs_map_file="-lyaml-cpp"

@@ -3,13 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <sstream>
 #include <vector>
 
-#include <Eigen/Cholesky>
 
 #include "topo_em/core/gaussian.h"
+#include "topo_em/core/marginal_whitener.h"
 
 namespace topo_em {
 namespace core {
@@ -112,40 +111,15 @@ Eigen::MatrixXd standardisedResiduals(const Eigen::MatrixXd& x, const Mixture& m
   const Eigen::Index m = x.cols();
   if (n == 0 || resp.rows() != x.rows() || resp.cols() != n || mixture.dimension() != m) return Eigen::MatrixXd();
   Eigen::MatrixXd z = Eigen::MatrixXd::Constant(x.rows(), m, std::numeric_limits<double>::quiet_NaN());
-  // One factorisation per (missing pattern, state), as chiSquareTails in dynamic_em.cpp, with a
-  // scratch vector the row's offset is solved in place in (no heap per row).
-  struct Factor {
-    Eigen::LLT<Eigen::MatrixXd> llt;
-    Eigen::VectorXd d;
-  };
-  using Key = std::pair<std::vector<int>, int>;
-  std::map<Key, Factor> factor;
-  std::vector<int> o;
-  o.reserve(static_cast<std::size_t>(m));
-  Factor* last = nullptr;  // consecutive rows mostly share their pattern and state
-  const Key* last_key = nullptr;
+  MarginalWhitener whitener(mixture);
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
-    o.clear();
-    for (int k = 0; k < m; ++k)
-      if (std::isfinite(x(i, k))) o.push_back(k);
-    if (o.empty()) continue;
+    if (!whitener.setRow(x.row(i))) continue;
     Eigen::Index j = 0;
     resp.row(i).maxCoeff(&j);
-    const std::size_t js = static_cast<std::size_t>(j);
-    if (last == nullptr || last_key->second != static_cast<int>(j) || last_key->first != o) {
-      Key key(o, static_cast<int>(j));
-      auto it = factor.find(key);
-      if (it == factor.end())
-        it = factor.emplace(std::move(key), Factor{Eigen::LLT<Eigen::MatrixXd>(mixture.covariances[js](o, o)),
-                                                   Eigen::VectorXd(static_cast<Eigen::Index>(o.size()))}).first;
-      last = &it->second;
-      last_key = &it->first;
-    }
-    if (last->llt.info() != Eigen::Success) continue;  // not SPD: no residual (left missing)
-    const Eigen::VectorXd& mu = mixture.means[js];
-    for (std::size_t b = 0; b < o.size(); ++b) last->d[static_cast<Eigen::Index>(b)] = x(i, o[b]) - mu[o[b]];
-    last->llt.matrixL().solveInPlace(last->d);
-    for (std::size_t b = 0; b < o.size(); ++b) z(i, o[b]) = last->d[static_cast<Eigen::Index>(b)];
+    const Eigen::VectorXd* d = whitener.whiten(static_cast<int>(j));
+    if (!d) continue;  // not SPD: no residual (left missing)
+    const std::vector<int>& o = whitener.observed();
+    for (std::size_t b = 0; b < o.size(); ++b) z(i, o[b]) = (*d)[static_cast<Eigen::Index>(b)];
   }
   return z;
 }

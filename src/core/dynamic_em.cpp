@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <numeric>
 #include <sstream>
 
@@ -11,6 +10,7 @@
 
 #include "topo_em/core/autocorrelation.h"
 #include "topo_em/core/gaussian.h"
+#include "topo_em/core/marginal_whitener.h"
 #include "topo_em/core/state_matching.h"
 
 namespace topo_em {
@@ -113,50 +113,19 @@ Mixture removeState(const Mixture& mix, int j) {
 // observed features) from its mean as o_i. A row with nothing observed gets NaN.
 Eigen::MatrixXd chiSquareTails(const Eigen::MatrixXd& x, Eigen::Index first, const Mixture& mix) {
   const int n = mix.numStates();
-  const Eigen::Index m = x.cols();
   Eigen::MatrixXd tail(x.rows() - first, n);
-  // Per missing pattern: each state's factor of its observed block, its observed mean, and a
-  // scratch vector. A re-fit calls this on every stored row: the rows' pattern and offset are
-  // gathered into that scratch and solved in place, where a vector per row and per state (the
-  // pattern, the offset, the solve's copy) made the heap most of the cost. The same arithmetic.
-  struct Pattern {
-    std::vector<Eigen::LLT<Eigen::MatrixXd>> factor;
-    std::vector<Eigen::VectorXd> mean;
-    Eigen::VectorXd d;
-  };
-  std::map<std::vector<int>, Pattern> patterns;
-  std::vector<int> o;
-  o.reserve(static_cast<std::size_t>(m));
-  Pattern* last = nullptr;  // consecutive rows mostly share their pattern
-  const std::vector<int>* last_key = nullptr;
+  MarginalWhitener whitener(mix);
   for (Eigen::Index i = first; i < x.rows(); ++i) {
-    o.clear();
-    for (int k = 0; k < m; ++k)
-      if (!isMissing(x(i, k))) o.push_back(k);
-    if (o.empty()) {
+    if (!whitener.setRow(x.row(i))) {
       tail.row(i - first).setConstant(std::numeric_limits<double>::quiet_NaN());
       continue;
     }
-    if (last == nullptr || *last_key != o) {
-      auto it = patterns.find(o);
-      if (it == patterns.end()) {
-        Pattern p;
-        for (int j = 0; j < n; ++j) {
-          p.factor.emplace_back(mix.covariances[static_cast<std::size_t>(j)](o, o));
-          p.mean.push_back(mix.means[static_cast<std::size_t>(j)](o));
-        }
-        p.d.resize(static_cast<Eigen::Index>(o.size()));
-        it = patterns.emplace(o, std::move(p)).first;
-      }
-      last = &it->second;
-      last_key = &it->first;
-    }
-    const double dof = 0.5 * static_cast<double>(o.size());
+    const double dof = 0.5 * static_cast<double>(whitener.observed().size());
     for (int j = 0; j < n; ++j) {
-      const Eigen::VectorXd& mu = last->mean[static_cast<std::size_t>(j)];
-      for (std::size_t a = 0; a < o.size(); ++a) last->d[static_cast<Eigen::Index>(a)] = x(i, o[a]) - mu[static_cast<Eigen::Index>(a)];
-      last->factor[static_cast<std::size_t>(j)].matrixL().solveInPlace(last->d);
-      tail(i - first, j) = upperRegularizedGamma(dof, 0.5 * last->d.squaredNorm());
+      const Eigen::VectorXd* d = whitener.whiten(j);
+      // A state whose covariance over the row's features is not positive definite (never for a
+      // fitted mixture: its covariances are floored SPD) explains nothing: tail 0.
+      tail(i - first, j) = d ? upperRegularizedGamma(dof, 0.5 * d->squaredNorm()) : 0.0;
     }
   }
   return tail;

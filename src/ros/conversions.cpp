@@ -58,7 +58,7 @@ std::size_t coordinateSize(const sensor_msgs::PointField& f) {
 
 // The coordinate at data[at], in the cloud's byte order; the caller checked the bounds.
 double readCoordinate(const sensor_msgs::PointCloud2& msg, std::size_t at, const sensor_msgs::PointField& f) {
-  unsigned char bytes[8];
+  unsigned char bytes[8] = {};  // size is 4 or 8 (coordinateSize); zeroed, so no byte is read unset
   const std::size_t size = coordinateSize(f);
   std::memcpy(bytes, msg.data.data() + at, size);
   const std::uint16_t one = 1;

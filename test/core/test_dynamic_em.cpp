@@ -698,12 +698,16 @@ TEST(DynamicEm, WarmRefitsSearchOnlyOnSchedule) {
     steps.push_back(r.outer_steps);
     EXPECT_EQ(r.num_states, 3);
     // Outside all 99.9 % regions: 0.15 of 150 draws of the known places expected.
-    if (!r.searched) EXPECT_LE(r.novel_observations, 2);
+    if (!r.searched) {
+      EXPECT_LE(r.novel_observations, 2);
+    }
   }
   // The first fit searches; then every third re-fit.
   EXPECT_EQ(searched, std::vector<bool>({true, false, false, true, false, false, true}));
   for (std::size_t k = 0; k < steps.size(); ++k) {
-    if (searched[k]) EXPECT_GE(steps[k], 2) << k;  // warm run + at least one trial
+    if (searched[k]) {
+      EXPECT_GE(steps[k], 2) << k;  // warm run + at least one trial
+    }
     else EXPECT_EQ(steps[k], 1) << k;              // the warm stabilisation only
   }
   expectThreePlaces(d, pl);

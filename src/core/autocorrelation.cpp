@@ -6,7 +6,6 @@
 #include <sstream>
 #include <vector>
 
-
 #include "topo_em/core/gaussian.h"
 #include "topo_em/core/marginal_whitener.h"
 

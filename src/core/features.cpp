@@ -399,30 +399,25 @@ int FeatureExtractor::sensorIndex(const std::string& name) const {
 }
 
 AddStatus FeatureExtractor::addLaser(const std::string& sensor, double stamp, const LaserFreeArea& reading) {
-  return add(sensor, SensorKind::kLaser, stamp, &reading);
+  return add(sensorIndex(sensor), SensorKind::kLaser, stamp, &reading);
 }
 
 AddStatus FeatureExtractor::addSonar(const std::string& sensor, double stamp, const SonarFreeArea& reading) {
-  return add(sensor, SensorKind::kSonar, stamp, &reading);
+  return add(sensorIndex(sensor), SensorKind::kSonar, stamp, &reading);
 }
 
 AddStatus FeatureExtractor::addStamp(const std::string& sensor, double stamp) {
   const int i = sensorIndex(sensor);
-  return add(sensor, i < 0 ? SensorKind::kLaser : params_.sensors[static_cast<std::size_t>(i)].kind, stamp, nullptr);
+  return add(i, i < 0 ? SensorKind::kLaser : params_.sensors[static_cast<std::size_t>(i)].kind, stamp, nullptr);
 }
 
 AddStatus FeatureExtractor::addMessage(std::size_t sensor, double stamp, const FreeAreaReading& reading) {
-  if (sensor >= params_.sensors.size() || sensor >= state_.size()) {
-    ++counters_.unknown_sensor;
-    return AddStatus::kUnknownSensor;
-  }
-  const SensorConfig& s = params_.sensors[sensor];
-  return add(s.name, s.kind, stamp, state_[sensor].scalars.empty() ? nullptr : &reading);
+  if (sensor >= params_.sensors.size()) return add(-1, SensorKind::kLaser, stamp, nullptr);
+  return add(static_cast<int>(sensor), params_.sensors[sensor].kind, stamp,
+             state_[sensor].scalars.empty() ? nullptr : &reading);
 }
 
-AddStatus FeatureExtractor::add(const std::string& sensor, SensorKind kind, double stamp,
-                                const FreeAreaReading* reading) {
-  const int i = sensorIndex(sensor);
+AddStatus FeatureExtractor::add(int i, SensorKind kind, double stamp, const FreeAreaReading* reading) {
   if (i < 0) {
     ++counters_.unknown_sensor;
     return AddStatus::kUnknownSensor;

@@ -18,6 +18,7 @@
 #include "topo_em/ros/params.h"
 #include "topo_em/tools/offline_pipeline.h"
 #include "../repo_files.h"
+#include "rosparam_load.h"
 
 using topo_em::tools::ConfigSection;
 using topo_em::tools::PipelineConfig;
@@ -34,10 +35,8 @@ void rosparamLoad(const std::string& yaml, const std::string& ns) {
   ASSERT_GE(fd, 0);
   close(fd);
   std::ofstream(path) << yaml;
-  const std::string cmd = "rosparam load '" + std::string(path) + "' '" + ns + "'";
-  const int rc = std::system(cmd.c_str());
+  topo_em::test::rosparamLoadFile(path, ns);
   std::remove(path);
-  ASSERT_EQ(rc, 0) << cmd;
 }
 
 // What the three nodelets read: their readers of param_tables.h over the parameter server.

@@ -34,11 +34,13 @@
 #include <topo_em/TopoMap.h>
 
 #include "../repo_files.h"
+#include "rosparam_load.h"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
 using topo_em::test::repoDir;
+using topo_em::test::rosparamLoadFile;
 
 // What an in-process subscriber saw of one topic: messages, and how many came renumbered.
 struct Seen {
@@ -67,11 +69,6 @@ class Receiver {
   std::mutex mutex_;
   std::condition_variable changed_;
 };
-
-void rosparamLoad(const std::string& file, const std::string& ns) {
-  const std::string cmd = "rosparam load '" + file + "' '" + ns + "'";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-}
 
 // A saved map of the shipped features (launch/config/features.yaml), two states.
 std::string writeMap() {
@@ -107,9 +104,9 @@ sensor_msgs::LaserScanConstPtr halfTurnScan(const ros::Time& stamp, double range
 TEST(ZeroCopy, TheNodeletsHandTheirMessagesOnWithoutSerialising) {
   const std::string repo = repoDir();
   const std::string map = writeMap();
-  rosparamLoad(repo + "/launch/config/features.yaml", "/topo_features");
-  rosparamLoad(repo + "/launch/config/mapper.yaml", "/topo_mapper");
-  rosparamLoad(repo + "/launch/config/localizer.yaml", "/topo_localizer");
+  rosparamLoadFile(repo + "/launch/config/features.yaml", "/topo_features");
+  rosparamLoadFile(repo + "/launch/config/mapper.yaml", "/topo_mapper");
+  rosparamLoadFile(repo + "/launch/config/localizer.yaml", "/topo_localizer");
   ros::param::set("/topo_mapper/map_file", map);  // published (latched) at the first Observation
   ros::param::set("/topo_mapper/load_map_on_start", true);
   ros::param::set("/topo_localizer/map_file", map);  // a State for every Observation from the start

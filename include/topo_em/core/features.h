@@ -302,8 +302,8 @@ class FeatureExtractor {
     std::vector<int> scalars;                ///< per-reading scalar ids this sensor needs
   };
 
-  /// reading null: addStamp().
-  AddStatus add(const std::string& sensor, SensorKind kind, double stamp, const FreeAreaReading* r);
+  /// Sensor i (index into params_.sensors; -1: unknown, counted); reading null: addStamp().
+  AddStatus add(int i, SensorKind kind, double stamp, const FreeAreaReading* r);
 
   Params params_;
   bool ok_ = false;

@@ -203,10 +203,12 @@ class Engine {
     means_.clear();
     whitens_.clear();
     log_consts_.clear();
+    priors_.clear();
     for (const StdState& s : states_) {
       means_.push_back(s.mean.data());
       whitens_.push_back(s.whiten.data());
       log_consts_.push_back(s.log_const);
+      priors_.push_back(s.weight);
     }
     pattern_means_.clear();
     pattern_whitens_.clear();
@@ -485,24 +487,11 @@ class Engine {
   // L(S), delta and w(k) in the ring, responsibilities out.
   void eStepBlock(Pass* ps, Eigen::Index u0, Eigen::Index nb) {
     double* l = buf_.data();
-    // A row whose every log-density is -inf (no state can explain it) would give 0/0: it
-    // is computed with zeros (w = 1/N, L(S) term log N), then given the prior c_j and its
-    // L(S) term removed.
-    unexplained_.clear();
-    for (Eigen::Index i = 0; i < nb; ++i)
-      if (!(std::abs(mx_[i]) <= std::numeric_limits<double>::max())) {
-        unexplained_.push_back(i);
-        for (int j = 0; j < n_; ++j) buf_(i, j) = 0.0;
-        mx_[i] = 0.0;
-      }
-    kernels_.normalise(l, n_, nb, mx_.data(), sum_.data());
+    // A row whose every log-density is -inf (no state can explain it) is given the prior c_j
+    // and no L(S) term, by the kernel: the whole E-step is dispatched code.
+    *ps->unexplained += static_cast<std::size_t>(kernels_.normalise(l, n_, nb, mx_.data(), sum_.data(), priors_.data()));
     // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
     if (ps->resp) ps->loglik += (mx_.head(nb) + sum_.head(nb).log()).sum();
-    for (Eigen::Index i : unexplained_) {
-      ++*ps->unexplained;
-      if (ps->resp) ps->loglik -= std::log(static_cast<double>(n_));
-      for (int j = 0; j < n_; ++j) buf_(i, j) = states_[static_cast<std::size_t>(j)].weight;
-    }
     if (ps->iteration >= 0)
       ps->delta += kernels_.ring_delta(l, n_, nb, ringBlockOf(u0) + u0 % kBlock, ps->iteration % params_.stability_window,
                                        lag_slots_.data(), ps->lags);
@@ -590,10 +579,10 @@ class Engine {
   // state (group g's state j at g N + j) pointers to mu, L^-1 and log c - ...
   std::vector<const double*> means_, whitens_, pattern_means_, pattern_whitens_;
   std::vector<double> log_consts_, pattern_log_consts_;
+  std::vector<double> priors_;  // c_j: an unexplained row's responsibilities
   std::vector<double> lanes_;  // momentsBlock's partial sums: [state][moment][lane]
   std::vector<int> lag_slots_;
   std::vector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kColumn
-  std::vector<Eigen::Index> unexplained_;
   const em_kernels::Kernels& kernels_;  // one fit, one set of kernels
 };
 

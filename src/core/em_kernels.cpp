@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <limits>
 #include <utility>
 
 #if defined(__x86_64__) && defined(__GNUC__)

@@ -226,8 +226,24 @@ void logDensities(const double* x, std::ptrdiff_t ld, std::ptrdiff_t nb, int m, 
 
 // ---- E-step: exp, sums, normalisation --------------------------------------------------------
 
-void normalise(double* l, int n, std::ptrdiff_t nb, const double* mx, double* sum) {
+int normalise(double* l, int n, std::ptrdiff_t nb, double* mx, double* sum, const double* prior) {
   const V lowest = Simd::set1(-708.0), negligible = Simd::set1(kNegligibleLog), one = Simd::set1(1.0);
+  // Rows no state explains (mx_i not finite): computed as l_i = 0, mx_i = 0 (w = 1/N, no 0/0),
+  // then given the prior below. One vector test per W rows finds them: mx < inf and -mx < inf
+  // (a NaN fails both), so a block every state explains (all but the rarest) pays nb / W tests.
+  const V infinity = Simd::set1(std::numeric_limits<double>::infinity()), none = Simd::set1(0.0);
+  int unexplained[kBlock];
+  int nu = 0;
+  for (std::ptrdiff_t i = 0; i < nb; i += W) {
+    const V v = loadRows(mx + i, nb - i);
+    if (Simd::allLess(v, infinity) && Simd::allLess(Simd::sub(none, v), infinity)) continue;
+    for (std::ptrdiff_t q = i; q < i + W && q < nb; ++q)
+      if (!(std::abs(mx[q]) <= std::numeric_limits<double>::max())) {
+        unexplained[nu++] = static_cast<int>(q);
+        for (int j = 0; j < n; ++j) l[j * kColumn + q] = 0.0;
+        mx[q] = 0.0;
+      }
+  }
   // Whole vectors (the padding rows of a block's last vector hold 0, see logDensities), one
   // state's column at a time (streams, not N lines per row), kExp vectors of it at once (kExp
   // independent exp chains). sum = ((e_0 + e_1) + e_2) ..: the sum in state order.
@@ -289,6 +305,12 @@ void normalise(double* l, int n, std::ptrdiff_t nb, const double* mx, double* su
     double* lj = l + j * kColumn;
     for (std::ptrdiff_t i = 0; i < padded; i += W) Simd::store(lj + i, Simd::mul(Simd::load(lj + i), Simd::load(inv + i)));
   }
+  for (int u = 0; u < nu; ++u) {
+    const int i = unexplained[u];
+    for (int j = 0; j < n; ++j) l[j * kColumn + i] = prior[j];
+    sum[i] = 1.0;  // with mx_i = 0: the row's L(S) term mx_i + log sum_i is 0
+  }
+  return nu;
 }
 
 // ---- delta (11) against the ring -------------------------------------------------------------

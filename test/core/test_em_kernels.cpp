@@ -187,7 +187,8 @@ TEST(EmKernels, BlockKernelsAgainstDirectSums) {
       for (int j = 0; j < n; ++j) EXPECT_NEAR(buf[static_cast<std::size_t>(j * ek::kColumn + i)], l(i, j), 1e-13 * std::abs(l(i, j)));
       EXPECT_NEAR(mx[static_cast<std::size_t>(i)], l.row(i).maxCoeff(), 1e-13 * std::abs(l.row(i).maxCoeff()));
     }
-    kk.normalise(buf.data(), n, nb, mx.data(), sum.data());
+    const std::vector<double> prior(static_cast<std::size_t>(n), 1.0 / n);
+    EXPECT_EQ(kk.normalise(buf.data(), n, nb, mx.data(), sum.data(), prior.data()), 0);
     for (int i = 0; i < nb; ++i)
       for (int j = 0; j < n; ++j) EXPECT_NEAR(buf[static_cast<std::size_t>(j * ek::kColumn + i)], w(i, j), 1e-15);
     // delta against a ring slot holding w + 0.01 (lag 1) and the slot written: slot 1.
@@ -249,7 +250,8 @@ TEST(EmKernels, NormaliseOfRowsWhereAStateIsCertainOrNegligible) {
     SCOPED_TRACE(k);
     std::vector<double> buf = l, mx(ek::kColumn, 0.0), sum(ek::kColumn, -1.0);
     for (int i = 0; i < nb; ++i) mx[static_cast<std::size_t>(i)] = std::max({at(0, i), at(1, i), at(2, i)});
-    ek::findKernels(k)->normalise(buf.data(), n, nb, mx.data(), sum.data());
+    const double prior[n] = {0.2, 0.3, 0.5};
+    EXPECT_EQ(ek::findKernels(k)->normalise(buf.data(), n, nb, mx.data(), sum.data(), prior), 0);
     for (int i = 0; i < nb; ++i)
       for (int j = 0; j < n; ++j) {
         const double got = buf[static_cast<std::size_t>(j * ek::kColumn + i)];
@@ -262,6 +264,42 @@ TEST(EmKernels, NormaliseOfRowsWhereAStateIsCertainOrNegligible) {
     // The sums before normalisation: rows 0-15 hold 1 + e^-3 (state 2 left out), exactly as
     // 1.0 + exp would add them.
     for (int i = 0; i < 16; ++i) EXPECT_NEAR(sum[static_cast<std::size_t>(i)], 1.0 + std::exp(-3.0 + 0.01 * i), 1e-15);
+  }
+}
+
+// A row no state explains (its maximum log-density -inf, or NaN) takes the prior c_j, with
+// mx_i = 0 and sum_i = 1 (its L(S) term mx_i + log sum_i = 0), and is counted; the other rows
+// of its vectors are normalised as usual. 37 rows (no multiple of any width) of 3 states: rows
+// 5 and 36 (the last, partial vector) at -inf everywhere, row 11 with a NaN maximum.
+TEST(EmKernels, NormaliseGivesUnexplainedRowsThePrior) {
+  constexpr int n = 3, nb = 37;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double prior[n] = {0.2, 0.3, 0.5};
+  std::vector<double> l(static_cast<std::size_t>(n * ek::kColumn), 0.0), mx0(ek::kColumn, 0.0);
+  auto at = [&](int j, int i) -> double& { return l[static_cast<std::size_t>(j * ek::kColumn + i)]; };
+  for (int i = 0; i < nb; ++i) {
+    for (int j = 0; j < n; ++j) at(j, i) = -1.0 - 0.5 * j - 0.01 * i;
+    mx0[static_cast<std::size_t>(i)] = at(0, i);
+  }
+  for (int j = 0; j < n; ++j) at(j, 5) = at(j, 36) = -inf;
+  mx0[5] = mx0[36] = -inf;
+  at(1, 11) = std::numeric_limits<double>::quiet_NaN();
+  mx0[11] = std::numeric_limits<double>::quiet_NaN();
+  for (const std::string& k : ek::availableKernels()) {
+    SCOPED_TRACE(k);
+    std::vector<double> buf = l, mx = mx0, sum(ek::kColumn, -1.0);
+    EXPECT_EQ(ek::findKernels(k)->normalise(buf.data(), n, nb, mx.data(), sum.data(), prior), 3);
+    for (int i = 0; i < nb; ++i) {
+      const bool unexplained = i == 5 || i == 11 || i == 36;
+      // Hand-computed: e_ij = exp(-0.5 j) for an explained row, whatever i.
+      const double total = 1.0 + std::exp(-0.5) + std::exp(-1.0);
+      for (int j = 0; j < n; ++j)
+        EXPECT_NEAR(buf[static_cast<std::size_t>(j * ek::kColumn + i)], unexplained ? prior[j] : std::exp(-0.5 * j) / total,
+                    1e-15)
+            << "row " << i << " state " << j;
+      EXPECT_NEAR(sum[static_cast<std::size_t>(i)], unexplained ? 1.0 : total, 1e-15) << "row " << i;
+      EXPECT_EQ(mx[static_cast<std::size_t>(i)], unexplained ? 0.0 : mx0[static_cast<std::size_t>(i)]) << "row " << i;
+    }
   }
 }
 

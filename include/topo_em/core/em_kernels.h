@@ -51,9 +51,10 @@ struct Kernels {
                         const double* const* means, const double* const* whitens, const double* log_consts,
                         double* out, double* mx, const void* prefetch, std::ptrdiff_t prefetch_bytes);
   /// E-step (7) in place: l_ij -> w_ij = e_ij / sum_j e_ij, e_ij = exp(l_ij - mx_i) (0 below
-  /// e^kNegligibleLog), and sum[i] = sum_j e_ij, for nb rows of n columns; every
-  /// mx_i must be finite.
-  void (*normalise)(double* l, int n, std::ptrdiff_t nb, const double* mx, double* sum);
+  /// e^kNegligibleLog), and sum[i] = sum_j e_ij, for nb rows of n columns. A row that no state
+  /// explains (mx_i not finite: every l_ij is -inf, or a NaN) gets w_ij = prior[j], mx_i = 0 and
+  /// sum_i = 1, so that its log-likelihood term mx_i + log sum_i is 0. Returns how many did.
+  int (*normalise)(double* l, int n, std::ptrdiff_t nb, double* mx, double* sum, const double* prior);
   /// delta of eq. (11) over nb rows: w (n columns) in float goes to slot `cur`
   /// of ring ([slot][state][row], row stride kBlock) and sum_j sum_lag sum_i |w_ij - ring_old|
   /// over the lags' slots old[0 .. lags) is returned (in float lanes, see kDeltaLanes). The

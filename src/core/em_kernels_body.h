@@ -231,12 +231,12 @@ int normalise(double* l, int n, std::ptrdiff_t nb, double* mx, double* sum, cons
   // Rows no state explains (mx_i not finite): computed as l_i = 0, mx_i = 0 (w = 1/N, no 0/0),
   // then given the prior below. One vector test per W rows finds them: mx < inf and -mx < inf
   // (a NaN fails both), so a block every state explains (all but the rarest) pays nb / W tests.
-  const V infinity = Simd::set1(std::numeric_limits<double>::infinity()), none = Simd::set1(0.0);
+  const V infinity = Simd::set1(std::numeric_limits<double>::infinity()), zero = Simd::set1(0.0);
   int unexplained[kBlock];
   int nu = 0;
   for (std::ptrdiff_t i = 0; i < nb; i += W) {
     const V v = loadRows(mx + i, nb - i);
-    if (Simd::allLess(v, infinity) && Simd::allLess(Simd::sub(none, v), infinity)) continue;
+    if (Simd::allLess(v, infinity) && Simd::allLess(Simd::sub(zero, v), infinity)) continue;
     for (std::ptrdiff_t q = i; q < i + W && q < nb; ++q)
       if (!(std::abs(mx[q]) <= std::numeric_limits<double>::max())) {
         unexplained[nu++] = static_cast<int>(q);
@@ -255,7 +255,7 @@ int normalise(double* l, int n, std::ptrdiff_t nb, double* mx, double* sum, cons
   // coefficient 1): not computed either. -a < the smallest denormal holds for a = 0 only (a <= 0).
   const std::ptrdiff_t padded = (nb + W - 1) / W * W;
   constexpr int kExp = 4;
-  const V zero = Simd::set1(0.0), smallest = Simd::set1(kSmallestDenormal);
+  const V smallest = Simd::set1(kSmallestDenormal);
   for (int j = 0; j < n; ++j) {
     double* lj = l + j * kColumn;
     for (std::ptrdiff_t i = 0; i < padded; i += kExp * W) {

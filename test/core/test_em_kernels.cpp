@@ -285,14 +285,14 @@ TEST(EmKernels, NormaliseGivesUnexplainedRowsThePrior) {
   mx0[5] = mx0[36] = -inf;
   at(1, 11) = std::numeric_limits<double>::quiet_NaN();
   mx0[11] = std::numeric_limits<double>::quiet_NaN();
+  // Hand-computed: e_ij = exp(-0.5 j) for an explained row, whatever i.
+  const double total = 1.0 + std::exp(-0.5) + std::exp(-1.0);
   for (const std::string& k : ek::availableKernels()) {
     SCOPED_TRACE(k);
     std::vector<double> buf = l, mx = mx0, sum(ek::kColumn, -1.0);
     EXPECT_EQ(ek::findKernels(k)->normalise(buf.data(), n, nb, mx.data(), sum.data(), prior), 3);
     for (int i = 0; i < nb; ++i) {
       const bool unexplained = i == 5 || i == 11 || i == 36;
-      // Hand-computed: e_ij = exp(-0.5 j) for an explained row, whatever i.
-      const double total = 1.0 + std::exp(-0.5) + std::exp(-1.0);
       for (int j = 0; j < n; ++j)
         EXPECT_NEAR(buf[static_cast<std::size_t>(j * ek::kColumn + i)], unexplained ? prior[j] : std::exp(-0.5 * j) / total,
                     1e-15)

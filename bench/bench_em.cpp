@@ -6,7 +6,7 @@
 //
 // Usage: bench_em --peers bench/bench_em_peers.py --dir /tmp/topo_em_bench [--iterations 20]
 //        [--native "MS GFLOPS MEXP_PER_S KERNEL"]   (figures of an -march=native build, shown too)
-//        [--kernel scalar|sse2|avx2|avx512]   (force EM's kernels; default: the load-time choice,
+//        [--kernel scalar|sse2|avx2|avx2_zen|avx512] (force EM's kernels; default: the load-time choice,
 //                                              which TOPO_EM_EM_KERNEL also forces)
 //        bench_em --ours-only [--iterations 20]     (prints those figures and exits)
 // bench/run_em_bench.sh builds both (-O3, and -O3 -march=native) and runs them.

@@ -3,7 +3,7 @@
 # from Debian if they are missing. Usage: bench/run_em_bench.sh [--ours-only] [--iterations K]
 # --ours-only: topo_em alone, both builds, no peers (for iterating on em.cpp): one line per
 # build, "ms_per_iteration gemm_gflops exp_million_per_s kernel".
-# TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx512 forces EM's kernels in both builds (em_kernels.h);
+# TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx2_zen|avx512 forces EM's kernels in both builds (em_kernels.h);
 # default: the best this CPU runs, printed as "kernel that ran".
 # Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
 # for the main build; by default -O3 only, like the catkin Release build), TOPO_EM_BENCH_ROUNDS

@@ -52,7 +52,7 @@ echo "base $base vs this tree (EM's units; allowance: twice the base's own sprea
   --noise "$out/base_order1.txt" "$out/base_order2.txt" || status=1
 TOPO_EM_EM_KERNEL=scalar "$out/em_sweep_new" >"$out/scalar.txt"
 TOPO_EM_EM_KERNEL=scalar "$out/em_sweep_new" --row-order 1 >"$out/scalar_order1.txt"
-for k in sse2 avx2 avx512; do
+for k in sse2 avx2 avx2_zen avx512; do
   TOPO_EM_EM_KERNEL=$k "$out/em_sweep_new" >"$out/$k.txt" 2>"$out/$k.err"
   if [ -s "$out/$k.err" ]; then echo "kernel $k: $(cat "$out/$k.err") (not compared)"; continue; fi
   echo "kernel scalar vs $k:"

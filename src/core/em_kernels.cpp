@@ -3,11 +3,12 @@
 // `Simd`; each instruction set below is a `Simd` (its vector type and a dozen operations) and
 // that body compiled for its target:
 //
-//   TOPO_EM_TARGET_BEGIN("avx2,fma")  namespace avx2 { struct Simd {...}; #include body }  TOPO_EM_TARGET_END
+//   TOPO_EM_TARGET_BEGIN("sse2")  namespace sse2 { struct Simd {...}; #include body }  TOPO_EM_TARGET_END
 //
-// plus one line in kTable. The regions also turn off floating-point contraction, so that a
-// kernel fuses exactly where its Simd::fma says, in every build (catkin's -std=gnu++17 would
-// let GCC contract a*b + c elsewhere, the benchmark's -std=c++17 would not).
+// plus one line in kTable (the AVX2 operations live in em_kernels_avx2.h: two regions use them).
+// The regions also turn off floating-point contraction, so that a kernel fuses exactly where its
+// Simd::fma says, in every build (catkin's -std=gnu++17 would let GCC contract a*b + c
+// elsewhere, the benchmark's -std=c++17 would not).
 #include "topo_em/core/em_kernels.h"
 
 #include <atomic>
@@ -128,45 +129,31 @@ struct Simd {
 }  // namespace sse2
 TOPO_EM_TARGET_END
 
-// ---- AVX2 + FMA: 4 doubles -------------------------------------------------------------------
+// ---- AVX2 + FMA: 4 doubles ---------------------------------------------------------------------
+// Twice, from the one body: with GCC's generic tuning (every AVX2 CPU), and tuned for AMD Zen
+// (picked on AMD CPUs). The two emit the same instructions in nearly the same order (the same
+// arithmetic: results are identical), but on a Zen 3 core the generic build ran 1.06-1.07x the
+// -march=native one in 150-200 interleaved runs and the Zen-tuned one 1.01-1.02x (README,
+// Benchmarks): the difference is scheduling and code placement, not instruction choice. This is
+// what OpenBLAS's DYNAMIC_ARCH does with per-core kernels.
 TOPO_EM_TARGET_BEGIN("avx2,fma")
 namespace avx2 {
-struct Simd {
+#include "em_kernels_avx2.h"
+struct Simd : Avx2 {
   static constexpr const char* kName = "avx2";
-  // 16 registers: a 2 x 5 moment tile is 10 accumulators, 2 weights and one z (M = 4: kz = 15
-  // = 3 tiles of 5).
-  static constexpr int kWidth = 4, kFloatWidth = 8, kTileStates = 2, kTileMoments = 5;
-  using V = __m256d;
-  using Vf = __m256;
-  static V load(const double* p) { return _mm256_loadu_pd(p); }
-  static void store(double* p, V v) { _mm256_storeu_pd(p, v); }
-  static V set1(double v) { return _mm256_set1_pd(v); }
-  static V add(V a, V b) { return _mm256_add_pd(a, b); }
-  static V sub(V a, V b) { return _mm256_sub_pd(a, b); }
-  static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
-  static V div(V a, V b) { return _mm256_div_pd(a, b); }
-  static V fma(V a, V b, V c) { return _mm256_fmadd_pd(a, b, c); }
-  static V fnma(V a, V b, V c) { return _mm256_fnmadd_pd(a, b, c); }
-  static V max(V a, V b) { return _mm256_max_pd(a, b); }
-  static V zeroWhereLess(V a, V limit, V e) { return _mm256_andnot_pd(_mm256_cmp_pd(a, limit, _CMP_LT_OQ), e); }
-  static bool allLess(V a, V limit) { return _mm256_movemask_pd(_mm256_cmp_pd(a, limit, _CMP_LT_OQ)) == 0xF; }
-  static V exp2k(V t) {
-    const __m256i bits = _mm256_sub_epi64(_mm256_castpd_si256(t), _mm256_set1_epi64x(0x4338000000000000 - 1023));
-    return _mm256_castsi256_pd(_mm256_slli_epi64(bits, 52));
-  }
-  static Vf loadf(const float* p) { return _mm256_loadu_ps(p); }
-  static void storef(float* p, Vf v) { _mm256_storeu_ps(p, v); }
-  static Vf set1f(float v) { return _mm256_set1_ps(v); }
-  static Vf addf(Vf a, Vf b) { return _mm256_add_ps(a, b); }
-  static Vf subf(Vf a, Vf b) { return _mm256_sub_ps(a, b); }
-  static Vf absf(Vf a) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a); }
-  static Vf toFloat(const double* p) {
-    const __m128 lo = _mm256_cvtpd_ps(_mm256_loadu_pd(p)), hi = _mm256_cvtpd_ps(_mm256_loadu_pd(p + 4));
-    return _mm256_insertf128_ps(_mm256_castps128_ps256(lo), hi, 1);
-  }
 };
 #include "em_kernels_body.h"
 }  // namespace avx2
+TOPO_EM_TARGET_END
+
+TOPO_EM_TARGET_BEGIN("avx2,fma,tune=znver3")
+namespace avx2_zen {
+#include "em_kernels_avx2.h"
+struct Simd : Avx2 {
+  static constexpr const char* kName = "avx2_zen";
+};
+#include "em_kernels_body.h"
+}  // namespace avx2_zen
 TOPO_EM_TARGET_END
 
 // ---- AVX-512F + FMA: 8 doubles ---------------------------------------------------------------
@@ -234,6 +221,7 @@ const Entry kTable[] = {
 #if defined(TOPO_EM_X86_KERNELS)
     {&sse2::kKernels, [](const CpuFeatures& c) { return c.sse2; }},
     {&avx2::kKernels, [](const CpuFeatures& c) { return c.avx2_fma; }},
+    {&avx2_zen::kKernels, [](const CpuFeatures& c) { return c.avx2_fma && c.amd; }},
     {&avx512::kKernels, [](const CpuFeatures& c) { return c.avx512f && c.avx2_fma; }},
 #endif
 };
@@ -268,6 +256,7 @@ CpuFeatures cpuFeatures() {
   c.sse2 = __builtin_cpu_supports("sse2");
   c.avx2_fma = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   c.avx512f = __builtin_cpu_supports("avx512f");
+  c.amd = __builtin_cpu_is("amd");
 #endif
   return c;
 }
@@ -282,7 +271,7 @@ std::string chooseKernel(const CpuFeatures& cpu, const char* request, std::strin
   if (asked && asked->runs(cpu)) return asked->kernels->name;
   if (problem) {
     *problem = "TOPO_EM_EM_KERNEL=" + std::string(request) +
-               (asked ? ": this CPU cannot run it" : ": no such kernel in this build (scalar, sse2, avx2, avx512)") +
+               (asked ? ": this CPU cannot run it" : ": no such kernel in this build (scalar, sse2, avx2, avx2_zen, avx512)") +
                "; using " + best->kernels->name;
   }
   return best->kernels->name;

@@ -63,9 +63,20 @@ TEST(EmKernels, DispatcherPicksTheBestTheCpuRuns) {
   EXPECT_EQ(ek::chooseKernel(avx2, nullptr), "avx2");  // AVX2 + FMA, no AVX-512: this machine
   EXPECT_EQ(ek::chooseKernel(avx2, ""), "avx2");
   EXPECT_EQ(ek::chooseKernel(avx2, "auto"), "avx2");
+  ek::CpuFeatures zen = avx2;  // an AMD AVX2 core (Zen 1-3): the same instructions, Zen's tuning
+  zen.amd = true;
+  EXPECT_EQ(ek::chooseKernel(zen, nullptr), "avx2_zen");
+  EXPECT_EQ(ek::chooseKernel(zen, "avx2"), "avx2");
+  EXPECT_EQ(ek::chooseKernel(avx2, "avx2_zen"), "avx2");  // only on AMD
   ek::CpuFeatures avx512 = avx2;
   avx512.avx512f = true;
   EXPECT_EQ(ek::chooseKernel(avx512, nullptr), "avx512");
+  ek::CpuFeatures zen4 = avx512;  // AMD with AVX-512 (Zen 4): the wider kernel
+  zen4.amd = true;
+  EXPECT_EQ(ek::chooseKernel(zen4, nullptr), "avx512");
+  ek::CpuFeatures amd_sse2;  // an AMD CPU without AVX2 runs the sse2 kernels
+  amd_sse2.sse2 = amd_sse2.amd = true;
+  EXPECT_EQ(ek::chooseKernel(amd_sse2, nullptr), "sse2");
   ek::CpuFeatures no_fma;  // AVX2 without FMA does not run the avx2 kernels
   no_fma.sse2 = true;
   EXPECT_EQ(ek::chooseKernel(no_fma, nullptr), "sse2");
@@ -92,9 +103,9 @@ TEST(EmKernels, ThisCpuGetsItsKernelAtLoad) {
   const std::string expected = ek::chooseKernel(cpu, forced);
   EXPECT_EQ(ek::kernelName(), expected);
   std::cout << "[ kernel   ] " << ek::kernelName() << " (TOPO_EM_EM_KERNEL " << (forced ? forced : "unset")
-            << "; CPU: avx2+fma " << cpu.avx2_fma << ", avx512f " << cpu.avx512f << ")\n";
+            << "; CPU: avx2+fma " << cpu.avx2_fma << ", avx512f " << cpu.avx512f << ", AMD " << cpu.amd << ")\n";
   if (!forced && cpu.avx2_fma && !cpu.avx512f) {
-    EXPECT_EQ(ek::kernelName(), "avx2");
+    EXPECT_EQ(ek::kernelName(), cpu.amd ? "avx2_zen" : "avx2");
   }
   if (!forced && cpu.avx512f && cpu.avx2_fma) {
     EXPECT_EQ(ek::kernelName(), "avx512");
@@ -366,12 +377,14 @@ Eigen::MatrixXd places(int t, int m, int places, double missing, std::uint64_t s
   return x;
 }
 
+// A fit: t rows of m features from `places` Gaussians, n states, a fraction `missing` of ∅.
+struct Case {
+  int t, m, places, n;
+  double missing;
+};
+
 TEST(EmKernels, EveryKernelFitsAsTheScalarReference) {
   KernelGuard guard;
-  struct Case {
-    int t, m, places, n;
-    double missing;
-  };
   // M = 4, N = 8 (the benchmark's shape) across block edges; the pattern path; M = 9 (the
   // kernels' general-M code); N = 10 > one pass of 8 states.
   const Case cases[] = {{700, 4, 8, 8, 0.0}, {515, 3, 3, 3, 0.3}, {300, 9, 2, 2, 0.0}, {600, 2, 5, 10, 0.1}};
@@ -401,6 +414,49 @@ TEST(EmKernels, EveryKernelFitsAsTheScalarReference) {
       EXPECT_NEAR(r.report.delta, ref.report.delta, 1e-5 * ref.report.delta);
     }
   }
+}
+
+// avx2 and avx2_zen are one body with one set of operations, compiled with two tunings: the
+// same operations in the same order, so every result is the same to the last bit (a tuning that
+// reordered floating-point arithmetic would show here).
+TEST(EmKernels, ZenTunedAvx2GivesTheAvx2KernelsResultsExactly) {
+  const ek::Kernels* a = ek::findKernels("avx2");
+  const ek::Kernels* z = ek::findKernels("avx2_zen");
+  if (!a || !z) {
+    GTEST_SKIP() << "needs an AMD CPU with AVX2 + FMA (avx2_zen runs only there)";
+  }
+  KernelGuard guard;
+  const Case cases[] = {{700, 4, 8, 8, 0.0}, {515, 3, 3, 3, 0.3}, {300, 9, 2, 2, 0.0}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE("t " + std::to_string(c.t) + " m " + std::to_string(c.m) + " n " + std::to_string(c.n));
+    Mixture start;
+    const Eigen::MatrixXd x = places(c.t, c.m, c.places, c.missing, 29 + static_cast<std::uint64_t>(c.t), &start, c.n);
+    const EmData data(x);
+    EmParams p;
+    p.max_iterations = 15;
+    ASSERT_TRUE(ek::setKernels("avx2"));
+    const EmResult ra = ExpectationMaximization(p).fit(data, start);
+    ASSERT_TRUE(ek::setKernels("avx2_zen"));
+    const EmResult rz = ExpectationMaximization(p).fit(data, start);
+    ASSERT_GT(ra.report.iterations, 3);
+    EXPECT_EQ(rz.report.iterations, ra.report.iterations);
+    EXPECT_EQ(rz.report.log_likelihood, ra.report.log_likelihood);
+    EXPECT_EQ(rz.report.delta, ra.report.delta);
+    EXPECT_TRUE(rz.mixture.weights == ra.mixture.weights);
+    for (std::size_t j = 0; j < ra.mixture.means.size(); ++j) {
+      EXPECT_TRUE(rz.mixture.means[j] == ra.mixture.means[j]) << j;
+      EXPECT_TRUE(rz.mixture.covariances[j] == ra.mixture.covariances[j]) << j;
+    }
+    EXPECT_TRUE(rz.responsibilities == ra.responsibilities);
+  }
+  // The exp of the E-step, bit for bit.
+  std::vector<double> in, oa, oz;
+  for (double v = -708.0; v <= 0.0; v += 0.0173) in.push_back(v);
+  oa.resize(in.size());
+  oz.resize(in.size());
+  a->exp_non_positive(in.data(), oa.data(), static_cast<std::ptrdiff_t>(in.size()));
+  z->exp_non_positive(in.data(), oz.data(), static_cast<std::ptrdiff_t>(in.size()));
+  EXPECT_TRUE(oa == oz);
 }
 
 }  // namespace

@@ -36,9 +36,10 @@
 // Speed: rows are processed in blocks of 256 by vectorised kernels (log-densities, log-sum-exp,
 // delta, sufficient statistics as raw moments), complete rows straight from a column-major
 // copy, incomplete ones per missing pattern with the pattern's marginal states. The kernels
-// (em_kernels.h) are one body compiled for scalar, SSE2, AVX2 + FMA and AVX-512; the CPU's best
-// is chosen at load time (TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx512 forces one), so results
-// are bit-for-bit deterministic for one kernel, and agree to rounding across kernels (FMA
+// (em_kernels.h) are one body compiled for scalar, SSE2, AVX2 + FMA (twice: generic and
+// AMD-Zen tuning) and AVX-512; the CPU's best is chosen at load time
+// (TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx2_zen|avx512 forces one), so results are bit-for-bit
+// deterministic for one kernel, and agree to rounding across kernels (FMA
 // and the vector width order the arithmetic differently; after EM's iterations typically 1e-14
 // relative, up to ~1e-11 for a nearly degenerate state: bench/run_em_sweep.sh).
 #pragma once

@@ -3,12 +3,14 @@
 // calls them, tests and benchmarks choose and compare them. Plain arrays, no Eigen.
 //
 // Kernels: "scalar" (one double at a time: the reference, and what non-x86 CPUs run), and on
-// x86-64 "sse2" (2 doubles, no FMA), "avx2" (4 doubles, AVX2 + FMA) and "avx512" (8 doubles,
-// AVX-512F + FMA). At load time the best one the CPU runs is chosen (avx512 needs AVX-512F,
-// avx2 needs AVX2 and FMA); the environment variable TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx512
-// forces one (a kernel the CPU cannot run is refused with a line on stderr, and the best is
-// used). Each kernel is deterministic; two kernels agree to rounding (~1e-15 relative: FMA
-// and the vector width change the order of operations).
+// x86-64 "sse2" (2 doubles, no FMA), "avx2" (4 doubles, AVX2 + FMA, GCC's generic tuning),
+// "avx2_zen" (the same instructions tuned for AMD Zen: chosen on AMD CPUs) and "avx512" (8
+// doubles, AVX-512F + FMA). At load time the best one the CPU runs is chosen (avx512 needs
+// AVX-512F, avx2 needs AVX2 and FMA, avx2_zen also an AMD CPU); the environment variable
+// TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx2_zen|avx512 forces one (a kernel the CPU cannot run is
+// refused with a line on stderr, and the best is used). Each kernel is deterministic; two
+// kernels agree to rounding (~1e-15 relative: FMA and the vector width change the order of
+// operations); avx2 and avx2_zen give identical results (the same operations in the same order).
 #pragma once
 
 #include <cstddef>
@@ -77,7 +79,7 @@ struct Kernels {
 
 /// The kernels EM uses now (chosen at load time, see above; setKernels changes it).
 const Kernels& kernels();
-/// Its name: "scalar", "sse2", "avx2" or "avx512".
+/// Its name: "scalar", "sse2", "avx2", "avx2_zen" or "avx512".
 std::string kernelName();
 /// The kernels this build has and this CPU runs, scalar first, best last.
 std::vector<std::string> availableKernels();
@@ -92,12 +94,13 @@ struct CpuFeatures {
   bool sse2 = false;
   bool avx2_fma = false;  ///< AVX2 and FMA
   bool avx512f = false;
+  bool amd = false;  ///< made by AMD (picks the Zen-tuned avx2_zen over avx2)
 };
 /// This CPU's (all false off x86-64).
 CpuFeatures cpuFeatures();
 /// The dispatcher's choice for a CPU and a TOPO_EM_EM_KERNEL value (nullptr or "" = unset):
 /// the requested kernel when this build has it and the CPU runs it, else the best the CPU runs
-/// (avx512, avx2, sse2, scalar). *problem (if given) says why a request was refused, else "".
+/// (avx512, avx2_zen, avx2, sse2, scalar). *problem (if given) says why a request was refused, else "".
 std::string chooseKernel(const CpuFeatures& cpu, const char* request, std::string* problem = nullptr);
 
 }  // namespace em_kernels

@@ -24,6 +24,7 @@
 #include <topo_em/SaveMap.h>
 #include <topo_em/TopoMap.h>
 
+#include "topo_em/core/em_kernels.h"
 #include "topo_em/core/online_mapper.h"
 #include "topo_em/core/worker_priority.h"
 #include "topo_em/io/map_file.h"
@@ -176,7 +177,8 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     features_ = set;
     mapper_ = std::make_unique<core::OnlineMapper>(params_, set.names, set.units);
-    NODELET_INFO("mapping %zu features (first: %s)", set.size(), set.names.front().c_str());
+    NODELET_INFO("mapping %zu features (first: %s); EM kernels: %s (TOPO_EM_EM_KERNEL forces one)", set.size(),
+                 set.names.front().c_str(), core::em_kernels::kernelName().c_str());
     if (node_.load_map_on_start && !node_.map_file.empty()) {
       std::string message;
       if (loadLocked(node_.map_file, &message)) NODELET_INFO("%s", message.c_str());
@@ -350,6 +352,9 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("states", num_states_);
     status.add("autocorrelation time [observations]", autocorrelation_time_);
     status.add("effective observations", effective_observations_);
+    // Which of EM's kernels this CPU runs (em_kernels.h): re-fit times from two machines compare
+    // only with it.
+    status.add("EM kernels", core::em_kernels::kernelName());
   }
 
   static constexpr std::size_t kMaxQueued = 100000;

@@ -35,6 +35,7 @@
 
 #include <topo_em/PlaceLabel.h>
 
+#include "topo_em/core/em_kernels.h"
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/stamp_sync.h"
 #include "topo_em/io/carmen_file.h"
@@ -809,6 +810,7 @@ int run(int argc, char** argv) {
   std::cout << buf;
   std::cout << "localizer: " << (opt.viterbi ? "viterbi" : "filter") << ", resets " << c.localizer_resets
             << ", unlikely observations " << c.unlikely_steps << "\n";
+  std::cout << "EM kernels: " << core::em_kernels::kernelName() << " (TOPO_EM_EM_KERNEL forces one)\n";
   // CPU time too: on a shared machine the wall time measures the other jobs as well.
   std::snprintf(buf, sizeof buf,
                 "time: %.1f ms (reading and mapping %.1f ms, final refit and localisation %.1f ms; process CPU %.1f ms)\n",

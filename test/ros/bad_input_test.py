@@ -648,6 +648,8 @@ class BadInputTest(unittest.TestCase):
         self.assertGreaterEqual(int(mapper["refits"]), 1)
         # mapper.yaml's worker_policy: idle took effect on the re-fit thread.
         self.assertEqual(mapper["re-fit thread scheduling"], "SCHED_IDLE")
+        # The EM kernels this CPU runs, by name (em_kernels.h).
+        self.assertIn(mapper["EM kernels"], ("scalar", "sse2", "avx2", "avx2_zen", "avx512"))
         localizer = diagnostics[LOCALIZER_STATUS]
         self.assertEqual(int(localizer["time jumps back"]), 1)
         self.assertEqual(int(localizer["observations with unknown features"]), 0)

@@ -1,6 +1,7 @@
 // The per-block kernels of EM's E-step and M-step (em.cpp), one body (src/core/em_kernels_body.h)
 // compiled once per instruction set and chosen at load time. Internal to topo_em_core: em.cpp
-// calls them, tests and benchmarks choose and compare them. Plain arrays, no Eigen.
+// calls them, tests and benchmarks choose and compare them, the mapper nodelet and the offline
+// tool report kernelName(). Plain arrays, no Eigen.
 //
 // Kernels: "scalar" (one double at a time: the reference, and what non-x86 CPUs run), and on
 // x86-64 "sse2" (2 doubles, no FMA), "avx2" (4 doubles, AVX2 + FMA, GCC's generic tuning),

@@ -133,7 +133,7 @@ TOPO_EM_TARGET_END
 // Twice, from the one body: with GCC's generic tuning (every AVX2 CPU), and tuned for AMD Zen
 // (picked on AMD CPUs). The two emit the same instructions in nearly the same order (the same
 // arithmetic: results are identical), but on a Zen 3 core the generic build ran 1.06-1.07x the
-// -march=native one in 150-200 interleaved runs and the Zen-tuned one 1.01-1.02x (README,
+// -march=native one in 150-200 interleaved runs and the Zen-tuned one 1.006-1.022x (README,
 // Benchmarks): the difference is scheduling and code placement, not instruction choice. This is
 // what OpenBLAS's DYNAMIC_ARCH does with per-core kernels.
 TOPO_EM_TARGET_BEGIN("avx2,fma")

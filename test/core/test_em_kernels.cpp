@@ -377,11 +377,28 @@ Eigen::MatrixXd places(int t, int m, int places, double missing, std::uint64_t s
   return x;
 }
 
-// A fit: t rows of m features from `places` Gaussians, n states, a fraction `missing` of ∅.
+// A fit: t rows of m features from `places` Gaussians, n states, a fraction `missing` of ∅;
+// its data and start from `places` with a seed, and at most 15 iterations.
 struct Case {
   int t, m, places, n;
   double missing;
 };
+struct CaseFit {
+  EmData data;
+  Mixture start;
+  EmParams params;
+  EmResult run() const { return ExpectationMaximization(params).fit(data, start); }
+};
+CaseFit caseFit(const Case& c, std::uint64_t seed) {
+  Mixture start;
+  const Eigen::MatrixXd x = places(c.t, c.m, c.places, c.missing, seed + static_cast<std::uint64_t>(c.t), &start, c.n);
+  EmParams p;
+  p.max_iterations = 15;
+  return CaseFit{EmData(x), start, p};
+}
+std::string caseName(const Case& c) {
+  return "t " + std::to_string(c.t) + " m " + std::to_string(c.m) + " n " + std::to_string(c.n);
+}
 
 TEST(EmKernels, EveryKernelFitsAsTheScalarReference) {
   KernelGuard guard;
@@ -389,19 +406,15 @@ TEST(EmKernels, EveryKernelFitsAsTheScalarReference) {
   // kernels' general-M code); N = 10 > one pass of 8 states.
   const Case cases[] = {{700, 4, 8, 8, 0.0}, {515, 3, 3, 3, 0.3}, {300, 9, 2, 2, 0.0}, {600, 2, 5, 10, 0.1}};
   for (const Case& c : cases) {
-    SCOPED_TRACE("t " + std::to_string(c.t) + " m " + std::to_string(c.m) + " n " + std::to_string(c.n));
-    Mixture start;
-    const Eigen::MatrixXd x = places(c.t, c.m, c.places, c.missing, 11 + static_cast<std::uint64_t>(c.t), &start, c.n);
-    const EmData data(x);
-    EmParams p;
-    p.max_iterations = 15;
+    SCOPED_TRACE(caseName(c));
+    const CaseFit fit = caseFit(c, 11);
     ASSERT_TRUE(ek::setKernels("scalar"));
-    const EmResult ref = ExpectationMaximization(p).fit(data, start);
+    const EmResult ref = fit.run();
     ASSERT_GT(ref.report.iterations, 3);
     for (const std::string& k : ek::availableKernels()) {
       SCOPED_TRACE(k);
       ASSERT_TRUE(ek::setKernels(k));
-      const EmResult r = ExpectationMaximization(p).fit(data, start);
+      const EmResult r = fit.run();
       EXPECT_EQ(r.report.iterations, ref.report.iterations);
       EXPECT_EQ(r.report.converged, ref.report.converged);
       EXPECT_LE(normwise(r.mixture.weights, ref.mixture.weights), 1e-12);
@@ -428,16 +441,12 @@ TEST(EmKernels, ZenTunedAvx2GivesTheAvx2KernelsResultsExactly) {
   KernelGuard guard;
   const Case cases[] = {{700, 4, 8, 8, 0.0}, {515, 3, 3, 3, 0.3}, {300, 9, 2, 2, 0.0}};
   for (const Case& c : cases) {
-    SCOPED_TRACE("t " + std::to_string(c.t) + " m " + std::to_string(c.m) + " n " + std::to_string(c.n));
-    Mixture start;
-    const Eigen::MatrixXd x = places(c.t, c.m, c.places, c.missing, 29 + static_cast<std::uint64_t>(c.t), &start, c.n);
-    const EmData data(x);
-    EmParams p;
-    p.max_iterations = 15;
+    SCOPED_TRACE(caseName(c));
+    const CaseFit fit = caseFit(c, 29);
     ASSERT_TRUE(ek::setKernels("avx2"));
-    const EmResult ra = ExpectationMaximization(p).fit(data, start);
+    const EmResult ra = fit.run();
     ASSERT_TRUE(ek::setKernels("avx2_zen"));
-    const EmResult rz = ExpectationMaximization(p).fit(data, start);
+    const EmResult rz = fit.run();
     ASSERT_GT(ra.report.iterations, 3);
     EXPECT_EQ(rz.report.iterations, ra.report.iterations);
     EXPECT_EQ(rz.report.log_likelihood, ra.report.log_likelihood);

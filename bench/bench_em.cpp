@@ -6,10 +6,13 @@
 //
 // Usage: bench_em --peers bench/bench_em_peers.py --dir /tmp/topo_em_bench [--iterations 20]
 //        [--native "MS GFLOPS MEXP_PER_S KERNEL"]   (figures of an -march=native build, shown too)
+//        [--native-flags FLAGS]                     (what that build was compiled with, for its label:
+//                                              -march=native, or -mavx2,-mfma for an AVX2 bound)
 //        [--kernel scalar|sse2|avx2|avx2_zen|avx512] (force EM's kernels; default: the load-time choice,
 //                                              which TOPO_EM_EM_KERNEL also forces)
 //        bench_em --ours-only [--iterations 20]     (prints those figures and exits)
-// bench/run_em_bench.sh builds both (-O3, and -O3 -march=native) and runs them.
+// bench/run_em_bench.sh builds both (-O3, and -O3 -march=native, or -O3 -mavx2 -mfma when an
+// AVX2 kernel is forced) and runs them.
 //
 // Times are CPU time of the process (CLOCK_PROCESS_CPUTIME_ID; Python: time.process_time), with
 // every peer on one thread: on a machine shared with other jobs, wall time measures the other
@@ -201,6 +204,7 @@ Bound bound() {
 
 int main(int argc, char** argv) {
   std::string peers = "bench/bench_em_peers.py", dir = "/tmp/topo_em_bench", native, kernel;
+  std::string native_flags = "-march=native";
   int iterations = 20;
   bool ours_only = false;
   for (int a = 1; a < argc; ++a) {
@@ -212,6 +216,7 @@ int main(int argc, char** argv) {
     else if (k == "--native") native = v, ++a;
     else if (k == "--iterations") iterations = std::max(2, std::stoi(v)), ++a;
     else if (k == "--kernel") kernel = v, ++a;
+    else if (k == "--native-flags") native_flags = v, ++a;
   }
   // The E-/M-step kernels: the load-time choice (TOPO_EM_EM_KERNEL forces one), or --kernel.
   if (!kernel.empty() && !topo_em::core::em_kernels::setKernels(kernel)) {
@@ -298,7 +303,7 @@ int main(int argc, char** argv) {
   if (!native.empty() &&
       std::sscanf(native.c_str(), "%lf %lf %lf %31s", &native_ms, &native_gemm, &native_exp, native_kernel) >= 3)
     std::printf("%-46s %10.3f %10s %8.2fx\n",
-                ("topo_em ExpectationMaximization (-march=native, " + std::string(native_kernel) + ")").c_str(),
+                ("topo_em ExpectationMaximization (" + native_flags + ", " + std::string(native_kernel) + ")").c_str(),
                 native_ms, "", native_ms / ours_ms);
   std::printf("%-46s %10.3f %10.3f %8.2fx  %.9f\n", "OpenCV 4.6 cv::ml::EM (COV_MAT_GENERIC)", cv_ms,
               cv_t.second / iterations, cv_ms / ours_ms, cv_loglik / kT);
@@ -322,8 +327,8 @@ int main(int argc, char** argv) {
               kernel_name.c_str(), ours_ms / machine.ms(), sk_ms / ours_ms, cv_ms / ours_ms, machine.gemm * 1e-9,
               machine.exp_rate * 1e-6);
   if (std::isfinite(native_ms))
-    std::printf("  -march=native [%s kernel]: topo_em/bound %.2f, sklearn/topo_em %.1f, opencv/topo_em %.1f\n",
-                native_kernel, native_ms / machine.ms(), sk_ms / native_ms, cv_ms / native_ms);
+    std::printf("  %s [%s kernel]: topo_em/bound %.2f, sklearn/topo_em %.1f, opencv/topo_em %.1f\n",
+                native_flags.c_str(), native_kernel, native_ms / machine.ms(), sk_ms / native_ms, cv_ms / native_ms);
   std::printf("%-46s %10s %10s %9s\n", "choosing N (same data)", "cpu s", "wall s", "N");
   std::printf("%-46s %10.2f %10.2f %9d  (%d stabilisations)\n", "topo_em DynamicEm::refit (N0 = 1, -O3)",
               dyn_t.first * 1e-3, dyn_t.second * 1e-3, fr.num_states, fr.outer_steps);
@@ -334,8 +339,8 @@ int main(int argc, char** argv) {
               ours_ms, sk_ms, cv_ms, kernel_name.c_str(), machine.gemm * 1e-9, machine.exp_rate * 1e-6);
   // Every raw figure of this round, for run_em_bench.sh's best-of-rounds summary.
   std::printf("em_round o3_ms=%.4f native_ms=%.4f sklearn_ms=%.4f opencv_ms=%.4f o3_gemm_gflops=%.3f o3_exp_mps=%.1f "
-              "native_gemm_gflops=%.3f native_exp_mps=%.1f mflop=%.3f mexp=%.4f kernel=%s native_kernel=%s\n",
+              "native_gemm_gflops=%.3f native_exp_mps=%.1f mflop=%.3f mexp=%.4f kernel=%s native_kernel=%s native_flags=%s\n",
               ours_ms, native_ms, sk_ms, cv_ms, b.gemm * 1e-9, b.exp_rate * 1e-6, native_gemm, native_exp,
-              machine.flops * 1e-6, machine.exps * 1e-6, kernel_name.c_str(), native_kernel);
+              machine.flops * 1e-6, machine.exps * 1e-6, kernel_name.c_str(), native_kernel, native_flags.c_str());
   return 0;
 }

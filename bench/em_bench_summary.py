@@ -51,7 +51,7 @@ def main(paths):
     rows = [parse(p) for p in paths]
     num = lambda r, k: float(r[k])
     print(f"\nEM benchmark, {len(rows)} round(s): per round (ms per iteration; GEMM GFLOP/s, exp M/s of the "
-          "AVX2+FMA native build, which the bound uses)")
+          "faster build, which the bound uses)")
     print(f"{'round':>5} {'-O3':>7} {'native':>7} {'sklearn':>8} {'opencv':>8} {'GEMM':>6} {'exp':>6} "
           f"{'bound':>6} {'O3/bound':>8} {'sk/O3':>6}")
     for i, r in enumerate(rows, 1):
@@ -66,7 +66,8 @@ def main(paths):
     g, e = rate("native_gemm_gflops", "o3_gemm_gflops"), rate("native_exp_mps", "o3_exp_mps")
     b = bound_ms(num(rows[0], "mflop"), num(rows[0], "mexp"), g, e)
     k = rows[0]["kernel"]
-    print(f"best of the rounds: -O3 [{k}] {o3:.3f} ms, -march=native [{rows[0]['native_kernel']}] {nat:.3f} ms, "
+    flags = rows[0].get("native_flags", "-march=native")  # the second build's flags, commas for spaces
+    print(f"best of the rounds: -O3 [{k}] {o3:.3f} ms, {flags} [{rows[0]['native_kernel']}] {nat:.3f} ms, "
           f"scikit-learn {sk:.2f} ms, OpenCV {cv:.1f} ms; bound {b:.3f} ms at GEMM {g:.2f} GFLOP/s, exp {e:.0f} M/s")
     print(f"  -O3: topo_em/bound {o3 / b:.2f} (target <= 1.5), sklearn/topo_em {sk / o3:.1f} (>= 25), "
           f"opencv/topo_em {cv / o3:.1f}, -O3/native {o3 / nat:.3f} (<= 1)")
@@ -78,7 +79,7 @@ def main(paths):
               f"{max(ratios):.3f}; {sum(x <= 1.0 for x in ratios)} of {len(ratios)} <= 1)")
         abba = f" abba_median={m:.4f} abba_quads={len(ratios)}"
     print(f"em_best o3_ms={o3:.3f} native_ms={nat:.3f} sklearn_ms={sk:.3f} opencv_ms={cv:.3f} bound_ms={b:.3f} "
-          f"kernel={k} gemm_gflops={g:.2f} exp_mps={e:.0f}{abba}")
+          f"kernel={k} native_flags={flags} gemm_gflops={g:.2f} exp_mps={e:.0f}{abba}")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@
 # --ours-only: topo_em alone, both builds, no peers (for iterating on em.cpp): one line per
 # build, "ms_per_iteration gemm_gflops exp_million_per_s kernel".
 # TOPO_EM_EM_KERNEL=scalar|sse2|avx2|avx2_zen|avx512 forces EM's kernels in both builds (em_kernels.h);
-# default: the best this CPU runs, printed as "kernel that ran".
+# default: the best this CPU runs, printed as "kernel that ran". With avx2 or avx2_zen forced, the
+# second build is -mavx2 -mfma instead of -march=native, so that on an AVX-512 CPU the bound is
+# that of an AVX2 + FMA GEMM and exp (issue 17); TOPO_EM_BENCH_NATIVE_FLAGS sets its flags.
 # Env: TOPO_EM_BENCH_DIR (work dir, default /tmp/topo_em_bench), BENCH_CXXFLAGS (extra flags
 # for the main build; by default -O3 only, like the catkin Release build), TOPO_EM_BENCH_ROUNDS
 # (rounds of the full comparison, default 3: the summary is the best of each figure over them),
@@ -40,12 +42,18 @@ build() {  # build OUTPUT EXTRA_FLAGS...
 # compiles everything for this CPU (GCC's tuning for it may then prefer 256-bit vectors).
 # shellcheck disable=SC2086
 build "$out/bench_em" ${BENCH_CXXFLAGS:-}
-build "$out/bench_em_native" -march=native
+case "${TOPO_EM_EM_KERNEL:-}" in
+  avx2 | avx2_zen) native_flags="-mavx2 -mfma" ;;
+  *) native_flags="-march=native" ;;
+esac
+native_flags="${TOPO_EM_BENCH_NATIVE_FLAGS:-$native_flags}"
+# shellcheck disable=SC2086  # the flags are words
+build "$out/bench_em_native" $native_flags
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 if [[ "${1:-}" == --ours-only ]]; then
   shift
   echo "-O3:           $("$out/bench_em" --ours-only "$@")"
-  echo "-march=native: $("$out/bench_em_native" --ours-only "$@")"
+  printf '%-15s%s\n' "$native_flags:" "$("$out/bench_em_native" --ours-only "$@")"
   exit 0
 fi
 # Rounds: this is a shared VM whose speed moves by up to 1.5x between runs minutes apart (both
@@ -71,7 +79,8 @@ for ((r = 1; r <= rounds; ++r)); do
   # shellcheck disable=SC2086
   native="$($prefix "$out/bench_em_native" --ours-only "$@")"
   # shellcheck disable=SC2086
-  $prefix "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" "$@" | tee -a "$out/round_$r.txt"
+  $prefix "$out/bench_em" --peers "$here/bench_em_peers.py" --dir "$out" --native "$native" \
+    --native-flags "${native_flags// /,}" "$@" | tee -a "$out/round_$r.txt"
 done
 files=()
 for ((r = 1; r <= rounds; ++r)); do files+=("$out/round_$r.txt"); done

@@ -123,22 +123,24 @@ T laneSum(const T* a) {  // a[0 .. kLanes), pairwise
 // Everything one EM run needs, in standardised units.
 class Engine {
  public:
-  Engine(const Eigen::MatrixXd& complete, const Eigen::MatrixXd& incomplete,
+  // complete: nc complete rows, feature k of row r at complete[k complete_stride + r], columns
+  // 64-byte aligned (EmData).
+  Engine(const double* complete, Eigen::Index complete_stride, Eigen::Index nc, const Eigen::MatrixXd& incomplete,
          const std::vector<std::vector<int>>& pattern_observed, const std::vector<std::size_t>& pattern_begin,
          const EmParams& params, const Eigen::VectorXd& floor_std, int num_states)
       : complete_(complete),
-        incomplete_(incomplete),
+        complete_stride_(complete_stride),
         params_(params),
         floor_std_(floor_std),
         n_(num_states),
         m_(static_cast<int>(floor_std.size())),
-        nc_(complete.rows()),
-        nu_(complete.rows() + incomplete.rows()),
+        nc_(nc),
+        nu_(nc + incomplete.rows()),
         kernels_(em_kernels::kernels()) {
     // Complete rows go through the general code as one more pattern (all observed) when the
     // fast path is off.
     for (std::size_t p = 0; p + 1 < pattern_begin.size(); ++p)
-      groups_.push_back({&incomplete_, static_cast<Eigen::Index>(pattern_begin[p]),
+      groups_.push_back({incomplete.data(), incomplete.rows(), static_cast<Eigen::Index>(pattern_begin[p]),
                          static_cast<Eigen::Index>(pattern_begin[p + 1]), pattern_observed[p], {}, nc_});
     for (Group& g : groups_) {
       std::vector<bool> seen(static_cast<std::size_t>(m_), false);
@@ -150,7 +152,7 @@ class Engine {
     if (!params_.use_complete_fast_path && nc_ > 0) {
       std::vector<int> all(static_cast<std::size_t>(m_));
       for (int k = 0; k < m_; ++k) all[static_cast<std::size_t>(k)] = k;
-      groups_.push_back({&complete_, 0, nc_, all, {}, 0});
+      groups_.push_back({complete_, complete_stride_, 0, nc_, all, {}, 0});
     }
     pattern_states_.assign(groups_.size(), std::vector<PatternState>(static_cast<std::size_t>(n_)));
   }
@@ -243,7 +245,7 @@ class Engine {
     lag_slots_.resize(static_cast<std::size_t>(ps.lags));
     for (int l = 1; l <= ps.lags; ++l) lag_slots_[static_cast<std::size_t>(l - 1)] = (iteration - l) % window;
     if (iteration >= 0) ensureRing();
-    buf_.resize(kColumn, n_);
+    buf_.resize(static_cast<std::size_t>(kColumn * n_));
     mx_.resize(kBlock);
     sum_.resize(kBlock);
     const int kz = 1 + m_ + m_ * (m_ + 1) / 2;
@@ -434,7 +436,8 @@ class Engine {
 
  private:
   struct Group {
-    const Eigen::MatrixXd* data;
+    const double* data;   // feature k of data row r at data[k stride + r]
+    Eigen::Index stride;
     Eigen::Index begin, end;
     std::vector<int> observed;
     std::vector<int> missing;
@@ -450,7 +453,7 @@ class Engine {
                              static_cast<std::size_t>(n_) * static_cast<std::size_t>(kBlock);
     // Not zeroed: a slot is written (iteration k) before it is read (iteration k + 1 .. k + L).
     if (ring_size_ != size) {
-      ring_.reset(new float[size]);
+      ring_.reset(em_kernels::AlignedAllocator<float>().allocate(size));
       ring_size_ = size;
     }
   }
@@ -491,24 +494,26 @@ class Engine {
     // and no L(S) term, by the kernel: the whole E-step is dispatched code.
     *ps->unexplained += static_cast<std::size_t>(kernels_.normalise(l, n_, nb, mx_.data(), sum_.data(), priors_.data()));
     // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
-    if (ps->resp) ps->loglik += (mx_.head(nb) + sum_.head(nb).log()).sum();
+    if (ps->resp)
+      ps->loglik += (Eigen::Map<const Eigen::ArrayXd>(mx_.data(), nb) + Eigen::Map<const Eigen::ArrayXd>(sum_.data(), nb).log()).sum();
     if (ps->iteration >= 0)
       ps->delta += kernels_.ring_delta(l, n_, nb, ringBlockOf(u0) + u0 % kBlock, ps->iteration % params_.stability_window,
                                        lag_slots_.data(), ps->lags);
     if (ps->resp)
       for (int j = 0; j < n_; ++j)
-        for (Eigen::Index i = 0; i < nb; ++i) (*ps->resp)((*ps->resp_rows)[static_cast<std::size_t>(u0 + i)], j) = buf_(i, j);
+        for (Eigen::Index i = 0; i < nb; ++i)
+          (*ps->resp)((*ps->resp_rows)[static_cast<std::size_t>(u0 + i)], j) = buf_[static_cast<std::size_t>(j * kColumn + i)];
   }
 
   // The complete rows (used rows 0 .. nc), in ring blocks, straight from complete_.
   void passComplete(Pass* ps) {
-    const double* x0 = complete_.data();
+    const double* x0 = complete_;
     for (Eigen::Index r0 = 0; r0 < nc_; r0 += kBlock) {
       const Eigen::Index nb = std::min(kBlock, nc_ - r0);
-      kernels_.log_densities(x0 + r0, nc_, nb, m_, n_, means_.data(), whitens_.data(), log_consts_.data(), buf_.data(),
+      kernels_.log_densities(x0 + r0, complete_stride_, nb, m_, n_, means_.data(), whitens_.data(), log_consts_.data(), buf_.data(),
                              mx_.data(), nextRing(*ps, r0), ringBlockBytes());
       eStepBlock(ps, r0, nb);
-      if (ps->stats) kernels_.moments(x0 + r0, nc_, m_, buf_.data(), kColumn, n_, nb, lanes_.data());
+      if (ps->stats) kernels_.moments(x0 + r0, complete_stride_, m_, buf_.data(), kColumn, n_, nb, lanes_.data());
     }
   }
 
@@ -518,7 +523,6 @@ class Engine {
   // by their conditional expectation under each state (whose conditional covariance mStep adds).
   void passGroup(std::size_t g, Pass* ps) {
     const Group& grp = groups_[g];
-    const Eigen::MatrixXd& x = *grp.data;
     const std::vector<int>& o = grp.observed;
     const std::vector<int>& mis = grp.missing;
     const int k = static_cast<int>(o.size());
@@ -533,7 +537,7 @@ class Engine {
       const Eigen::Index nb = std::min(rows - done, kBlock - u0 % kBlock);
       const Eigen::Index r0 = grp.begin + done;
       for (int a = 0; a < k; ++a)
-        std::copy_n(x.col(o[static_cast<std::size_t>(a)]).data() + r0, nb, obs_.data() + a * kColumn);
+        std::copy_n(grp.data + o[static_cast<std::size_t>(a)] * grp.stride + r0, nb, obs_.data() + a * kColumn);
       const std::size_t gs = g * static_cast<std::size_t>(n_);
       kernels_.log_densities(obs_.data(), kColumn, nb, k, n_, pattern_means_.data() + gs, pattern_whitens_.data() + gs,
                              pattern_log_consts_.data() + gs, buf_.data(), mx_.data(), nextRing(*ps, u0),
@@ -561,8 +565,8 @@ class Engine {
     }
   }
 
-  const Eigen::MatrixXd& complete_;
-  const Eigen::MatrixXd& incomplete_;
+  const double* complete_;
+  Eigen::Index complete_stride_;
   const EmParams& params_;
   Eigen::VectorXd floor_std_;
   static constexpr int kSmall = 8;  // features held on the stack by floorCovariance's check
@@ -571,18 +575,24 @@ class Engine {
   std::vector<Group> groups_;
   std::vector<StdState> states_;
   std::vector<std::vector<PatternState>> pattern_states_;
-  std::unique_ptr<float[]> ring_;
+  // Every array the kernels stream is 64-byte aligned (em_kernels::kAlignment: the portable
+  // build's Eigen aligns to 16).
+  struct AlignedDelete {
+    void operator()(float* p) const { em_kernels::AlignedAllocator<float>().deallocate(p, 0); }
+  };
+  std::unique_ptr<float[], AlignedDelete> ring_;  // not zeroed (ensureRing)
   std::size_t ring_size_ = 0;
-  Eigen::ArrayXXd buf_;  // kColumn x N (rows kBlock ..: padding): log-densities, then responsibilities of a block
-  Eigen::ArrayXd mx_, sum_;
+  // kColumn x N, column-major (rows kBlock ..: padding): log-densities, then responsibilities of a block
+  em_kernels::AlignedVector<double> buf_;
+  em_kernels::AlignedVector<double> mx_, sum_;
   // The kernels' view of the prepared states: per state (complete rows) and per group and
   // state (group g's state j at g N + j) pointers to mu, L^-1 and log c - ...
   std::vector<const double*> means_, whitens_, pattern_means_, pattern_whitens_;
   std::vector<double> log_consts_, pattern_log_consts_;
   std::vector<double> priors_;  // c_j: an unexplained row's responsibilities
-  std::vector<double> lanes_;  // momentsBlock's partial sums: [state][moment][lane]
+  em_kernels::AlignedVector<double> lanes_;  // momentsBlock's partial sums: [state][moment][lane]
   std::vector<int> lag_slots_;
-  std::vector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kColumn
+  em_kernels::AlignedVector<double> obs_, fill_;  // a group block's observed features / filled-in rows, stride kColumn
   const em_kernels::Kernels& kernels_;  // one fit, one set of kernels
 };
 
@@ -700,12 +710,15 @@ EmData::EmData(const Eigen::MatrixXd& observations, const Eigen::VectorXd& lower
       missing_values_ += static_cast<std::size_t>(m - cnt);
     }
   }
-  complete_.resize(static_cast<Eigen::Index>(nc), m);
+  complete_stride_ = em_kernels::alignedStride<double>(static_cast<Eigen::Index>(nc));
+  complete_.assign(static_cast<std::size_t>(complete_stride_ * m), 0.0);
+  Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>> complete(complete_.data(), static_cast<Eigen::Index>(nc), m,
+                                                                Eigen::OuterStride<>(complete_stride_));
   complete_rows_.reserve(nc);
   for (Eigen::Index i = 0; i < t; ++i)
     if (observed_count[static_cast<std::size_t>(i)] == m) {
       const Eigen::Index r = static_cast<Eigen::Index>(complete_rows_.size());
-      complete_.row(r) = (observations.row(i).transpose() - center_).cwiseQuotient(scale_).transpose();
+      complete.row(r) = (observations.row(i).transpose() - center_).cwiseQuotient(scale_).transpose();
       complete_rows_.push_back(i);
     }
   std::size_t ni = 0;
@@ -846,8 +859,8 @@ EmResult ExpectationMaximization::fit(const EmData& data, const Mixture& initial
   for (const Eigen::VectorXd& mu : initial.means)
     if (mu.size() != m) return res;
 
-  Engine engine(data.complete_, data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_,
-                floorStd(params_, data), n);
+  Engine engine(data.complete_.data(), data.complete_stride_, static_cast<Eigen::Index>(data.complete_rows_.size()),
+                data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_, floorStd(params_, data), n);
   engine.states() = toStandard(initial, data, &rep.invalid_initial_fixes);
   engine.constrainInitial();
   for (StdState& s : engine.states())
@@ -892,8 +905,8 @@ Eigen::MatrixXd ExpectationMaximization::responsibilities(const EmData& data, co
   if (n == 0 || m == 0 || !params_.validate().empty()) return resp;
   for (const Eigen::VectorXd& mu : mixture.means)
     if (mu.size() != m) return resp;
-  Engine engine(data.complete_, data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_,
-                floorStd(params_, data), n);
+  Engine engine(data.complete_.data(), data.complete_stride_, static_cast<Eigen::Index>(data.complete_rows_.size()),
+                data.incomplete_, data.pattern_observed_, data.pattern_begin_, params_, floorStd(params_, data), n);
   std::size_t fixes = 0, unexplained = 0;
   engine.states() = toStandard(mixture, data, &fixes);
   engine.prepare();

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <iostream>
 #include <limits>
@@ -129,6 +130,32 @@ TEST(EmKernels, ForcingSwitchesAndRestores) {
   }
   ASSERT_TRUE(ek::setKernels(""));
   EXPECT_EQ(ek::kernelName(), chosen);
+}
+
+// The arrays the kernels stream start on a cache line whatever the build's Eigen alignment
+// (16 bytes in the portable build): strides hand-computed, pointers checked over sizes that
+// leave malloc's usual 16-byte alignment at every offset.
+TEST(EmKernels, AlignedArraysStartOnACacheLine) {
+  EXPECT_EQ(ek::kAlignment, 64u);
+  EXPECT_EQ(ek::alignedStride<double>(0), 0);
+  EXPECT_EQ(ek::alignedStride<double>(1), 8);
+  EXPECT_EQ(ek::alignedStride<double>(8), 8);
+  EXPECT_EQ(ek::alignedStride<double>(9), 16);
+  EXPECT_EQ(ek::alignedStride<double>(100001), 100008);
+  EXPECT_EQ(ek::alignedStride<float>(1), 16);
+  EXPECT_EQ(ek::alignedStride<float>(17), 32);
+  auto offset = [](const void* p) { return reinterpret_cast<std::uintptr_t>(p) % ek::kAlignment; };
+  std::vector<ek::AlignedVector<double>> keep;  // held, so that each allocation is a new address
+  for (std::size_t n = 1; n <= 40; ++n) {
+    keep.emplace_back(n, 1.0);
+    EXPECT_EQ(offset(keep.back().data()), 0u) << n;
+    keep.back().resize(3 * n + 1);  // reallocated
+    EXPECT_EQ(offset(keep.back().data()), 0u) << n;
+    ek::AlignedVector<float> f(n);
+    EXPECT_EQ(offset(f.data()), 0u) << n;
+  }
+  const ek::AlignedVector<double> big(1u << 20);
+  EXPECT_EQ(offset(big.data()), 0u);
 }
 
 TEST(EmKernels, ExpWithinTwoUlpOfStdExp) {

@@ -51,6 +51,8 @@
 
 #include <Eigen/Core>
 
+#include "topo_em/core/em_kernels.h"
+
 namespace topo_em {
 namespace core {
 
@@ -217,8 +219,12 @@ class EmData {
   friend class ExpectationMaximization;
   Eigen::Index rows_ = 0;
   Eigen::VectorXd center_, scale_;
-  /// Complete rows, standardised, column-major (a feature is contiguous): the fast path.
-  Eigen::MatrixXd complete_;
+  /// Complete rows, standardised, column-major (a feature is contiguous): the fast path, which
+  /// the kernels read in place. Feature k of complete row r is complete_[k complete_stride_ + r];
+  /// every column starts on a 64-byte boundary (em_kernels::kAlignment), whatever the build's
+  /// own Eigen alignment.
+  em_kernels::AlignedVector<double> complete_;
+  Eigen::Index complete_stride_ = 0;
   std::vector<Eigen::Index> complete_rows_;  ///< original row of each complete_ row
   /// Incomplete rows, standardised (NaN kept), grouped: rows of pattern p are
   /// incomplete_[pattern_begin_[p] .. pattern_begin_[p+1]).

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstddef>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,44 @@ constexpr int kLanes = 8;
 constexpr int kDeltaLanes = 16;
 /// A term exp(l_ij - max_j l_ij) below e^kNegligibleLog is set to 0 (em.cpp).
 constexpr double kNegligibleLog = -70.0;
+
+/// Alignment of the arrays the kernels stream [bytes]: a cache line, and the widest vector
+/// (AVX-512's 64 bytes). Eigen aligns its heap arrays to the build's own vector size: 16 bytes in
+/// the portable -O3 build, whose Eigen code is SSE2. The kernels are chosen at load time, so
+/// there a 64-byte load from such an array could cross a cache line every time (a 32-byte one
+/// every other time). On a Zen 5 core, 100 interleaved runs of bench_em: the -O3 build with the
+/// avx512 kernel at 1.125x the time of -march=native's with 16-byte arrays, 1.087x with these.
+constexpr std::size_t kAlignment = 64;
+
+/// std::allocator's contract with kAlignment-byte aligned storage (C++17's aligned operator
+/// new). Written here because the standard library has no allocator with an alignment
+/// parameter, and Eigen's aligned_allocator uses the build's vector size (see kAlignment).
+template <class T>
+struct AlignedAllocator {
+  using value_type = T;
+  AlignedAllocator() noexcept = default;
+  template <class U>
+  AlignedAllocator(const AlignedAllocator<U>&) noexcept {}  // NOLINT(google-explicit-constructor): rebinding
+  T* allocate(std::size_t n) {
+    return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{kAlignment}));
+  }
+  void deallocate(T* p, std::size_t) noexcept { ::operator delete(p, std::align_val_t{kAlignment}); }
+  template <class U>
+  bool operator==(const AlignedAllocator<U>&) const noexcept { return true; }
+  template <class U>
+  bool operator!=(const AlignedAllocator<U>&) const noexcept { return false; }
+};
+/// A std::vector whose data() is kAlignment-byte aligned.
+template <class T>
+using AlignedVector = std::vector<T, AlignedAllocator<T>>;
+
+/// Column stride [elements] of a column-major array of `rows` rows of T whose columns all start
+/// on a kAlignment boundary (given an aligned base): rows rounded up to a cache line.
+template <class T>
+constexpr std::ptrdiff_t alignedStride(std::ptrdiff_t rows) {
+  constexpr std::ptrdiff_t per_line = static_cast<std::ptrdiff_t>(kAlignment / sizeof(T));
+  return (rows + per_line - 1) / per_line * per_line;
+}
 
 /// The kernels of one instruction set. Column strides are kColumn unless said.
 struct Kernels {

@@ -339,7 +339,8 @@ int main(int argc, char** argv) {
               ours_ms, sk_ms, cv_ms, kernel_name.c_str(), machine.gemm * 1e-9, machine.exp_rate * 1e-6);
   // Every raw figure of this round, for run_em_bench.sh's best-of-rounds summary.
   std::printf("em_round o3_ms=%.4f native_ms=%.4f sklearn_ms=%.4f opencv_ms=%.4f o3_gemm_gflops=%.3f o3_exp_mps=%.1f "
-              "native_gemm_gflops=%.3f native_exp_mps=%.1f mflop=%.3f mexp=%.4f kernel=%s native_kernel=%s native_flags=%s\n",
+              "native_gemm_gflops=%.3f native_exp_mps=%.1f mflop=%.3f mexp=%.4f kernel=%s native_kernel=%s "
+              "native_flags=%s\n",
               ours_ms, native_ms, sk_ms, cv_ms, b.gemm * 1e-9, b.exp_rate * 1e-6, native_gemm, native_exp,
               machine.flops * 1e-6, machine.exps * 1e-6, kernel_name.c_str(), native_kernel, native_flags.c_str());
   return 0;

@@ -494,15 +494,19 @@ class Engine {
     // and no L(S) term, by the kernel: the whole E-step is dispatched code.
     *ps->unexplained += static_cast<std::size_t>(kernels_.normalise(l, n_, nb, mx_.data(), sum_.data(), priors_.data()));
     // L(S) only where it is reported: the stopping rule is delta, not the likelihood.
-    if (ps->resp)
-      ps->loglik += (Eigen::Map<const Eigen::ArrayXd>(mx_.data(), nb) + Eigen::Map<const Eigen::ArrayXd>(sum_.data(), nb).log()).sum();
+    if (ps->resp) {
+      const Eigen::Map<const Eigen::ArrayXd> mx(mx_.data(), nb), sum(sum_.data(), nb);
+      ps->loglik += (mx + sum.log()).sum();
+    }
     if (ps->iteration >= 0)
       ps->delta += kernels_.ring_delta(l, n_, nb, ringBlockOf(u0) + u0 % kBlock, ps->iteration % params_.stability_window,
                                        lag_slots_.data(), ps->lags);
     if (ps->resp)
       for (int j = 0; j < n_; ++j)
-        for (Eigen::Index i = 0; i < nb; ++i)
-          (*ps->resp)((*ps->resp_rows)[static_cast<std::size_t>(u0 + i)], j) = buf_[static_cast<std::size_t>(j * kColumn + i)];
+        for (Eigen::Index i = 0; i < nb; ++i) {
+          const Eigen::Index row = (*ps->resp_rows)[static_cast<std::size_t>(u0 + i)];
+          (*ps->resp)(row, j) = buf_[static_cast<std::size_t>(j * kColumn + i)];
+        }
   }
 
   // The complete rows (used rows 0 .. nc), in ring blocks, straight from complete_.
@@ -510,8 +514,8 @@ class Engine {
     const double* x0 = complete_;
     for (Eigen::Index r0 = 0; r0 < nc_; r0 += kBlock) {
       const Eigen::Index nb = std::min(kBlock, nc_ - r0);
-      kernels_.log_densities(x0 + r0, complete_stride_, nb, m_, n_, means_.data(), whitens_.data(), log_consts_.data(), buf_.data(),
-                             mx_.data(), nextRing(*ps, r0), ringBlockBytes());
+      kernels_.log_densities(x0 + r0, complete_stride_, nb, m_, n_, means_.data(), whitens_.data(), log_consts_.data(),
+                             buf_.data(), mx_.data(), nextRing(*ps, r0), ringBlockBytes());
       eStepBlock(ps, r0, nb);
       if (ps->stats) kernels_.moments(x0 + r0, complete_stride_, m_, buf_.data(), kColumn, n_, nb, lanes_.data());
     }

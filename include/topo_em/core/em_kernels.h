@@ -48,6 +48,10 @@ constexpr double kNegligibleLog = -70.0;
 /// avx512 kernel at 1.125x the time of -march=native's with 16-byte arrays, 1.087x with these.
 constexpr std::size_t kAlignment = 64;
 
+// The kernels' column arrays (em.cpp's block buffers: kColumn doubles a column) keep every
+// column on a cache line only if a column is a whole number of them.
+static_assert(kColumn * sizeof(double) % kAlignment == 0, "kColumn must keep columns 64-byte aligned");
+
 /// std::allocator's contract with kAlignment-byte aligned storage (C++17's aligned operator
 /// new). Written here because the standard library has no allocator with an alignment
 /// parameter, and Eigen's aligned_allocator uses the build's vector size (see kAlignment).

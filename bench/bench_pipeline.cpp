@@ -125,6 +125,31 @@ std::map<long, double> threadCpu() {
   return out;
 }
 
+// The machine's CPU time so far, from /proc/stat's "cpu" line [clock ticks, all CPUs]: the total
+// and its steal part (time the hypervisor ran something else while this VM wanted the CPU; 0 on
+// bare metal and before Linux 2.6.11). On a shared VM a live latency tail follows the steal: in
+// session 26 one binary's live p99 was 1.04 ms at 0.13 % steal and 4.8-5.4 ms in rounds minutes
+// before, whose steal was not recorded; the features nodelet, which runs no EM, had the tail too.
+struct MachineCpu {
+  double total = 0.0, steal = 0.0;
+  bool known = false;
+};
+MachineCpu machineCpu() {
+  MachineCpu m;
+  std::ifstream in("/proc/stat");
+  std::string cpu;
+  if (!(in >> cpu) || cpu != "cpu") return m;
+  double v = 0.0;
+  for (int k = 1; k <= 8 && in >> v; ++k) {  // user nice system idle iowait irq softirq steal
+    m.total += v;
+    if (k == 8) {
+      m.steal = v;
+      m.known = true;
+    }
+  }
+  return m;
+}
+
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -441,6 +466,7 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));  // let start-up traffic settle
 
   const std::map<long, double> threads_before = threadCpu();
+  const MachineCpu machine_before = machineCpu();
   const double cpu0 = cpuSeconds();
   const Clock::time_point start = Clock::now();
   const Clock::time_point deadline = start + std::chrono::seconds(static_cast<long>(opt.timeout));
@@ -602,6 +628,15 @@ int main(int argc, char** argv) {
     std::printf(" %s%.3f", per_thread[k].second == static_cast<long>(getpid()) ? "main(publisher)=" : "",
                 per_thread[k].first);
   std::printf("\n");
+  const MachineCpu machine_after = machineCpu();
+  const double machine_ticks = machine_after.total - machine_before.total;
+  if (machine_before.known && machine_after.known && machine_ticks > 0.0)
+    std::printf("host steal during the run: %.2f %% of this machine's CPU time (/proc/stat, %.0f ticks of "
+                "1/%ld s over all CPUs; the hypervisor serving other guests)\n",
+                100.0 * (machine_after.steal - machine_before.steal) / machine_ticks, machine_ticks,
+                sysconf(_SC_CLK_TCK));
+  else
+    std::printf("host steal during the run: unknown (/proc/stat has no steal field)\n");
   if (!opt.latency_csv.empty()) {
     std::FILE* f = std::fopen(opt.latency_csv.c_str(), "w");
     if (f) {

@@ -127,9 +127,7 @@ std::map<long, double> threadCpu() {
 
 // The machine's CPU time so far, from /proc/stat's "cpu" line [clock ticks, all CPUs]: the total
 // and its steal part (time the hypervisor ran something else while this VM wanted the CPU; 0 on
-// bare metal and before Linux 2.6.11). On a shared VM a live latency tail follows the steal: in
-// session 26 one binary's live p99 was 1.04 ms at 0.13 % steal and 4.8-5.4 ms in rounds minutes
-// before, whose steal was not recorded; the features nodelet, which runs no EM, had the tail too.
+// bare metal). On a shared VM the live latency tail follows it (README, Benchmarks).
 struct MachineCpu {
   double total = 0.0, steal = 0.0;
   bool known = false;
@@ -527,6 +525,7 @@ int main(int argc, char** argv) {
   const Clock::time_point end = Clock::now();
   const double cpu = cpuSeconds() - cpu0;
   const std::map<long, double> threads_after = threadCpu();
+  const MachineCpu machine_after = machineCpu();
 
   std::lock_guard<std::mutex> lock(tracker.mutex());
   // 0 when none arrived (then the real-time factors below are 0 too: nothing was localised).
@@ -628,15 +627,16 @@ int main(int argc, char** argv) {
     std::printf(" %s%.3f", per_thread[k].second == static_cast<long>(getpid()) ? "main(publisher)=" : "",
                 per_thread[k].first);
   std::printf("\n");
-  const MachineCpu machine_after = machineCpu();
   const double machine_ticks = machine_after.total - machine_before.total;
-  if (machine_before.known && machine_after.known && machine_ticks > 0.0)
+  if (!machine_before.known || !machine_after.known)
+    std::printf("host steal during the run: unknown (/proc/stat has no steal field)\n");
+  else if (machine_ticks <= 0.0)
+    std::printf("host steal during the run: unknown (no clock tick elapsed)\n");
+  else
     std::printf("host steal during the run: %.2f %% of this machine's CPU time (/proc/stat, %.0f ticks of "
                 "1/%ld s over all CPUs; the hypervisor serving other guests)\n",
                 100.0 * (machine_after.steal - machine_before.steal) / machine_ticks, machine_ticks,
                 sysconf(_SC_CLK_TCK));
-  else
-    std::printf("host steal during the run: unknown (/proc/stat has no steal field)\n");
   if (!opt.latency_csv.empty()) {
     std::FILE* f = std::fopen(opt.latency_csv.c_str(), "w");
     if (f) {

@@ -160,7 +160,8 @@ if [ "$what" != soak ]; then
     proc=$(grep '^processing latency' "$f" | sed 's/.*p50 \([0-9.]*\), p90 [0-9.]*, p99 \([0-9.]*\),.*/\1 \/ \2/')
     printf '%-48s %-56s %s\n' "$mode   of which sync wait p50 / p99 [ms]" "$wait" ""
     printf '%-48s %-56s %s\n' "$mode   processing p50 / p99 [ms]" "$proc" ""
-    steal=$(grep '^host steal' "$f" | sed 's/^host steal during the run: \([0-9.]* %\).*/\1/; s/^host steal during the run: unknown.*/unknown/' || true)
+    steal=$(grep '^host steal' "$f" |
+      sed 's/^host steal during the run: \([0-9.]* %\).*/\1/; s/^host steal during the run: unknown.*/unknown/' || true)
     printf '%-48s %-56s %s\n' "$mode host steal (VM time the host took)" "${steal:-n/a}" ""
     rounds=("$out/pipeline_$mode".[0-9]*.txt)
     if [ "${PIPELINE_REPEAT:-1}" -gt 1 ] && [ -e "${rounds[0]}" ]; then
@@ -168,22 +169,22 @@ if [ "$what" != soak ]; then
       /usr/bin/python3 - "$mode" "${rounds[@]}" <<'PY'
 import re, statistics, sys
 mode, files = sys.argv[1], sys.argv[2:]
-rtf, p99, steal = [], [], []
+rtf, p99, at_steal = [], [], []  # at_steal: (p99, steal) of the rounds that printed both
 for f in files:
     t = open(f).read()
     m = re.search(r"^real-time factor: ([0-9.]+)x", t, re.M)
     if m: rtf.append(float(m.group(1)))
     m = re.search(r"^latency .* p99 ([0-9.]+),", t, re.M)
     if m: p99.append(float(m.group(1)))
-    m = re.search(r"^host steal during the run: ([0-9.]+) %", t, re.M)
-    if m: steal.append(float(m.group(1)))
+    s = re.search(r"^host steal during the run: ([0-9.]+) %", t, re.M)
+    if m and s: at_steal.append((float(m.group(1)), float(s.group(1))))
 show = lambda v, unit: f"{statistics.median(v):.2f}{unit} ({min(v):.2f}-{max(v):.2f}{unit}) over {len(v)} rounds" if v else "n/a"
 if mode.startswith("offline"):
     print("%-48s %-56s %s" % (mode + " real-time factor, median (range)", show(rtf, "x"), ">= 500x"))
 print("%-48s %-56s %s" % (mode + " latency p99, median (range)", show(p99, " ms"), "p99 <= 2 ms" if mode.startswith("live") else ""))
-if steal:  # per round beside its p99: a live tail on a shared VM follows the host's steal
-    print("%-48s %-56s" % (mode + " per round: p99 [ms] @ steal [%]",
-                           ", ".join(f"{a:.2f} @ {b:.2f}" for a, b in zip(p99, steal)) if len(p99) == len(steal) else "n/a"))
+if at_steal:  # each round's p99 beside its steal: a live tail on a shared VM follows the host's
+    rounds = ", ".join(f"{a:.2f} @ {b:.2f}" for a, b in at_steal)
+    print("%-48s %-56s" % (mode + " per round: p99 [ms] @ steal [%]", rounds))
 PY
     fi
   done

@@ -14,7 +14,7 @@ model meant for them uses laser features only).
 
   OUT=DIR FEATURES_PARAMS=F scripts/evaluate_buildings.sh    # F lists the candidate features
   bench/study_place_classifier.py --dir DIR [--features a,b,...] [--model logreg|lda|hgb]
-      [--stay P] [--adapt]
+      [--stay P | --adapt | --own [--stretches N] | --merged K]
 
 --stay P: a forward filter over the classes (stay probability P, the rest spread evenly) on the
 classifier's posteriors divided by the training priors, instead of each row's argmax.
@@ -24,7 +24,8 @@ and scored on its revisit (the scores are the revisit's).
 --merged K: a ceiling: K full-covariance Gaussians on each tour's standardised features, each
 merged into the place of its majority label (the tour's scores).
 --adapt: self-training on the target drive: the classifier's posteriors start a 3-component
-full-covariance EM on the drive's own standardised features; its components are the states.
+full-covariance EM on the tour's own standardised features; its components are the states, on
+the tour and (the same components) on the revisit.
 Prints one line per building, the mean of the 19, and per real log its scores and a table of
 predicted class against label. Nothing here is used by topo_em; the figures are in the README
 (Results, "A place-type model learned across buildings").
@@ -86,14 +87,21 @@ class Model:
     def posteriors(self, x):
         return self.clf.predict_proba((x - self.mu) / self.sd)
 
-    def states(self, x, stay=0.0, adapt=False):
+    def adapted(self, x):
+        """Self-training on a drive: a 3-component full-covariance EM on the drive's own
+        standardised features, started from this classifier's posteriors; returns a function
+        giving component ids for rows of that drive (or another, standardised the same way)."""
         p = self.posteriors(x)
-        if adapt:
-            sd = x.std(axis=0)
-            z = (x - x.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
-            g = GaussianMixture(p.shape[1], covariance_type="full", weights_init=p.sum(0) / p.sum(),
-                                means_init=(p.T @ z) / p.sum(0)[:, None], reg_covar=1e-3, random_state=0)
-            return g.fit(z).predict(z)
+        mu, sd = x.mean(axis=0), x.std(axis=0)
+        sd = np.where(sd > 0, sd, 1.0)
+        z = (x - mu) / sd
+        g = GaussianMixture(p.shape[1], covariance_type="full", weights_init=p.sum(0) / p.sum(),
+                            means_init=(p.T @ z) / p.sum(0)[:, None], reg_covar=1e-3, random_state=0)
+        g.fit(z)
+        return lambda rows: g.predict((rows - mu) / sd)
+
+    def states(self, x, stay=0.0):
+        p = self.posteriors(x)
         if stay <= 0.0:
             return self.clf.classes_[np.argmax(p, axis=1)]
         k = p.shape[1]
@@ -124,14 +132,22 @@ def main():
                     help="a ceiling, not a candidate: train on the building's own labelled tour, "
                          "score its revisit (no real logs)")
     args = ap.parse_args()
+    if args.stretches and not args.own:
+        ap.error("--stretches needs --own")
+    rng = np.random.default_rng(0)
     want = [w for w in args.features.split(",") if w]
 
     data = {b: (building_drive(args.dir, b, "tour", want), building_drive(args.dir, b, "revisit", want))
             for b in BUILDINGS}
     results = []
-    if args.merged:
-        for b in BUILDINGS:
-            (tx, ty), _ = data[b]
+
+    def report(name, s):
+        results.append(s)
+        print(f"{name:12s} " + " ".join(f"{k} {s[k]:.3f}" for k in METRICS))
+
+    for b in BUILDINGS:
+        (tx, ty), (rx, ry) = data[b]
+        if args.merged:
             sd = tx.std(axis=0)
             z = (tx - tx.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
             comp = GaussianMixture(args.merged, covariance_type="full", reg_covar=1e-3,
@@ -139,14 +155,7 @@ def main():
             label_of = majority(ty, comp)
             s = scores(ty, np.array([label_of[c] for c in comp]))
             s["revisit_accuracy"] = float("nan")
-            results.append(s)
-            print(f"{b:12s} " + " ".join(f"{k} {s[k]:.3f}" for k in METRICS))
-        print(f"{'mean':12s} " + " ".join(f"{k} {np.mean([s[k] for s in results]):.3f}" for k in METRICS))
-        return 0
-    if args.own:
-        rng = np.random.default_rng(0)
-        for b in BUILDINGS:
-            (tx, ty), (rx, ry) = data[b]
+        elif args.own:
             if args.stretches:
                 starts = rng.choice(len(tx) - 10, size=max(1, args.stretches // 10), replace=False)
                 pick = np.concatenate([np.arange(s0, s0 + 10) for s0 in starts])
@@ -157,35 +166,35 @@ def main():
             rp = Model(args.model, [tx], [ty]).states(rx, args.stay)
             s = scores(ry, rp)
             s["revisit_accuracy"] = float(np.mean(rp == ry))
-            results.append(s)
-            print(f"{b:12s} " + " ".join(f"{k} {s[k]:.3f}" for k in METRICS))
-        print(f"{'mean':12s} " + " ".join(f"{k} {np.mean([s[k] for s in results]):.3f}" for k in METRICS))
-        return 0
-    for b in BUILDINGS:
-        others = [o for o in BUILDINGS if o != b]
-        model = Model(args.model, [data[o][0][0] for o in others], [data[o][0][1] for o in others])
-        (tx, ty), (rx, ry) = data[b]
-        tp = model.states(tx, args.stay, args.adapt)
-        s = scores(ty, tp)
-        s["revisit_accuracy"] = accuracy(majority(ty, tp), ry, model.states(rx, args.stay, args.adapt))
-        results.append(s)
-        print(f"{b:12s} " + " ".join(f"{k} {s[k]:.3f}" for k in METRICS))
+        else:
+            others = [o for o in BUILDINGS if o != b]
+            model = Model(args.model, [data[o][0][0] for o in others], [data[o][0][1] for o in others])
+            if args.adapt:
+                predict = model.adapted(tx)
+                tp, rp = predict(tx), predict(rx)
+            else:
+                tp, rp = model.states(tx, args.stay), model.states(rx, args.stay)
+            s = scores(ty, tp)
+            s["revisit_accuracy"] = accuracy(majority(ty, tp), ry, rp)
+        report(b, s)
     print(f"{'mean':12s} " + " ".join(f"{k} {np.mean([s[k] for s in results]):.3f}" for k in METRICS))
+    if args.merged or args.own:
+        return 0
 
     model = Model(args.model, [data[b][0][0] for b in BUILDINGS], [data[b][0][1] for b in BUILDINGS])
-    model.names = want or read_features(f"{args.dir}/{BUILDINGS[0]}.tour.features.csv")[0]
+    columns = want or read_features(f"{args.dir}/{BUILDINGS[0]}.tour.features.csv")[0]
     for name, labels_csv in REAL:
         path = f"{args.dir}/real/{name}.features.csv"
         if not os.path.exists(path):
             print(f"{name}: no {path}")
             continue
         names, _ = read_features(path)
-        absent = [w for w in (want or model.names) if w not in names]
+        absent = [w for w in columns if w not in names]
         if absent:
             print(f"{name}: no column {', '.join(absent)} (a CARMEN log has a laser only)")
             continue
-        x, y = real_drive(args.dir, args.data, name, labels_csv, want or model.names)
-        p = model.states(x, args.stay, args.adapt)
+        x, y = real_drive(args.dir, args.data, name, labels_csv, columns)
+        p = model.adapted(x)(x) if args.adapt else model.states(x, args.stay)
         s = scores(y, p)
         print(f"{name:12s} " + " ".join(f"{k} {s[k]:.3f}" for k in METRICS[:-1]))
         for label in np.unique(y):

@@ -71,13 +71,18 @@ def real_drive(directory, data, name, labels_csv, want):
     return rows_of(names, x, [lab.get(i, "") for i in range(len(x))], want)
 
 
+def standardiser(x):
+    """(mean, deviation) of the rows x, a zero deviation as 1 (a constant column stays 0)."""
+    sd = x.std(axis=0)
+    return x.mean(axis=0), np.where(sd > 0, sd, 1.0)
+
+
 class Model:
     """A classifier on features standardised by its training rows, with the training priors."""
 
     def __init__(self, kind, xs, ys):
         x, y = np.vstack(xs), np.concatenate(ys)
-        self.mu, sd = x.mean(axis=0), x.std(axis=0)
-        self.sd = np.where(sd > 0, sd, 1.0)
+        self.mu, self.sd = standardiser(x)
         self.clf = {"logreg": lambda: LogisticRegression(max_iter=2000),
                     "lda": LinearDiscriminantAnalysis,
                     "hgb": lambda: HistGradientBoostingClassifier(max_iter=200, random_state=0)}[kind]()
@@ -92,8 +97,7 @@ class Model:
         standardised features, started from this classifier's posteriors; returns a function
         giving component ids for rows of that drive (or another, standardised the same way)."""
         p = self.posteriors(x)
-        mu, sd = x.mean(axis=0), x.std(axis=0)
-        sd = np.where(sd > 0, sd, 1.0)
+        mu, sd = standardiser(x)
         z = (x - mu) / sd
         g = GaussianMixture(p.shape[1], covariance_type="full", weights_init=p.sum(0) / p.sum(),
                             means_init=(p.T @ z) / p.sum(0)[:, None], reg_covar=1e-3, random_state=0)
@@ -148,8 +152,8 @@ def main():
     for b in BUILDINGS:
         (tx, ty), (rx, ry) = data[b]
         if args.merged:
-            sd = tx.std(axis=0)
-            z = (tx - tx.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+            mu, sd = standardiser(tx)
+            z = (tx - mu) / sd
             comp = GaussianMixture(args.merged, covariance_type="full", reg_covar=1e-3,
                                    random_state=0).fit(z).predict(z)
             label_of = majority(ty, comp)

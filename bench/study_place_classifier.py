@@ -14,7 +14,7 @@ model meant for them uses laser features only).
 
   OUT=DIR FEATURES_PARAMS=F scripts/evaluate_buildings.sh    # F lists the candidate features
   bench/study_place_classifier.py --dir DIR [--features a,b,...] [--model logreg|lda|hgb]
-      [--stay P | --adapt | --own [--stretches N] | --merged K]
+      [--stay P | --adapt | --own [--stretches N] | --merged K | --segments]
 
 --stay P: a forward filter over the classes (stay probability P, the rest spread evenly) on the
 classifier's posteriors divided by the training priors, instead of each row's argmax.
@@ -23,6 +23,10 @@ and scored on its revisit (the scores are the revisit's).
 --stretches N (with --own): only N labelled tour scans, in runs of 10 at random (seed 0).
 --merged K: a ceiling: K full-covariance Gaussians on each tour's standardised features, each
 merged into the place of its majority label (the tour's scores).
+--segments: a ceiling: each tour cut wherever its true label changes (a perfect segmentation),
+each segment described by the mean of its standardised features and its log length, and a
+diagonal-covariance Gaussian mixture chosen by BIC over N = 1..8 fitted on the segments, without
+their labels; every scan takes its segment's component (the tour's scores).
 --adapt: self-training on the target drive: the classifier's posteriors start a 3-component
 full-covariance EM on the tour's own standardised features; its components are the states, on
 the tour and (the same components) on the revisit.
@@ -75,6 +79,21 @@ def standardiser(x):
     """(mean, deviation) of the rows x, a zero deviation as 1 (a constant column stays 0)."""
     sd = x.std(axis=0)
     return x.mean(axis=0), np.where(sd > 0, sd, 1.0)
+
+
+def oracle_segment_clusters(x, y, max_states=8):
+    """Component per row: the rows cut into runs of one label y, each run described by its mean
+    standardised features and log length, runs clustered by a diagonal Gaussian mixture (BIC
+    over 1..max_states, three starts, seed 0) that never sees y."""
+    mu, sd = standardiser(x)
+    z = (x - mu) / sd
+    run = np.concatenate([[0], np.cumsum(y[1:] != y[:-1])])
+    seg = np.array([np.r_[z[run == r].mean(axis=0), np.log(np.sum(run == r))]
+                    for r in range(run[-1] + 1)])
+    fits = [GaussianMixture(n, covariance_type="diag", n_init=3, random_state=0).fit(seg)
+            for n in range(1, min(max_states, len(seg) - 1) + 1)]
+    best = min(fits, key=lambda g: g.bic(seg))
+    return best.predict(seg)[run]
 
 
 class Model:
@@ -132,6 +151,9 @@ def main():
                     help="with --own: train on N labelled tour scans only, in runs of 10 at random")
     ap.add_argument("--merged", type=int, default=0,
                     help="a ceiling: K Gaussians on each tour, merged into places by majority label")
+    ap.add_argument("--segments", action="store_true",
+                    help="a ceiling: the tour cut at its true label changes, segments clustered "
+                         "without labels")
     ap.add_argument("--own", action="store_true",
                     help="a ceiling, not a candidate: train on the building's own labelled tour, "
                          "score its revisit (no real logs)")
@@ -159,6 +181,9 @@ def main():
             label_of = majority(ty, comp)
             s = scores(ty, np.array([label_of[c] for c in comp]))
             s["revisit_accuracy"] = float("nan")
+        elif args.segments:
+            s = scores(ty, oracle_segment_clusters(tx, ty))
+            s["revisit_accuracy"] = float("nan")
         elif args.own:
             if args.stretches:
                 starts = rng.choice(len(tx) - 10, size=max(1, args.stretches // 10), replace=False)
@@ -182,7 +207,7 @@ def main():
             s["revisit_accuracy"] = accuracy(majority(ty, tp), ry, rp)
         report(b, s)
     print(f"{'mean':12s} " + " ".join(f"{k} {np.mean([s[k] for s in results]):.3f}" for k in METRICS))
-    if args.merged or args.own:
+    if args.merged or args.own or args.segments:
         return 0
 
     model = Model(args.model, [data[b][0][0] for b in BUILDINGS], [data[b][0][1] for b in BUILDINGS])

@@ -287,6 +287,9 @@ if(CATKIN_ENABLE_TESTING)
   catkin_run_tests_target(pyunit test_floorplan pyunit-test_floorplan.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/sim/test_floorplan.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_floorplan.xml"
     DEPENDENCIES ${PROJECT_NAME}_generate_messages_py topo_em_offline_tool)
+  # package.xml against the installed Python's imports and CMakeLists.txt's find_package()s.
+  catkin_run_tests_target(pyunit test_package_manifest pyunit-test_package_manifest.xml
+    COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/ros/test_package_manifest.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_package_manifest.xml")
   # The EM benchmark's best-of-rounds summary (bench/em_bench_summary.py).
   catkin_run_tests_target(pyunit test_em_bench_summary pyunit-test_em_bench_summary.xml
     COMMAND "/usr/bin/python3 ${PROJECT_SOURCE_DIR}/test/bench/test_em_bench_summary.py --gtest_output=xml:${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/pyunit-test_em_bench_summary.xml")

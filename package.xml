@@ -48,6 +48,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- the simulator's floor-plan worlds (simulate's map option): distance transforms, Dijkstra, PNG maps -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
 
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
@@ -56,7 +59,6 @@
   <!-- the headless rviz check -->
   <test_depend>xvfb</test_depend>
   <test_depend>imagemagick</test_depend>
-  <test_depend>python3-pil</test_depend>
 
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

@@ -1,0 +1,107 @@
+"""package.xml against what the package uses, so that `rosdep install --from-paths src` gives a
+Noetic user everything the installed code imports or the build finds:
+- every module the installed Python (src/topo_em_sim, src/tools/{simulate,plot_states.py,static_tf})
+  imports, at any depth (imports inside functions included), is the standard library, the package
+  itself, or comes with a key of package.xml's <depend> / <exec_depend>;
+- every catkin component CMakeLists.txt finds has a <depend> / <build_depend>, and every other
+  package it finds (find_package, pkg_check_modules) a key (<test_depend> for the test-only ones).
+
+Run: /usr/bin/python3 test/ros/test_package_manifest.py
+"""
+
+import ast
+import os
+import re
+import sys
+import unittest
+import xml.etree.ElementTree as ET
+
+REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(REPO, "test"))
+import pyunit_main  # noqa: E402  (test/pyunit_main.py)
+
+INSTALLED_PYTHON = ([os.path.join("src", "topo_em_sim", f)
+                     for f in sorted(os.listdir(os.path.join(REPO, "src", "topo_em_sim"))) if f.endswith(".py")]
+                    + [os.path.join("src", "tools", f) for f in ("simulate", "plot_states.py", "static_tf")])
+OWN = {"topo_em", "topo_em_sim"}
+# Module -> the rosdep key that provides it, where the two names differ. A ROS package's Python
+# module has its package's name (rospy, rosbag, sensor_msgs, ...), which is its key.
+PYTHON_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "PIL": "python3-pil",
+               "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+               "genpy": "message_runtime"}  # genpy comes with message_runtime
+# CMake find_package() name -> key.
+CMAKE_KEYS = {"Eigen3": "eigen", "ZLIB": "zlib", "Qt5": "qtbase5-dev", "PkgConfig": "pkg-config",
+              "catkin": "catkin", "roslaunch": "roslaunch", "rostest": "rostest"}
+PKG_CONFIG_KEYS = {"yaml-cpp": "yaml-cpp"}
+
+
+def manifest_keys(*tags):
+    root = ET.parse(os.path.join(REPO, "package.xml")).getroot()
+    return {e.text.strip() for tag in tags for e in root.findall(tag)}
+
+
+def imported_modules(path):
+    """Top-level names of every import in the file (absolute imports only; relative ones are
+    the package's own)."""
+    with open(os.path.join(REPO, path)) as f:
+        tree = ast.parse(f.read(), filename=path)
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+class ImportedModulesTest(unittest.TestCase):
+    def test_the_scanner_sees_nested_and_from_imports(self):
+        # static_tf imports rospy and the message modules inside main(), not at the top.
+        self.assertTrue({"rospy", "geometry_msgs", "tf2_msgs", "math", "sys"} <= imported_modules(
+            os.path.join("src", "tools", "static_tf")))
+        # occupancy.py imports PIL inside read_image() only.
+        self.assertIn("PIL", imported_modules(os.path.join("src", "topo_em_sim", "occupancy.py")))
+
+    def test_every_installed_import_is_declared(self):
+        declared = manifest_keys("depend", "exec_depend")
+        missing = []
+        for path in INSTALLED_PYTHON:
+            for module in sorted(imported_modules(path)):
+                if module in sys.stdlib_module_names or module in OWN:
+                    continue
+                key = PYTHON_KEYS.get(module, module)
+                if key not in declared:
+                    missing.append("%s imports %s: no <depend> or <exec_depend> on %s" % (path, module, key))
+        self.assertEqual(missing, [])
+
+
+class CMakeDependenciesTest(unittest.TestCase):
+    def cmake(self):
+        with open(os.path.join(REPO, "CMakeLists.txt")) as f:
+            return f.read()
+
+    def test_catkin_components_are_declared(self):
+        text = self.cmake()
+        m = re.search(r"set\(TOPO_EM_CATKIN_COMPONENTS(.*?)\)", text, re.S)
+        self.assertIsNotNone(m, "CMakeLists.txt no longer sets TOPO_EM_CATKIN_COMPONENTS")
+        components = m.group(1).split()
+        self.assertIn("roscpp", components)
+        declared = manifest_keys("depend", "build_depend")
+        self.assertEqual([c for c in components if c not in declared], [])
+
+    def test_system_libraries_are_declared(self):
+        text = self.cmake()
+        # rostest and roslaunch are found under CATKIN_ENABLE_TESTING only: test keys count.
+        declared = manifest_keys("depend", "build_depend", "buildtool_depend", "test_depend")
+        found = set(re.findall(r"find_package\((\w+)", text))
+        self.assertTrue({"catkin", "Eigen3", "ZLIB", "Qt5"} <= found)
+        unknown = sorted(found - set(CMAKE_KEYS))
+        self.assertEqual(unknown, [], "add the rosdep key of these find_package() names to CMAKE_KEYS")
+        undeclared = sorted(n for n in found if CMAKE_KEYS[n] not in declared and n != "PkgConfig")
+        self.assertEqual(undeclared, [])
+        modules = set(re.findall(r"pkg_check_modules\(\w+ REQUIRED ([\w-]+)", text))
+        self.assertEqual(sorted(m for m in modules if PKG_CONFIG_KEYS.get(m, m) not in declared), [])
+
+
+if __name__ == "__main__":
+    sys.exit(pyunit_main.run(__name__, "test_package_manifest", sys.argv))

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs, builds and runs every topo_em test (gtest, rostest, launch-file checks, fuzz smoke),
+# Installs, builds and runs every topo_em test (gtest, rostest, launch-file checks, fuzz smoke,
+# the install space),
 # then the gtests and rostests again under ASan + UBSan (scripts/sanitize.sh, its own workspace
 # ws_sanitize/; TOPO_EM_SANITIZE=0 skips it, e.g. while iterating on one change).
 # Prints one closing line "N passed, N failed[, N skipped]" counted from the result XML (both
@@ -30,6 +31,12 @@ catkin_make -C "$ws" -j1 run_tests -k >"$log" 2>&1 || true
 mkdir -p "$results/topo_em"
 progress "fuzz smoke run (4 targets of ~10 s each, with their clang build: a few minutes)"
 bash "$repo/scripts/fuzz.sh" --smoke --junit "$results/topo_em/fuzz-smoke.xml" >>"$log" 2>&1 || true
+
+# The install space, used from an environment that sources only it (test/install/): one JUnit
+# case per check; its own workspace ws/install_check/.
+progress "install-space check (catkin_make install in ws/install_check, then the installed demo: about 4 minutes; log: $ws/install_check.log)"
+bash "$repo/test/install/run_install_check.sh" --junit "$results/topo_em/install-check.xml" \
+  >"$ws/install_check.log" 2>&1 || true
 
 progress "counting the results"
 set +e

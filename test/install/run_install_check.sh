@@ -61,7 +61,7 @@ trap write_junit EXIT
 
 # Runs "$@" in an environment with nothing but the install space (and Debian's ROS in /usr).
 in_install() {
-  env -i HOME="$HOME" PATH=/usr/bin:/bin LANG=C.UTF-8 ROS_MASTER_URI="${master:-http://localhost:11311}" \
+  env -i HOME="${HOME:-/tmp}" PATH=/usr/bin:/bin LANG=C.UTF-8 ROS_MASTER_URI="${master:-http://localhost:11311}" \
     bash -c 'cmd=("$@"); set --; source "$0/install/setup.bash" && "${cmd[@]}"' "$dir" "$@"
 }
 # (setup.bash hands its own arguments to catkin's _setup_util.py: it must see none, or a

@@ -3,14 +3,14 @@
      Ends when the bag ends; with rviz:=true it ends when rviz is closed instead, so the final
      map stays on screen. With map_file set the mapper saves its map then. -->
 <launch>
-  <arg name="bag"/>
-  <arg name="rviz" default="false"/>
-  <arg name="rate" default="1.0"/>       <!-- playback speed factor -->
-  <arg name="map_file" default=""/>      <!-- where the mapper saves the map on shutdown ("" = not saved) -->
+  <arg name="bag" doc="the bag to replay, with its /clock (e.g. the simulator's)"/>
+  <arg name="rviz" default="false" doc="true: rviz with rviz/topo_em.rviz; the launch then ends when rviz is closed"/>
+  <arg name="rate" default="1.0" doc="playback speed factor"/>
+  <arg name="map_file" default="" doc="optional: where the mapper saves the map on shutdown (default empty: not saved)"/>
   <!-- The demo is the paper's experiment: it runs the paper preset (the paper's 4-vector and
        mapper settings); config_dir:=$(find topo_em)/launch/config runs the shipped files. -->
-  <arg name="config_dir" default="$(find topo_em)/launch/config/paper"/>
-  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml"/>
+  <arg name="config_dir" default="$(find topo_em)/launch/config/paper" doc="directory of the three nodelets' parameter files (features.yaml, mapper.yaml, localizer.yaml): the shipped launch/config, or a preset with the same three files (launch/config/paper: the paper's 4-vector and its mapper settings)"/>
+  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml" doc="the mapper nodelet's parameter file"/>
 
   <include file="$(find topo_em)/launch/pipeline.launch">
     <arg name="use_sim_time" value="true"/>

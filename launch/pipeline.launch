@@ -1,20 +1,17 @@
 <!-- topo_em pipeline: features -> mapper -> localizer, three nodelets in one manager.
-     Topics are relative to the launch namespace; remap scan/sonar to your robot's. -->
+     Topics are relative to the launch namespace; remap scan/sonar to your robot's (the arguments' docs: roslaunch's ros-args option). -->
 <launch>
-  <arg name="manager" default="topo_em_manager"/>
-  <arg name="scan" default="scan"/>                 <!-- sensor_msgs/LaserScan -->
-  <arg name="sonar" default="sonar"/>               <!-- sonar: PointCloud / PointCloud2 / Range, per features.yaml -->
-  <!-- The directory of the three nodelets' files: the shipped launch/config, or a preset with the
-       same three files (launch/config/paper: the paper's 4-vector and its mapper settings). -->
-  <arg name="config_dir" default="$(find topo_em)/launch/config"/>
-  <arg name="features_config" default="$(arg config_dir)/features.yaml"/>
-  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml"/>
-  <arg name="localizer_config" default="$(arg config_dir)/localizer.yaml"/>
-  <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
-  <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
-  <arg name="use_sim_time" default="false"/>
-  <!-- Put before the manager's command line, e.g. "env LD_PRELOAD=..." (scripts/sanitize.sh). -->
-  <arg name="manager_prefix" default="$(optenv TOPO_EM_NODELET_PREFIX)"/>
+  <arg name="manager" default="topo_em_manager" doc="the nodelet manager's name; the three nodelets load into it"/>
+  <arg name="scan" default="scan" doc="sensor_msgs/LaserScan topic"/>
+  <arg name="sonar" default="sonar" doc="sonar topic: PointCloud, PointCloud2 or Range, as features.yaml says"/>
+  <arg name="config_dir" default="$(find topo_em)/launch/config" doc="directory of the three nodelets' parameter files (features.yaml, mapper.yaml, localizer.yaml): the shipped launch/config, or a preset with the same three files (launch/config/paper: the paper's 4-vector and its mapper settings)"/>
+  <arg name="features_config" default="$(arg config_dir)/features.yaml" doc="the features nodelet's parameter file"/>
+  <arg name="mapper_config" default="$(arg config_dir)/mapper.yaml" doc="the mapper nodelet's parameter file"/>
+  <arg name="localizer_config" default="$(arg config_dir)/localizer.yaml" doc="the localizer nodelet's parameter file"/>
+  <arg name="map_file" default="" doc="optional (default empty: the localizer follows the mapper); a saved map file: the localizer localises on it only"/>
+  <arg name="mapper" default="true" doc="false: no mapper (with map_file)"/>
+  <arg name="use_sim_time" default="false" doc="true when replaying a bag with its /clock"/>
+  <arg name="manager_prefix" default="$(optenv TOPO_EM_NODELET_PREFIX)" doc="put before the manager's command line, e.g. 'env LD_PRELOAD=...' (scripts/sanitize.sh); optional: default $TOPO_EM_NODELET_PREFIX, empty when unset"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
   <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>

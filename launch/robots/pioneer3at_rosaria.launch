@@ -7,18 +7,18 @@
      RosAria publishes its sonar points in sonar_frame (the robot-centre frame) and no tf for it:
      this file publishes base_link -> sonar_frame (identity) unless sonar_tf:=false. -->
 <launch>
-  <arg name="rear_sonar" default="false"/>          <!-- true: 16 sonars (front 0-7 and rear 8-15); false: front 8 -->
-  <arg name="sonar_format" default="pointcloud"/>   <!-- pointcloud: RosAria/sonar | pointcloud2: RosAria/sonar_pointcloud2 -->
-  <arg name="rosaria" default="RosAria"/>           <!-- RosAria's node name: its topics are private (RosAria/sonar) -->
-  <arg name="scan" default="scan"/>                 <!-- the SICK's LaserScan -->
-  <arg name="sonar_tf" default="true"/>             <!-- publish base_link -> sonar_frame; false if your robot description does -->
+  <arg name="rear_sonar" default="false" doc="true: 16 sonars (front 0-7 and rear 8-15); false: front 8"/>
+  <arg name="sonar_format" default="pointcloud" doc="pointcloud: RosAria/sonar | pointcloud2: RosAria/sonar_pointcloud2"/>
+  <arg name="rosaria" default="RosAria" doc="RosAria's node name: its topics are private (RosAria/sonar)"/>
+  <arg name="scan" default="scan" doc="the SICK's LaserScan"/>
+  <arg name="sonar_tf" default="true" doc="publish base_link -&gt; sonar_frame; false if your robot description does"/>
   <!-- As pipeline.launch: -->
-  <arg name="manager" default="topo_em_manager"/>
-  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>        <!-- the shipped tuning -->
-  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml"/>
-  <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
-  <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
-  <arg name="use_sim_time" default="false"/>        <!-- true when replaying a bag with its /clock -->
+  <arg name="manager" default="topo_em_manager" doc="the nodelet manager's name; the three nodelets load into it"/>
+  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml" doc="the mapper nodelet's parameter file (the shipped one: no per-robot tuning)"/>
+  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml" doc="the localizer nodelet's parameter file"/>
+  <arg name="map_file" default="" doc="optional (default empty: the localizer follows the mapper); a saved map file: the localizer localises on it only"/>
+  <arg name="mapper" default="true" doc="false: no mapper (with map_file)"/>
+  <arg name="use_sim_time" default="false" doc="true when replaying a bag with its /clock"/>
 
   <remap from="RosAria/sonar" to="$(arg rosaria)/sonar"/>
   <remap from="RosAria/sonar_pointcloud2" to="$(arg rosaria)/sonar_pointcloud2"/>

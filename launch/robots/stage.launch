@@ -1,17 +1,17 @@
 <!-- topo_em on Stage (stage_ros) and on PR2-style bags: LaserScan base_scan in frame
      base_laser_link, base frame base_link, no sonar.
        roslaunch topo_em stage.launch use_sim_time:=true   and play the bag with its clock
-     Features: launch/config/robots/stage.yaml (the shipped laser entry on base_scan, the paper's
-     laser features); mapper and localizer: the shipped ones (no per-robot tuning). -->
+     Features: launch/config/robots/stage.yaml (the shipped laser entry and laser features, on
+     base_scan); mapper and localizer: the shipped ones (no per-robot tuning). -->
 <launch>
-  <arg name="scan" default="base_scan"/>            <!-- sensor_msgs/LaserScan -->
+  <arg name="scan" default="base_scan" doc="sensor_msgs/LaserScan topic"/>
   <!-- As pipeline.launch: -->
-  <arg name="manager" default="topo_em_manager"/>
-  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml"/>        <!-- the shipped tuning -->
-  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml"/>
-  <arg name="map_file" default=""/>                 <!-- localizer: non-empty = localisation only on this map -->
-  <arg name="mapper" default="true"/>               <!-- false: no mapper (with map_file) -->
-  <arg name="use_sim_time" default="false"/>        <!-- true when replaying a bag with its /clock -->
+  <arg name="manager" default="topo_em_manager" doc="the nodelet manager's name; the three nodelets load into it"/>
+  <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml" doc="the mapper nodelet's parameter file (the shipped one: no per-robot tuning)"/>
+  <arg name="localizer_config" default="$(find topo_em)/launch/config/localizer.yaml" doc="the localizer nodelet's parameter file"/>
+  <arg name="map_file" default="" doc="optional (default empty: the localizer follows the mapper); a saved map file: the localizer localises on it only"/>
+  <arg name="mapper" default="true" doc="false: no mapper (with map_file)"/>
+  <arg name="use_sim_time" default="false" doc="true when replaying a bag with its /clock"/>
 
   <remap from="base_scan" to="$(arg scan)"/>
   <include file="$(find topo_em)/launch/pipeline.launch">

@@ -6,6 +6,9 @@ Noetic user everything the installed code imports or the build finds:
 - every catkin component CMakeLists.txt finds has a <depend> / <build_depend>, and every other
   package it finds (find_package, pkg_check_modules) a key (<test_depend> for the test-only ones).
 
+And the launch files' arguments: every <arg> a launch file declares (not one it passes to an
+include) has a doc, which `roslaunch --ros-args FILE` prints.
+
 Run: /usr/bin/python3 test/ros/test_package_manifest.py
 """
 
@@ -101,6 +104,27 @@ class CMakeDependenciesTest(unittest.TestCase):
         self.assertEqual(undeclared, [])
         modules = set(re.findall(r"pkg_check_modules\(\w+ REQUIRED ([\w-]+)", text))
         self.assertEqual(sorted(m for m in modules if PKG_CONFIG_KEYS.get(m, m) not in declared), [])
+
+
+class LaunchArgumentsTest(unittest.TestCase):
+    def launch_files(self):
+        files = []
+        for root, _, names in os.walk(os.path.join(REPO, "launch")):
+            files += [os.path.join(root, n) for n in names if n.endswith(".launch")]
+        return sorted(files)
+
+    def test_every_declared_argument_has_a_doc(self):
+        files = self.launch_files()
+        self.assertGreaterEqual(len(files), 7)  # pipeline, demo, five robot presets
+        undocumented = []
+        for path in files:
+            root = ET.parse(path).getroot()  # also: the file is well-formed XML
+            for arg in root.iter("arg"):
+                if "value" in arg.attrib:
+                    continue  # passed to an <include>, documented where it is declared
+                if not arg.get("doc", "").strip():
+                    undocumented.append("%s: %s" % (os.path.relpath(path, REPO), arg.get("name")))
+        self.assertEqual(undocumented, [])
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ bash "$repo/scripts/fuzz.sh" --smoke --junit "$results/topo_em/fuzz-smoke.xml" >
 
 # The install space, used from an environment that sources only it (test/install/): one JUnit
 # case per check; its own workspace ws/install_check/.
-progress "install-space check (catkin_make install in ws/install_check, then the installed demo: about 4 minutes; log: $ws/install_check.log)"
+progress "install-space check (catkin_make install in ws/install_check, then the installed demo: about 2 minutes; log: $ws/install_check.log)"
 bash "$repo/test/install/run_install_check.sh" --junit "$results/topo_em/install-check.xml" \
   >"$ws/install_check.log" 2>&1 || true
 

@@ -18,7 +18,7 @@
 #                the installed demo.launch (its own master on a free port) writes a map with
 #                states; the installed offline tool maps the same bag
 # Usage: test/install/run_install_check.sh [--dir DIR] [--junit FILE]
-# Takes a full build without tests: about 3 minutes of wall time on 2 cores, then ~1 minute.
+# Takes a build without tests and the demo: about 2 minutes of wall time on 2 cores (Zen 5).
 set -uo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 dir="$repo/ws/install_check"

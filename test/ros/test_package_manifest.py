@@ -13,9 +13,11 @@ Run: /usr/bin/python3 test/ros/test_package_manifest.py
 """
 
 import ast
+import importlib.util
 import os
 import re
 import sys
+import sysconfig
 import unittest
 import xml.etree.ElementTree as ET
 
@@ -36,6 +38,22 @@ PYTHON_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "PIL": "pytho
 CMAKE_KEYS = {"Eigen3": "eigen", "ZLIB": "zlib", "Qt5": "qtbase5-dev", "PkgConfig": "pkg-config",
               "catkin": "catkin", "roslaunch": "roslaunch", "rostest": "rostest"}
 PKG_CONFIG_KEYS = {"yaml-cpp": "yaml-cpp"}
+
+
+def is_stdlib(module, names=getattr(sys, "stdlib_module_names", None)):
+    """True for a module of Python's standard library. sys.stdlib_module_names is Python 3.10+
+    (Debian 12); Noetic's Python 3.8 finds the module and asks whether it lives in the stdlib
+    directory (not in a site- or dist-packages directory)."""
+    if names is not None:
+        return module in names
+    if module in sys.builtin_module_names:
+        return True
+    spec = importlib.util.find_spec(module)
+    origin = getattr(spec, "origin", None) or ""
+    if origin in ("built-in", "frozen"):  # e.g. os is frozen from Python 3.11
+        return True
+    return (origin.startswith(sysconfig.get_paths()["stdlib"])
+            and "site-packages" not in origin and "dist-packages" not in origin)
 
 
 def manifest_keys(*tags):
@@ -65,12 +83,19 @@ class ImportedModulesTest(unittest.TestCase):
         # occupancy.py imports PIL inside read_image() only.
         self.assertIn("PIL", imported_modules(os.path.join("src", "topo_em_sim", "occupancy.py")))
 
+    def test_stdlib_without_the_310_list(self):
+        # The Python 3.8 path (Noetic), on this Python: the same answers as the list.
+        for module in ("os", "math", "sys", "dataclasses", "xml", "unittest"):
+            self.assertTrue(is_stdlib(module, names=None), module)
+        for module in ("numpy", "yaml", "rospy", "topo_em_sim"):
+            self.assertFalse(is_stdlib(module, names=None), module)
+
     def test_every_installed_import_is_declared(self):
         declared = manifest_keys("depend", "exec_depend")
         missing = []
         for path in INSTALLED_PYTHON:
             for module in sorted(imported_modules(path)):
-                if module in sys.stdlib_module_names or module in OWN:
+                if is_stdlib(module) or module in OWN:
                     continue
                 key = PYTHON_KEYS.get(module, module)
                 if key not in declared:

@@ -11,20 +11,9 @@ ws="$repo/ws"
 # Debian's ROS python modules live under /usr/bin/python3, not a pyenv python3 (ROS_ON_DEBIAN.md #1).
 export PATH=/usr/bin:$PATH
 
-# The package in the workspace is a directory of links to the checkout's top-level entries, not
-# one link to the checkout: the checkout holds the workspace, and a link back to it would make
-# roslaunch and rosrun (which walk the package directory) find every file again inside ws/.
-pkg="$ws/src/topo_em"
-[ -L "$pkg" ] && rm -f "$pkg"
-mkdir -p "$pkg"
-for entry in "$repo"/*; do
-  name=$(basename "$entry")
-  case "$name" in ws|ws_sanitize|out) continue ;; esac
-  [ "$(readlink "$pkg/$name" 2>/dev/null)" = "$entry" ] || ln -sfn "$entry" "$pkg/$name"
-done
-for link in "$pkg"/*; do  # entries removed from the checkout
-  [ -e "$link" ] || rm -f "$link"
-done
+# shellcheck disable=SC1091
+source "$repo/scripts/workspace.sh"
+link_package "$repo" "$ws"
 # An empty PYTHONPATH gets cached by the first configure unless this exists (ROS_ON_DEBIAN.md #2).
 mkdir -p "$ws/devel/lib/python3/dist-packages"
 

@@ -47,19 +47,10 @@ done
 mkdir -p "$ws"
 ws=$(cd "$ws" && pwd)
 
-# Same workspace layout as scripts/build.sh: a directory of links to the checkout's entries,
-# none of them a workspace (roslaunch/rosrun would find every file twice).
-pkg="$ws/src/topo_em"
-mkdir -p "$pkg"
-for entry in "$repo"/*; do
-  name=$(basename "$entry")
-  case "$name" in ws|ws_sanitize|out) continue ;; esac
-  [ "$entry" = "$ws" ] && continue
-  [ "$(readlink "$pkg/$name" 2>/dev/null)" = "$entry" ] || ln -sfn "$entry" "$pkg/$name"
-done
-for link in "$pkg"/*; do
-  [ -e "$link" ] || rm -f "$link"
-done
+# Same workspace layout as scripts/build.sh (scripts/workspace.sh).
+# shellcheck disable=SC1091
+source "$repo/scripts/workspace.sh"
+link_package "$repo" "$ws"
 mkdir -p "$ws/devel/lib/python3/dist-packages"  # ROS_ON_DEBIAN.md #2
 
 # -fno-sanitize-recover: a UBSan finding stops the process like an ASan one, so the test fails.

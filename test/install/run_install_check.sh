@@ -69,14 +69,11 @@ in_install() {
 
 # --- install
 t0=$SECONDS
-mkdir -p "$dir/src/topo_em" "$dir/devel/lib/python3/dist-packages"
+# shellcheck disable=SC1091
+source "$repo/scripts/workspace.sh"
+link_package "$repo" "$dir"  # as scripts/build.sh lays out its workspace
+mkdir -p "$dir/devel/lib/python3/dist-packages"
 ln -sfn /usr/share/catkin/cmake/toplevel.cmake "$dir/src/CMakeLists.txt"
-for entry in "$repo"/*; do  # as scripts/build.sh links the package (not the workspaces)
-  name=$(basename "$entry")
-  case "$name" in ws|ws_sanitize|out) continue ;; esac
-  ln -sfn "$entry" "$dir/src/topo_em/$name"
-done
-for link in "$dir/src/topo_em"/*; do [ -e "$link" ] || rm -f "$link"; done
 rm -rf "$dir/install"
 if ! PATH=/usr/bin:$PATH catkin_make install -C "$dir" -DCMAKE_BUILD_TYPE=Release \
     -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=OFF -j"$(nproc)" \

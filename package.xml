@@ -12,6 +12,7 @@
 
   <buildtool_depend>catkin</buildtool_depend>
   <buildtool_depend>python3-setuptools</buildtool_depend>
+  <buildtool_depend>pkg-config</buildtool_depend>  <!-- CMakeLists.txt finds yaml-cpp with it -->
 
   <build_depend>message_generation</build_depend>
   <build_depend>qtbase5-dev</build_depend>

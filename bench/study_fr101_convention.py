@@ -12,7 +12,6 @@ bench/score_buildings.py scores (every feature present and a label).
 (ROS sourced: it reads the bag.) Nothing in topo_em uses it; the figures are in the README.
 """
 import argparse
-import math
 import os
 import sys
 
@@ -43,13 +42,11 @@ def main():
     hall_area, hall = max(rooms)
     print(f"hall: region {hall}, {hall_area:.0f} m^2 (the largest of {len(rooms)} rooms)")
 
-    ox, oy, oyaw = world.grid.origin  # the bag's "map" frame -> the grid frame
-    c, s = math.cos(oyaw), math.sin(oyaw)
     stamps, region = [], []
     with rosbag.Bag(os.path.join(args.dir, f"Freiburg101.{args.route}.bag")) as bag:
         for _, m, _ in bag.read_messages(topics=["/ground_truth_pose"]):
-            x, y = m.pose.position.x - ox, m.pose.position.y - oy
-            i, j = world.cells_of(c * x + s * y, -s * x + c * y)
+            # the bag's "map" frame -> the grid's
+            i, j = world.cells_of(*world.grid.to_grid_frame(m.pose.position.x, m.pose.position.y))
             stamps.append(m.header.stamp.to_sec())
             region.append(int(world.regions[j, i]))
     stamps, region = np.array(stamps), np.array(region)

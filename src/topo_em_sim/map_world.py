@@ -240,14 +240,9 @@ def build_map_world(map_file, resolution=None, segmentation=None, route="tour", 
         room_mask = regions > 0
         door_mask = np.zeros(free.shape, dtype=bool)
 
-    def to_grid(x, y):
-        ox, oy, oyaw = grid.origin
-        c, s = math.cos(oyaw), math.sin(oyaw)
-        return c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
-
     start_grid = None
     if start is not None:
-        start_grid = to_grid(start[0], start[1])
+        start_grid = tuple(float(v) for v in grid.to_grid_frame(start[0], start[1]))
 
     def clearance_of(floor):
         # From a cell's centre to the near edge of the nearest cell that is not open floor.

@@ -81,6 +81,14 @@ class OccupancyMap:
                             (ox + c * dx - s * dy, oy + s * dx + c * dy, oyaw), self.source,
                             None if self.white is None else self.white[rs, cs].copy())
 
+    def to_grid_frame(self, x, y):
+        """Points from "map" into the grid's own frame [m]: the inverse of to_map_frame."""
+        ox, oy, oyaw = self.origin
+        c, s = math.cos(oyaw), math.sin(oyaw)
+        dx = np.asarray(x, dtype=np.float64) - ox
+        dy = np.asarray(y, dtype=np.float64) - oy
+        return c * dx + s * dy, -s * dx + c * dy
+
     def to_map_frame(self, x, y, yaw=None):
         """Points (and headings) from the grid's own frame into "map" [m, rad]."""
         ox, oy, oyaw = self.origin

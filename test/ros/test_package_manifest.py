@@ -37,7 +37,6 @@ PYTHON_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "PIL": "pytho
 # CMake find_package() name -> key.
 CMAKE_KEYS = {"Eigen3": "eigen", "ZLIB": "zlib", "Qt5": "qtbase5-dev", "PkgConfig": "pkg-config",
               "catkin": "catkin", "roslaunch": "roslaunch", "rostest": "rostest"}
-PKG_CONFIG_KEYS = {"yaml-cpp": "yaml-cpp"}
 
 
 def is_stdlib(module, names=getattr(sys, "stdlib_module_names", None)):
@@ -125,10 +124,10 @@ class CMakeDependenciesTest(unittest.TestCase):
         self.assertTrue({"catkin", "Eigen3", "ZLIB", "Qt5"} <= found)
         unknown = sorted(found - set(CMAKE_KEYS))
         self.assertEqual(unknown, [], "add the rosdep key of these find_package() names to CMAKE_KEYS")
-        undeclared = sorted(n for n in found if CMAKE_KEYS[n] not in declared and n != "PkgConfig")
-        self.assertEqual(undeclared, [])
+        self.assertEqual(sorted(n for n in found if CMAKE_KEYS[n] not in declared), [])
+        # pkg-config module names here are their rosdep keys (yaml-cpp).
         modules = set(re.findall(r"pkg_check_modules\(\w+ REQUIRED ([\w-]+)", text))
-        self.assertEqual(sorted(m for m in modules if PKG_CONFIG_KEYS.get(m, m) not in declared), [])
+        self.assertEqual(sorted(modules - declared), [])
 
 
 class LaunchArgumentsTest(unittest.TestCase):

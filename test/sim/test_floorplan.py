@@ -176,6 +176,10 @@ class MapServerYamlTest(unittest.TestCase):
             c, s = math.cos(0.5), math.sin(0.5)
             self.assertAlmostEqual(float(x), 1.0 + c * 1.25 - s * 0.75)
             self.assertAlmostEqual(float(y), 2.0 + s * 1.25 + c * 0.75)
+            # And back: "map" -> grid is its inverse.
+            gx, gy = m.to_grid_frame(x, y)
+            self.assertAlmostEqual(float(gx), 1.25)
+            self.assertAlmostEqual(float(gy), 0.75)
 
     def test_alpha_is_averaged_in_trinary_mode_and_left_out_in_scale_mode(self):
         # Grey + alpha 0 (transparent black): trinary v = (3*0 + 0)/4 -> occupied;

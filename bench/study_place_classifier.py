@@ -90,6 +90,8 @@ def oracle_segment_clusters(x, y, max_states=8):
     run = np.concatenate([[0], np.cumsum(y[1:] != y[:-1])])
     seg = np.array([np.r_[z[run == r].mean(axis=0), np.log(np.sum(run == r))]
                     for r in range(run[-1] + 1)])
+    if len(seg) == 1:  # one run: one component (a mixture needs a sample more than its size)
+        return np.zeros(len(y), dtype=int)
     fits = [GaussianMixture(n, covariance_type="diag", n_init=3, random_state=0).fit(seg)
             for n in range(1, min(max_states, len(seg) - 1) + 1)]
     best = min(fits, key=lambda g: g.bic(seg))

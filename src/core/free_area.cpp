@@ -466,28 +466,30 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
   bool have_prev = false;
   std::size_t first_i = 0, prev_i = 0;
   double first_r = 0.0, prev_r = 0.0;
+  double first_x = 0.0, first_y = 0.0;  // end point of beam first_i [m]
   double prev_x = 0.0, prev_y = 0.0;  // end point of beam prev_i, bearing prev_i * inc [m]
 
   // Fan triangle / chord between used beams i < j with ranges ri, rj; (xi, yi), (xj, yj) their
   // end points (bearings from beam 0: the shape is rotation invariant).
-  auto join = [&](std::size_t i, double ri, double xi, double yi, std::size_t j, double rj, double xj, double yj) {
-    const std::size_t steps = j - i;
-    double s, c;
-    if (steps == 1) {  // the common case: no trigonometry per pair
-      s = sin_inc;
-      c = cos_inc;
-    } else {
-      const double gap = static_cast<double>(steps) * inc;
-      if (gap >= kPi) {  // through the origin: keeps the polygon simple
-        perimeter += ri + rj;
-        return;
-      }
-      s = std::sin(gap);
-      c = std::cos(gap);
+  // The pair spans the angle gap >= 0 (its sine and cosine s, c); a gap of pi or more goes
+  // through the origin, which keeps the polygon simple.
+  auto joinGap = [&](double gap, double s, double c, double ri, double xi, double yi, double rj, double xj, double yj) {
+    if (gap >= kPi) {
+      perimeter += ri + rj;
+      return;
     }
     area2 += ri * rj * s;
     perimeter += std::sqrt(std::max(0.0, ri * ri + rj * rj - 2.0 * ri * rj * c));
     fan.add(xi, yi, xj, yj);
+  };
+  auto join = [&](std::size_t i, double ri, double xi, double yi, std::size_t j, double rj, double xj, double yj) {
+    const std::size_t steps = j - i;
+    if (steps == 1) {  // the common case: no trigonometry per pair
+      joinGap(inc, sin_inc, cos_inc, ri, xi, yi, rj, xj, yj);
+    } else {
+      const double gap = static_cast<double>(steps) * inc;
+      joinGap(gap, std::sin(gap), std::cos(gap), ri, xi, yi, rj, xj, yj);
+    }
   };
 
   // Bearing i * inc as (cos, sin), rotated by one increment per beam and recomputed every 64
@@ -522,6 +524,8 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     } else {
       first_i = i;
       first_r = used;
+      first_x = x;
+      first_y = y;
       have_prev = true;
     }
     prev_i = i;
@@ -538,10 +542,11 @@ LaserFreeArea LaserFreeAreaCalculator::compute(const LaserScanView& scan) const 
     return out;
   }
   if (full_circle) {
-    // Beam first_i + n sits one turn after first_i: the gap across the end of the array.
-    const double bearing = static_cast<double>(first_i + n) * inc;
-    join(prev_i, prev_r, prev_x, prev_y, first_i + n, first_r, first_r * std::cos(bearing),
-         first_r * std::sin(bearing));
+    // Across the end of the array: from beam prev_i on to beam first_i one turn later. That gap is
+    // what the turn leaves, not a whole number of increments: drivers give n inc = 2 pi, or
+    // (n - 1) inc = 2 pi with the last beam repeating the first (a gap of 0: no area).
+    const double gap = std::max(0.0, kTwoPi - static_cast<double>(prev_i - first_i) * inc);
+    joinGap(gap, std::sin(gap), std::cos(gap), prev_r, prev_x, prev_y, first_r, first_x, first_y);
   } else {
     perimeter += prev_r + first_r;
   }

@@ -459,6 +459,34 @@ TEST(LaserScanGeometry, CircleAndSemicircle) {
   EXPECT_NEAR(c.elongation, s.elongation, 1e-9);
 }
 
+TEST(LaserScanGeometry, FullCircleClosesOverTheAngleTheTurnLeaves) {
+  // A disc of radius 5 m from its centre under the three ways drivers lay out a full turn.
+  const double r = 5.0;
+  const double polygon360 = 0.5 * 360 * r * r * std::sin(kDeg);  // the regular 360-gon
+  // n inc = 2 pi: 360 beams, the closing pair one increment apart.
+  std::vector<float> ring(360, static_cast<float>(r));
+  const LaserFreeArea a = LaserFreeAreaCalculator().compute(view(ring, -kPi, kDeg, 0.05, 30.0));
+  // (n - 1) inc = 2 pi: 361 beams, the last one the first again (Gazebo, rplidar): the same
+  // 360-gon; the closing pair spans no angle and adds no area (it added one more wedge).
+  std::vector<float> repeated(361, static_cast<float>(r));
+  const LaserFreeArea b = LaserFreeAreaCalculator().compute(view(repeated, -kPi, kDeg, 0.05, 30.0));
+  // (n + 1) inc = 2 pi: 359 beams, one missing at the end: 358 one-degree wedges and one of two.
+  std::vector<float> short_ring(359, static_cast<float>(r));
+  const LaserFreeArea c = LaserFreeAreaCalculator().compute(view(short_ring, -kPi, kDeg, 0.05, 30.0));
+  ASSERT_TRUE(a.usable && b.usable && c.usable);
+  EXPECT_NEAR(a.area, polygon360, 1e-9);
+  EXPECT_NEAR(b.area, polygon360, 1e-9);
+  EXPECT_NEAR(a.perimeter, 360 * 2.0 * r * std::sin(0.5 * kDeg), 1e-9);
+  EXPECT_NEAR(b.perimeter, a.perimeter, 1e-9);
+  EXPECT_NEAR(b.centroid_distance, 0.0, 1e-9);
+  EXPECT_NEAR(b.elongation, 0.0, 1e-9);
+  EXPECT_NEAR(c.area, 0.5 * r * r * (358 * std::sin(kDeg) + std::sin(2.0 * kDeg)), 1e-9);
+  EXPECT_NEAR(c.perimeter, 2.0 * r * (358 * std::sin(0.5 * kDeg) + std::sin(kDeg)), 1e-9);
+  // Its centroid leaves the centre towards the full wedges, away from the 2-degree one (~1e-5 m).
+  EXPECT_GT(c.centroid_distance, 0.0);
+  EXPECT_LT(c.centroid_distance, 1e-3);
+}
+
 TEST(LaserScanGeometry, PlaceCapCountsBeamsAtItForTheGeometryOnly) {
   // Half the beams at 3 m, half at 20 m (returns), a 1-degree 180-degree scan of 180 beams.
   std::vector<float> r(180, 3.f);

@@ -241,6 +241,8 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/repeat.test ARGS config_dir:=${PROJECT_SOURCE_DIR}/launch/config/paper)
   # Only the sensors a selected feature uses (or publish_on, for its stamps) are subscribed, ~5 s.
   add_rostest(test/ros/sensors.test)
+  # A sensor falling silent and the clock going back (sim time), timer and publish_on modes, ~15 s.
+  add_rostest(test/ros/clock.test)
   # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.
   add_rostest(test/ros/reconfigure.test)
 

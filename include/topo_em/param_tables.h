@@ -228,6 +228,13 @@ bool readTransducers(const Source& list, SensorInput* in, std::string* error) {
           e.get("yaw", &tr.yaw, error) && e.get("cone_angle", &tr.aperture, error) &&
           e.get("min_range", &tr.min_range, error) && e.get("max_range", &tr.max_range, error)))
       return false;
+    // Range messages are told apart by frame_id: a repeated frame would credit one cone's echoes
+    // to the other and leave it silent.
+    for (std::size_t u = 0; u < in->transducer_frames.size(); ++u)
+      if (in->transducer_frames[u] == frame)
+        return fail(e.where() + ": frame '" + frame + "' is transducer " + std::to_string(u) +
+                        "'s already (each transducer needs its own frame)",
+                    error);
     in->sonar.transducers.push_back(tr);
     in->transducer_frames.push_back(frame);
   }
@@ -420,7 +427,8 @@ bool readParams(const Source& src, FeaturesConfig* config, std::string* error) {
   for (const SensorInput& in : config->sources) known = known || in.name == config->publish_on;
   std::string problem;
   if (!known) problem = "publish_on names no configured sensor: " + config->publish_on;
-  else if (!(config->publish_rate >= 0.0)) problem = "publish_rate must be >= 0";
+  else if (!(config->publish_rate == 0.0 || (config->publish_rate >= 1e-3 && std::isfinite(config->publish_rate))))
+    problem = "publish_rate must be 0 (publish on publish_on's messages) or a finite rate of at least 0.001 Hz";
   else if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))
     problem = "min_publish_interval must be finite and >= 0";
   else if (!(config->sync.wall_timeout > 0.0)) problem = "sync_timeout must be > 0 s";

@@ -5,8 +5,10 @@
 // (core/features.h) and publishes the observation of each publish_on reading. A sensor that no
 // selected feature uses (core::neededSensors) is not subscribed to, and no reading waits for it;
 // a publish_on sensor that no feature uses is subscribed to for its stamps only.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -60,9 +62,24 @@ class FeaturesNodelet : public nodelet::Nodelet {
     std::size_t geometry_errors = 0, unknown_frames = 0, empty_clouds = 0, malformed_clouds = 0, tf_failures = 0;
     std::size_t non_finite_points = 0, points_outside_cones = 0;
     std::size_t shapeless_scans = 0;  // usable scans without polygon area (LaserFreeArea::shape_defined)
+    ros::Time last_arrival;  // ROS time of its last message (zero: none yet); liveness for /diagnostics
   };
 
   void onInit() override {
+    try {
+      start();
+    } catch (const std::exception& e) {  // a ROS call refusing a value (a Duration out of range)
+      NODELET_FATAL("%s; the features nodelet does not start", e.what());
+      for (Sensor& s : sensors_) s.sub.shutdown();
+      timer_.stop();
+      sync_timer_.stop();
+      diagnostics_timer_.stop();
+      std::lock_guard<std::mutex> lock(mutex_);
+      extractor_.reset();
+    }
+  }
+
+  void start() {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string error;
@@ -140,10 +157,11 @@ class FeaturesNodelet : public nodelet::Nodelet {
         NODELET_INFO("sensor '%s' (%s) on %s", s.input.name.c_str(), toString(s.input.type), nh.resolveName(topic).c_str());
     }
     if (config.publish_rate > 0.0)
-      timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate), [this](const ros::TimerEvent&) { publishNewest(); });
+      timer_ = nh.createTimer(ros::Duration(1.0 / config.publish_rate),
+                              [this](const ros::TimerEvent& e) { publishOnTimer(e.current_expected); });
     // Wall time: the wall half of the slop, and what waits when every sensor stopped (bag ended).
-    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::max(0.005, std::min(0.2 * config.sync.slop,
-                                                                                 0.2 * config.sync.wall_timeout))),
+    sync_timer_ = nh.createWallTimer(ros::WallDuration(std::clamp(std::min(0.2 * config.sync.slop,
+                                                                           0.2 * config.sync.wall_timeout), 0.005, 1.0)),
                                      [this](const ros::WallTimerEvent&) { pollSync(); });
     if (needed_.count() > 1)
       NODELET_INFO("readings wait up to %.3f s of stamp time for the other sensors' older ones (sync_slop), "
@@ -154,7 +172,15 @@ class FeaturesNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");
     diagnostics_->add("features", this, &FeaturesNodelet::diagnose);
-    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->update(); });
+    // A wall timer and force_update(): Updater::update() waits for ROS time to pass its next
+    // period, so after a bag loop (time back) or with the clock paused it would publish nothing.
+    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+      try {
+        diagnostics_->force_update();
+      } catch (const std::exception& e) {
+        NODELET_ERROR_THROTTLE(5.0, "diagnostics: %s", e.what());
+      }
+    });
     started_ = ros::WallTime::now();
   }
 
@@ -283,6 +309,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
   // Caller holds mutex_. Into the stamp-order buffer (its index: the sensor's slot among the
   // needed ones); what is due goes on to the extractor.
   void add(std::size_t k, const ros::Time& stamp, const core::FreeAreaReading& reading) {
+    sensors_[k].last_arrival = ros::Time::now();
     released_.clear();
     sync_->add(static_cast<std::size_t>(needed_.slot[k]), stamp.toSec(), wallNow(), reading, &released_,
                static_cast<long long>(stamp.toNSec()));
@@ -339,12 +366,20 @@ class FeaturesNodelet : public nodelet::Nodelet {
     }
     // A late reading has no Observation of its own: one with a newer stamp is out already.
     if (!late && !publish_on_timer_ && s.input.name == publish_on_ && decimator_.pass(stamp.toSec())) publish(stamp);
-    newest_ = std::max(newest_, stamp);
+    // Time went back (a bag loop): the windows restarted at this stamp, and so does newest_.
+    newest_ = status == core::AddStatus::kTimeReset ? stamp : std::max(newest_, stamp);
   }
 
-  void publishNewest() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (!newest_.isZero()) publish(newest_);
+  // publish_rate > 0: at the tick's time, or at the newest reading if that is later (a sensor
+  // clock ahead of ROS time), so that a sensor that fell silent times out rather than repeat
+  // its last values (the offline tool's OfflinePipeline::advanceClock does the same).
+  void publishOnTimer(const ros::Time& tick) {
+    try {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!newest_.isZero()) publish(std::max(tick, newest_));
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5.0, "publish timer: %s", e.what());
+    }
   }
 
   // Caller holds mutex_.
@@ -381,8 +416,14 @@ class FeaturesNodelet : public nodelet::Nodelet {
         status.add(p + "status", "not used (no selected feature uses it: not subscribed)");
         continue;
       }
-      all_ok = all_ok && o.sensor_status[static_cast<std::size_t>(idx)] == core::SensorStatus::kOk;
-      status.add(p + "status", core::toString(o.sensor_status[static_cast<std::size_t>(idx)]));
+      // Silent by ROS time since its last message: the windows' own clock (the newest stamp)
+      // stops with the sensor when no other one is read, so they alone would say "ok".
+      const double silent_for = s.last_arrival.isZero() ? 0.0 : (ros::Time::now() - s.last_arrival).toSec();
+      const bool silent = silent_for > extractor_->params().sensors[static_cast<std::size_t>(idx)].timeout;
+      all_ok = all_ok && !silent && o.sensor_status[static_cast<std::size_t>(idx)] == core::SensorStatus::kOk;
+      char silence[64];
+      std::snprintf(silence, sizeof silence, "silent (no message for %.1f s)", silent_for);
+      status.add(p + "status", silent ? silence : core::toString(o.sensor_status[static_cast<std::size_t>(idx)]));
       status.add(p + "messages", sc.messages);
       status.add(p + "input rate [Hz, wall]", static_cast<double>(sc.messages) / elapsed);
       const std::size_t slot = static_cast<std::size_t>(needed_.slot[k]);

@@ -29,6 +29,7 @@ class LocalizerNodelet : public nodelet::Nodelet {
   ~LocalizerNodelet() override {
     map_sub_.shutdown();
     observation_sub_.shutdown();
+    diagnostics_timer_.stop();
   }
 
  private:
@@ -63,6 +64,15 @@ class LocalizerNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");
     diagnostics_->add("localizer", this, &LocalizerNodelet::diagnose);
+    // A wall timer and force_update(): Updater::update() waits for ROS time to pass its next
+    // period, so after a bag loop (time back) or with the clock paused it would publish nothing.
+    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+      try {
+        diagnostics_->force_update();
+      } catch (const std::exception& e) {
+        NODELET_ERROR_THROTTLE(5.0, "diagnostics: %s", e.what());
+      }
+    });
   }
 
   void onMap(const TopoMap::ConstPtr& msg) {
@@ -129,7 +139,6 @@ class LocalizerNodelet : public nodelet::Nodelet {
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "Observation callback: %s", e.what());
     }
-    if (diagnostics_) diagnostics_->update();
   }
 
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
@@ -162,6 +171,7 @@ class LocalizerNodelet : public nodelet::Nodelet {
   ros::Subscriber map_sub_, observation_sub_;
   ros::Publisher state_pub_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  ros::WallTimer diagnostics_timer_;
   std::size_t observations_ = 0, observations_without_map_ = 0, observations_with_unknown_features_ = 0;
   std::size_t states_published_ = 0, time_jumps_ = 0, maps_installed_ = 0, maps_rejected_ = 0;
 };

@@ -86,8 +86,14 @@ class MapperNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");
     diagnostics_->add("mapper", this, &MapperNodelet::diagnose);
+    // A wall timer and force_update(): Updater::update() waits for ROS time to pass its next
+    // period, so after a bag loop (time back) or with the clock paused it would publish nothing.
     diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
-      diagnostics_->update();
+      try {
+        diagnostics_->force_update();
+      } catch (const std::exception& e) {
+        NODELET_ERROR_THROTTLE(5.0, "diagnostics: %s", e.what());
+      }
     });
     worker_ = std::thread(&MapperNodelet::work, this);
   }

@@ -505,7 +505,8 @@ OfflinePipeline::ReadingResult OfflinePipeline::addReading(std::size_t source, d
     emit(stamp);
     result.emitted = true;
   }
-  newest_ = have_newest_ ? std::max(newest_, stamp) : stamp;
+  // Time went back (a bag loop): the windows restarted at this stamp, and so does the clock.
+  newest_ = have_newest_ && result.status != core::AddStatus::kTimeReset ? std::max(newest_, stamp) : stamp;
   have_newest_ = true;
   return result;
 }
@@ -522,8 +523,10 @@ std::size_t OfflinePipeline::advanceClock(double now) {
   if (now < next_tick_ - 2.0 * period) next_tick_ = now + period;  // clock went back (bag loop): restart the timer
   std::size_t emitted = 0;
   while (next_tick_ <= now) {
+    // At the tick, or at the newest reading if that is later (a sensor clock ahead of this
+    // one): a sensor that fell silent times out rather than repeat its last values.
     if (have_newest_) {
-      emit(newest_);
+      emit(std::max(next_tick_, newest_));
       ++emitted;
     }
     next_tick_ += period;

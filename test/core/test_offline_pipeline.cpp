@@ -609,10 +609,44 @@ TEST(OfflinePipeline, PublishRateEmitsOnTheClock) {
     pipeline.advanceClock(t);
     EXPECT_FALSE(pipeline.addReading(0, t, reading(50.0)).emitted);
   }
-  // Ticks at 10.5, 11.0, 11.5, 12.0, each at the newest reading's stamp.
+  // Ticks at 10.5, 11.0, 11.5, 12.0, each stamped with its time (the reading of 10.5 comes after
+  // the tick of 10.5: the windows hold the readings up to 10.4 then).
   ASSERT_EQ(pipeline.observations().size(), 4u);
-  EXPECT_NEAR(pipeline.observations()[0].stamp, 10.4, 1e-9);
-  EXPECT_NEAR(pipeline.observations()[3].stamp, 11.9, 1e-9);
+  EXPECT_NEAR(pipeline.observations()[0].stamp, 10.5, 1e-9);
+  EXPECT_NEAR(pipeline.observations()[3].stamp, 12.0, 1e-9);
+  EXPECT_DOUBLE_EQ(pipeline.observations()[3].values[0], 50.0);
+  // The sensor falls silent: the ticks go on at the clock's time, the features time out after
+  // the sensor's timeout (1 s; the last reading 12.0) instead of repeating its last values.
+  pipeline.advanceClock(12.5);
+  pipeline.advanceClock(13.5);
+  ASSERT_EQ(pipeline.observations().size(), 7u);
+  EXPECT_NEAR(pipeline.observations()[4].stamp, 12.5, 1e-9);
+  EXPECT_FALSE(std::isnan(pipeline.observations()[4].values[0]));
+  EXPECT_NEAR(pipeline.observations()[6].stamp, 13.5, 1e-9);
+  EXPECT_TRUE(std::isnan(pipeline.observations()[6].values[0]));
+}
+
+TEST(OfflinePipeline, PublishRateRestartsAtTheNewStampsAfterTimeGoesBack) {
+  PipelineConfig config = parse(kTwoSensors);
+  config.features.publish_rate = 2.0;
+  OfflinePipeline pipeline(config);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.error();
+  pipeline.advanceClock(10.0);
+  for (int k = 1; k <= 20; ++k) {
+    pipeline.advanceClock(10.0 + 0.1 * k);
+    pipeline.addReading(0, 10.0 + 0.1 * k, reading(50.0));
+  }
+  const std::size_t before = pipeline.observations().size();
+  // A bag loop: the clock and the stamps start again at 0.
+  for (int k = 0; k <= 20; ++k) {
+    pipeline.advanceClock(0.1 * k);
+    pipeline.addReading(0, 0.1 * k, reading(20.0));
+  }
+  ASSERT_GT(pipeline.observations().size(), before + 2);
+  const auto& last = pipeline.observations().back();
+  EXPECT_LT(last.stamp, 2.5);  // not the old newest stamp (12.0)
+  EXPECT_FALSE(std::isnan(last.values[0]));
+  EXPECT_DOUBLE_EQ(last.values[0], 20.0);  // the windows hold the new readings only
 }
 
 TEST(OfflinePipeline, MinPublishIntervalThinsPublishOnMessages) {

@@ -363,6 +363,12 @@ TEST(OfflineParamsAgree, SensorEntries) {
       {"sensors: [{name: s, type: sonar_pointcloud, transducers_param: ring}]\nring: " + ring, true},
       {"sensors: [{name: s, type: sonar_pointcloud, transducers_param: ring}]\nring: [{x: 1, yaw: up}]", false},
       {"sensors: [" + laser + "]\npublish_on: sonar", false},
+      {"sensors: [{name: s, type: sonar_range, transducers: [{frame: a}, {frame: b}, {frame: a}]}]", false},
+      {"sensors: [{name: s, type: sonar_range, transducers: [{x: 1}, {frame: sonar_0}]}]", false},  // 0's default
+      {"sensors: [" + laser + "]\npublish_rate: 0.5", true},
+      {"sensors: [" + laser + "]\npublish_rate: -1.0", false},
+      {"sensors: [" + laser + "]\npublish_rate: .inf", false},   // a zero-period timer
+      {"sensors: [" + laser + "]\npublish_rate: 1.0e-10", false},  // a period ros::Duration cannot hold
       {"sensors: [" + laser + "]\nmin_publish_interval: .inf", false},
       {"sensors: [" + laser + "]\nsync_slop: 0", true},  // no wait: arrival order
       {"sensors: [" + laser + "]\nsync_slop: -0.01", false},

@@ -630,6 +630,9 @@ FitResult DynamicEm::refit() {
 std::string DynamicEm::setParams(const DynamicEmParams& params) {
   const std::string problem = params.validate();
   if (!problem.empty()) return problem;
+  // Sizes first: Eigen's != sizes the comparison by one side (reads past the other's end).
+  if (params.feature_lower.size() != params_.feature_lower.size())
+    return "the number of features M cannot change at run time";
   if (params.feature_lower != params_.feature_lower || params.feature_upper != params_.feature_upper)
     return "the feature bounds cannot change at run time";
   if (params.store_capacity != params_.store_capacity) return "store_capacity cannot change at run time";

@@ -101,8 +101,9 @@ std::string RefitScheduleParams::validate() const {
 RefitSchedule::Decision RefitSchedule::observe(double stamp, std::size_t store_size, const RefitScheduleParams& params) {
   ++since_due_;
   ++since_run_;
-  if (last_due_ < 0.0 || stamp < last_due_) last_due_ = stamp;
-  if (last_run_ < 0.0 || stamp < last_run_) last_run_ = stamp;
+  if (!started_ || stamp < last_due_) last_due_ = stamp;
+  if (!started_ || stamp < last_run_) last_run_ = stamp;
+  started_ = true;
   const bool due = since_due_ >= params.period_observations ||
                    (params.period_seconds > 0.0 && stamp - last_due_ >= params.period_seconds);
   if (!due) return Decision::kNotDue;

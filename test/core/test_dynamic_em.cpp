@@ -823,6 +823,27 @@ TEST(DynamicEm, SetMapAndSetParamsForceASearch) {
   EXPECT_FALSE(d.refit().searched);
 }
 
+TEST(DynamicEm, SetParamsRefusesAnotherFeatureCount) {
+  DynamicEmParams p = params2d();
+  DynamicEm d(p);
+  Places pl(25);
+  feed(&d, &pl, 300, 3);
+  ASSERT_TRUE(d.refit().fitted);
+  // One more feature whose bounds begin with the old ones (it compared equal, was taken, and the
+  // next refit read the store's rows of 2 as rows of 3), and one fewer.
+  for (const Eigen::Index m : {Eigen::Index(3), Eigen::Index(1)}) {
+    DynamicEmParams q = p;
+    q.feature_lower = Eigen::VectorXd::Zero(m);
+    q.feature_upper = Eigen::VectorXd::Constant(m, p.feature_upper[0]);
+    q.feature_lower.head(std::min<Eigen::Index>(m, 2)) = p.feature_lower.head(std::min<Eigen::Index>(m, 2));
+    q.feature_upper.head(std::min<Eigen::Index>(m, 2)) = p.feature_upper.head(std::min<Eigen::Index>(m, 2));
+    EXPECT_EQ(d.setParams(q), "the number of features M cannot change at run time") << m;
+    EXPECT_EQ(d.dimension(), 2);
+  }
+  feed(&d, &pl, 50, 3, 0, 100.0);
+  EXPECT_TRUE(d.refit().fitted);
+}
+
 // ---- the state count for correlated observations (issue 15, SampleSize) --------------------
 
 namespace {

@@ -89,6 +89,15 @@ TEST(RefitSchedule, EverySecondsOfStampTimeAndTheCountRestartsWithIt) {
   EXPECT_EQ(dueAt(stamps, 3, 0.5), (std::vector<int>{2, 4, 6}));
 }
 
+TEST(RefitSchedule, NegativeStampsKeepTheClock) {
+  // Any finite stamp is a time: from -10.0, 1 s of stamp time is due at -9.0 and at -8.0, as
+  // from 0 (a negative stamp was taken for "no stamp yet" and restarted the clock each time).
+  EXPECT_EQ(dueAt(stampsEvery(0.25, 10, -10.0), 100, 1.0), dueAt(stampsEvery(0.25, 10, 0.0), 100, 1.0));
+  EXPECT_EQ(dueAt(stampsEvery(0.25, 10, -10.0), 100, 1.0), (std::vector<int>{4, 8}));
+  // max_interval too: growth 100 never lets the store's growth run a re-fit, 2 s of stamps do.
+  EXPECT_EQ(runAt(stampsEvery(0.25, 20, -10.0), periods(1, 0.0, 100.0, 2.0)), (std::vector<int>{0, 8, 16}));
+}
+
 TEST(RefitSchedule, StampGoingBackRestartsTheClock) {
   // A bag loop: 10.0 -> 5.0 restarts the clock at 5.0, so 5.9 is not due, 6.0 is.
   EXPECT_EQ(dueAt({10.0, 10.5, 5.0, 5.9, 6.0}, 100, 1.0), (std::vector<int>{4}));

@@ -176,7 +176,7 @@ struct FitResult {
   int outer_steps = 0;          ///< stabilisations run
   bool searched = false;        ///< steps 2-4 ran (see DynamicEmParams::search_period)
   /// Observations stored since the last search outside every state's 99.9 % region, counted
-  /// with the warm-stabilised states before deciding (0 when the search ran anyway).
+  /// under the states the last search settled on, before deciding (0 when the search ran anyway).
   int novel_observations = 0;
   bool stopped_by_oscillation = false;
   bool hit_outer_cap = false;   ///< max_outer_steps reached first

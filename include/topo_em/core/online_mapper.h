@@ -74,10 +74,11 @@ class RefitSchedule {
 
  private:
   int since_due_ = 0;            // observations since the last due re-fit (run or skipped)
-  double last_due_ = -1.0;       // stamp of that, or of the first observation [s]; < 0: none yet
+  double last_due_ = 0.0;        // stamp of that, or of the first observation [s]
   std::size_t since_run_ = 0;    // observations since the last re-fit that ran
   std::size_t store_at_run_ = 0;  // the store size at it (0 before the first)
-  double last_run_ = -1.0;       // its stamp, or the first observation's [s]; < 0: none yet
+  double last_run_ = 0.0;        // its stamp, or the first observation's [s]
+  bool started_ = false;         // last_due_ and last_run_ hold a stamp (any finite one, negative too)
   std::size_t skipped_ = 0;
 };
 

@@ -137,8 +137,7 @@ def simulate(config, warn=None):
 
     start_ns = int(round(config.start_time * 1e9))
     laser = Laser(laser_params)
-    robot = config.robot
-    sonar = SonarRing(sonar_params, robot.sonar.transducers if robot is not None and robot.sonar is not None else None)
+    sonar = _sonar_ring(config, sonar_params)
     laser_segments = world.segments_for(LASER)
     sonar_segments = world.segments_for(SONAR)
 
@@ -161,6 +160,12 @@ def simulate(config, warn=None):
     return Recording(config=config, world=world, duration=duration, distance=traj.distance,
                      loops_done=len(traj.loop_end_times), start_ns=start_ns, laser=laser,
                      sonar=sonar, truth=np.column_stack([lx, ly, lyaw]), **streams)
+
+
+def _sonar_ring(config, sonar_params):
+    """The ring of config's robot preset (its transducers), or the demo robot's even ring."""
+    robot = config.robot
+    return SonarRing(sonar_params, robot.sonar.transducers if robot is not None and robot.sonar is not None else None)
 
 
 def _sensor_setup(config):
@@ -227,7 +232,7 @@ def simulate_map(config, warn=None):
 
     start_ns = int(round(config.start_time * 1e9))
     laser = Laser(laser_params)
-    sonar = SonarRing(sonar_params)
+    sonar = _sonar_ring(config, sonar_params)
     streams, (lx, ly, lyaw) = _sample_drive(
         config, traj, duration, start_ns, odom_params, odom_rng,
         lambda t, x, y, yaw: (cast_laser(world, laser, people, x, y, yaw, t, laser_rng), world.label_names_at(x, y)),

@@ -344,6 +344,34 @@ class SimulateMapCliTest(unittest.TestCase):
             self.assertEqual(len(scans), 80)
             self.assertEqual(len(scans[0].ranges), 361)
 
+    def test_robot_preset_sonar_ring_and_a_negative_start(self):
+        # A Pioneer 3-DX preset on a floor plan: the bag's sonar is RosAria's front ring (8
+        # transducers facing -90..90 degrees; the simulator's even ring faces backwards too), and
+        # a start of negative coordinates given as "--start X,Y" (argparse took it for an option).
+        m, _ = drawn_building()
+        with tempfile.TemporaryDirectory() as tmp:
+            save_png(os.path.join(tmp, "b.png"), m)
+            with open(os.path.join(tmp, "b.yaml"), "w") as f:
+                f.write("image: b.png\nresolution: 0.05\norigin: [-3.0, -4.0, 0.0]\nnegate: 0\n"
+                        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+            bag_path = os.path.join(tmp, "p.bag")
+            done = self.run_simulate("--map", os.path.join(tmp, "b.yaml"), "--robot", "pioneer3dx_rosaria",
+                                     "--start", "-2.0,-3.0", "--duration", "4", "--out", bag_path)
+            self.assertEqual(done.returncode, 0, done.stderr)
+            import rosbag as rb
+            with rb.Bag(bag_path) as bag:
+                topics = bag.get_type_and_topic_info().topics
+                clouds = [t for t, info in topics.items() if info.msg_type == "sensor_msgs/PointCloud"]
+                self.assertEqual(len(clouds), 1, topics)
+                bearings = [math.degrees(math.atan2(pt.y, pt.x))
+                            for _, msg, _ in bag.read_messages(clouds) for pt in msg.points]
+                first = next(msg for _, msg, _ in bag.read_messages(["/ground_truth_pose"]))
+            self.assertGreater(len(bearings), 50)
+            # The side transducers' cones reach ~15 degrees past 90; none faces backwards.
+            self.assertLess(max(abs(b) for b in bearings), 120.0)
+            self.assertAlmostEqual(first.pose.position.x, -2.0, places=6)
+            self.assertAlmostEqual(first.pose.position.y, -3.0, places=6)
+
 
 def find_offline():
     for p in (os.path.join(REPO, "ws", "devel", "lib", "topo_em", "offline"),

@@ -243,6 +243,8 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/sensors.test)
   # A sensor falling silent and the clock going back (sim time), timer and publish_on modes, ~15 s.
   add_rostest(test/ros/clock.test)
+  # Each nodelet on a bad configuration: one FATAL that says why, no output topic, ~20 s.
+  add_rostest(test/ros/bad_config.test)
   # The mapper's ~sample_size and ~covariance_type through dynamic_reconfigure, ~5 s.
   add_rostest(test/ros/reconfigure.test)
 

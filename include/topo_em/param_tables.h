@@ -139,10 +139,19 @@ struct MapperNodeParams {
   int queue_size = 1000;       ///< observation subscriber queue [messages]
   core::WorkerPriority worker;  ///< worker_policy, worker_nice
 
-  /// The node-level checks ("" or what is wrong); online.validate() needs the feature bounds.
+  /// "" or what is wrong: the node-level checks, and online.validate() on all it can check
+  /// before the feature bounds are known (they come with the first Observation), so that a bad
+  /// value stops the mapper at start rather than at every Observation.
   std::string validate() const {
+    if (queue_size < 0) return "queue_size must be >= 0";
     if (std::string problem = worker.validate(); !problem.empty()) return problem;
-    return refitSchedule().validate();
+    if (std::string problem = refitSchedule().validate(); !problem.empty()) return problem;
+    core::OnlineMapperParams probe = online;  // placeholder bounds of the M known now
+    const Eigen::Index m = !features.empty() ? static_cast<Eigen::Index>(features.size())
+                           : std::max<Eigen::Index>(1, online.dynamic_em.em.feature_resolution.size());
+    probe.dynamic_em.feature_lower = Eigen::VectorXd::Zero(m);
+    probe.dynamic_em.feature_upper = Eigen::VectorXd::Ones(m);
+    return probe.validate();
   }
   /// The core schedule's parameters (the nodelet's start values; dynamic_reconfigure may change them).
   core::RefitScheduleParams refitSchedule() const {
@@ -384,7 +393,8 @@ bool readParams(const Source& src, MapperNodeParams* p, std::string* error) {
 template <class Source>
 bool readParams(const Source& src, LocalizerNodeParams* p, std::string* error) {
   return readParams(src, &p->hmm, error) && src.get("map_file", &p->map_file, error) &&
-         src.get("queue_size", &p->queue_size, error);
+         src.get("queue_size", &p->queue_size, error) &&
+         param_tables::validated(src, p->queue_size < 0 ? "queue_size must be >= 0" : "", error);
 }
 
 /// The features nodelet's parameters: `sensors` (required: a non-empty list of {name, type,

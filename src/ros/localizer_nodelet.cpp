@@ -52,7 +52,13 @@ class LocalizerNodelet : public nodelet::Nodelet {
         NODELET_FATAL("cannot load ~map_file '%s': %s", map_file_.c_str(), error.c_str());
         return;
       }
-      installMap(map, toRosTime(map.stamp));
+      const std::string problem = installMap(map, toRosTime(map.stamp));
+      if (!problem.empty()) {  // the map topic is not read in this mode: no other map comes
+        NODELET_FATAL("~map_file '%s' is not usable by the HMM (%s); the localizer does not start", map_file_.c_str(),
+                      problem.c_str());
+        filter_.reset();
+        return;
+      }
       NODELET_INFO("localisation-only mode: %d states, %d features from %s", map.numStates(), map.numFeatures(),
                    map_file_.c_str());
     } else {
@@ -86,23 +92,27 @@ class LocalizerNodelet : public nodelet::Nodelet {
         return;
       }
       std::lock_guard<std::mutex> lock(mutex_);
-      installMap(map, msg->header.stamp);
+      const std::string problem = installMap(map, msg->header.stamp);
+      if (!problem.empty())
+        NODELET_WARN_THROTTLE(5.0, "TopoMap not usable by the HMM (%s); keeping the previous map [%zu rejected]",
+                              problem.c_str(), maps_rejected_);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5.0, "TopoMap callback: %s", e.what());
     }
   }
 
   // Caller holds mutex_ (or runs before the subscribers exist).
-  void installMap(const core::TopoMap& map, const ros::Time& stamp) {
+  // "" when installed; else why the HMM cannot use the map (counted), and the previous one stays.
+  std::string installMap(const core::TopoMap& map, const ros::Time& stamp) {
     const std::string error = filter_->setMap(map);
     if (!error.empty()) {
       ++maps_rejected_;
-      NODELET_WARN_THROTTLE(5.0, "TopoMap not usable by the HMM (%s); keeping the previous map", error.c_str());
-      return;
+      return error;
     }
     feature_names_ = map.feature_names;
     map_stamp_ = stamp;
     ++maps_installed_;
+    return "";
   }
 
   void onObservation(const Observation::ConstPtr& msg) {

@@ -105,18 +105,22 @@ class MapperNodelet : public nodelet::Nodelet {
     schedule_params_.period_seconds = std::max(0.0, config.refit_period);
     schedule_params_.growth = std::max(0.0, config.refit_growth);
     schedule_params_.max_interval = std::max(0.0, config.refit_max_interval);
-    core::OnlineMapperParams changed = params_;
+    // Against the newest values asked for: those still pending (not applied by the worker yet),
+    // else those in use. A change taken back before the worker saw it must not stay pending.
+    const core::OnlineMapperParams& latest = params_changed_ ? pending_params_ : params_;
+    core::OnlineMapperParams changed = latest;
     core::DynamicEmParams& em = changed.dynamic_em;
     em.entropy_threshold = config.entropy_threshold;
     em.em.delta_threshold = config.em_delta_threshold;
     // A string parameter takes any text (the enum only guides the GUI): refused below.
     std::string problem = param_tables::sampleSizeFromString(config.sample_size, &em.sample_size);
     if (problem.empty()) problem = param_tables::covarianceTypeFromString(config.covariance_type, &em.em.covariance_type);
-    const core::DynamicEmParams& now = params_.dynamic_em;
-    if (problem.empty() && em.entropy_threshold == now.entropy_threshold &&
-        em.em.delta_threshold == now.em.delta_threshold && em.sample_size == now.sample_size &&
-        em.em.covariance_type == now.em.covariance_type)
-      return;  // also the call setCallback() makes with the values just read
+    const core::DynamicEmParams now = latest.dynamic_em;
+    const auto same = [](const core::DynamicEmParams& a, const core::DynamicEmParams& b) {
+      return a.entropy_threshold == b.entropy_threshold && a.em.delta_threshold == b.em.delta_threshold &&
+             a.sample_size == b.sample_size && a.em.covariance_type == b.em.covariance_type;
+    };
+    if (problem.empty() && same(em, now)) return;  // also the call setCallback() makes with the values just read
     if (problem.empty()) problem = mapper_ ? changed.validate() : changed.dynamic_em.em.validate();
     if (!problem.empty()) {
       NODELET_WARN("reconfigure refused: %s", problem.c_str());
@@ -128,6 +132,10 @@ class MapperNodelet : public nodelet::Nodelet {
     }
     if (!mapper_) {
       params_ = changed;  // no mapper yet: it will be built with these
+      return;
+    }
+    if (same(em, params_.dynamic_em)) {  // back to the values in use
+      params_changed_ = false;
       return;
     }
     pending_params_ = changed;  // params_ (with the first observation's feature bounds) + config
@@ -219,24 +227,32 @@ class MapperNodelet : public nodelet::Nodelet {
         params_changed_ = false;
         schedule = schedule_params_;
       }
-      std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
-      if (rebuild) {
-        const std::string problem = mapper_->setParams(rebuild_params);
+      // No exception may end this thread (std::terminate would take the manager down): a
+      // batch that throws (bad_alloc in a re-fit) is logged and counted, the next one runs.
+      try {
+        std::lock_guard<std::mutex> mapper_lock(mapper_mutex_);
+        if (rebuild) {
+          const std::string problem = mapper_->setParams(rebuild_params);
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (problem.empty()) params_ = rebuild_params;
+          else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
+        }
+        // Re-fit at the same observations whatever the batch sizes (how far the worker lags): the
+        // map then depends on the observation sequence only, and equals the offline tool's at
+        // every re-fit (the tool adds one searched re-fit at the end of a recording).
+        for (const Queued& q : batch) {
+          mapper_->addObservation(q.values, q.stamp);
+          if (schedule_.observe(q.stamp, mapper_->dynamicEm().storeSize(), schedule) ==
+              core::RefitSchedule::Decision::kRefit)
+            refit();
+        }
         std::lock_guard<std::mutex> lock(mutex_);
-        if (problem.empty()) params_ = rebuild_params;
-        else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
+        refits_skipped_ = schedule_.skipped();
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++worker_errors_;
+        NODELET_ERROR_THROTTLE(5.0, "re-fit thread: %s [%zu errors]", e.what(), worker_errors_);
       }
-      // Re-fit at the same observations whatever the batch sizes (how far the worker lags): the
-      // map then depends on the observation sequence only, and equals the offline tool's at
-      // every re-fit (the tool adds one searched re-fit at the end of a recording).
-      for (const Queued& q : batch) {
-        mapper_->addObservation(q.values, q.stamp);
-        if (schedule_.observe(q.stamp, mapper_->dynamicEm().storeSize(), schedule) ==
-            core::RefitSchedule::Decision::kRefit)
-          refit();
-      }
-      std::lock_guard<std::mutex> lock(mutex_);
-      refits_skipped_ = schedule_.skipped();
     }
   }
 
@@ -334,6 +350,9 @@ class MapperNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!mapper_) {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "waiting for observations");
+    } else if (worker_errors_ > 0) {
+      status.summaryf(diagnostic_msgs::DiagnosticStatus::ERROR, "re-fit thread failed on %zu batches (see the log)",
+                      worker_errors_);
     } else if (!last_fit_message_.empty()) {
       status.summary(diagnostic_msgs::DiagnosticStatus::WARN, last_fit_message_);
     } else if (queue_.size() > 10 * static_cast<std::size_t>(schedule_params_.period_observations)) {
@@ -354,6 +373,7 @@ class MapperNodelet : public nodelet::Nodelet {
     status.add("refits not converged", refits_unconverged_);
     status.add("refits with a state search", refits_searched_);
     status.add("re-fit thread scheduling", worker_scheduling_);
+    status.add("re-fit thread errors (batches dropped)", worker_errors_);
     status.add("last refit [ms]", last_refit_ms_);
     status.add("states", num_states_);
     status.add("autocorrelation time [observations]", autocorrelation_time_);
@@ -387,6 +407,7 @@ class MapperNodelet : public nodelet::Nodelet {
   std::size_t observations_ = 0, observations_rejected_ = 0, observations_with_unknown_features_ = 0;
   std::size_t observations_overflowed_ = 0, refits_ = 0, refits_unconverged_ = 0;
   std::size_t refits_searched_ = 0, refits_skipped_ = 0;
+  std::size_t worker_errors_ = 0;  // batches the re-fit thread dropped on an exception
 
   ros::Publisher map_pub_;
   ros::Subscriber observation_sub_;

@@ -7,7 +7,8 @@ are correlated as real ones are) go to /observation, a re-fit every 50 (mapper.y
 shipped default). Then covariance_type diagonal and sample_size independent are set at run
 time; after 50 more observations the next map is "diagonal" (every off-diagonal entry 0) and
 counts every observation as independent (tau = 1, effective = used). A misspelt value is then
-refused: the server answers with the running value.
+refused: the server answers with the running value. Last, covariance_type set to full and back
+to diagonal before any observation: the map at 700 is diagonal.
 """
 import math
 import random
@@ -93,6 +94,14 @@ class Reconfigure(unittest.TestCase):
         self.assertEqual(refused["covariance_type"], "diagonal")
         refused = client.update_configuration({"sample_size": "effectiv"})
         self.assertEqual(refused["sample_size"], "independent")
+
+        # A change taken back before the next observation: the map keeps the value the server
+        # reports (the change stayed pending and was applied at the next batch).
+        client.update_configuration({"covariance_type": "full"})
+        back = client.update_configuration({"covariance_type": "diagonal"})
+        self.assertEqual(back["covariance_type"], "diagonal")
+        self.publish(1, 50)
+        self.assertEqual(self.map_with(700).covariance_type, "diagonal")
 
 
 if __name__ == "__main__":

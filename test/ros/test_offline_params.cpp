@@ -210,7 +210,7 @@ mapper:
   em_max_iterations: 250
   em_stability_window: 2
   em_delta_threshold: 2.5e-4
-  em_feature_resolution: [0.5, 1, 2.0]
+  em_feature_resolution: [0.5, 2.0]  # one per mapped feature (features below)
   em_resolution_fraction: 0.002
   covariance_type: tied
   dirichlet_alpha: 0.1
@@ -305,6 +305,17 @@ TEST(OfflineParamsAgree, ScalarTyping) {
       {"mapper: {covariance_type: diagonal}", true},
       {"mapper: {covariance_type: spherical}", false},
       {"mapper: {covariance_type: 2}", false},
+      // Refused at start (the mapper ran and refused every Observation): all that needs no bounds.
+      {"mapper: {initial_states: 0}", false},
+      {"mapper: {max_states: 1, initial_states: 2}", false},
+      {"mapper: {store_capacity: 1}", false},
+      {"mapper: {min_observations: 0}", false},
+      {"mapper: {penalty_factor: 0.0}", false},
+      {"mapper: {max_gap: -1.0}", false},
+      {"mapper: {features: [a, b], em_feature_resolution: [0.1]}", false},  // 1 resolution, 2 features
+      {"mapper: {features: [a, b], em_feature_resolution: [0.1, 0.2]}", true},
+      {"mapper: {queue_size: -5}", false},
+      {"localizer: {queue_size: -5}", false},
       {"localizer: {queue_size: '7'}", false},
       {"localizer: {map_file: [a]}", false},
       {"localizer: {initial_belief_from_weights: on}", true},

@@ -3,11 +3,12 @@
 //
 //   rosrun topo_em carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV] [--odom-rate HZ] [--scan-rate HZ]
 //
-// Topics: /scan (FLASER, ROBOTLASER*; frame laser), /rear_scan (RLASER; frame rear_laser),
+// Topics: /scan (the front laser as offline --carmen reads it: FLASER, or ROBOTLASER1 in a log
+// without FLASER; frame laser), /rear_scan (RLASER, ROBOTLASER2; frame rear_laser),
 // /odom (ODOM), /sonar (SONAR echo points in base_link), /tf (odom -> base_link from ODOM and
 // from the lasers' odometry pose), /tf_static (base_link -> laser / rear_laser from PARAM
 // robot_frontlaser_offset / robot_rearlaser_offset), /ground_truth_pose (FLASER corrected pose,
-// frame map), /place_label (labels CSV: scan_index = 0-based FLASER order).
+// frame map), /place_label (labels CSV: scan_index = 0-based order of the /scan records).
 //
 // Stamps: io::repairCarmenStamps puts all records on one clock, strictly increasing in file
 // order across the kinds, so every topic is strictly increasing and the topics agree: usable
@@ -64,6 +65,9 @@ struct CarmenToBagReport {
   std::size_t bad_stamps = 0;      ///< records dropped: repaired stamp still not a ros::Time
   std::size_t label_rows = 0;      ///< labels CSV data rows
   std::vector<std::pair<std::size_t, std::string>> bad_label_rows;  ///< (1-based line, reason)
+  /// ROBOTLASER1 records of a log that has FLASER: the same front laser again (CARMEN logs
+  /// both), not written, as offline --carmen reads FLASER alone there.
+  std::size_t front_duplicates_skipped = 0;
 };
 
 enum class CarmenToBagStatus { kOk = 0, kUnreadableInput = 1, kBadArguments = 2 };
@@ -218,7 +222,18 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
   const std::vector<ros::Time> laser_stamps = stampsOf(log.lasers);
   const std::vector<ros::Time> odom_stamps = stampsOf(log.odometry);
   const std::vector<ros::Time> sonar_stamps = stampsOf(log.sonars);
-  std::vector<std::size_t> flaser_index(log.lasers.size(), 0);  // laser -> its index among FLASER
+  // The front laser as offline --carmen reads it (feedCarmenLog): FLASER, or ROBOTLASER1 in a log
+  // without FLASER; RLASER and ROBOTLASER2 are the rear laser. Labels index the front scans.
+  bool any_flaser = false;
+  for (const core::CarmenLaser& laser : log.lasers) any_flaser = any_flaser || laser.tag == "FLASER";
+  const std::string front_tag = any_flaser ? "FLASER" : "ROBOTLASER1";
+  enum class Role { kFront, kRear, kSkipped };
+  auto role = [&](const core::CarmenLaser& laser) {
+    if (laser.tag == front_tag) return Role::kFront;
+    if (laser.tag == "RLASER" || laser.tag == "ROBOTLASER2") return Role::kRear;
+    return Role::kSkipped;
+  };
+  std::vector<std::size_t> flaser_index(log.lasers.size(), 0);  // laser -> its index among the front scans
   std::size_t flasers = 0;
   bool has_front = false, has_rear = false;
   ros::Time first_stamp;
@@ -226,9 +241,10 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
     if (!t.isZero() && (first_stamp.isZero() || t < first_stamp)) first_stamp = t;
   };
   for (std::size_t k = 0; k < log.lasers.size(); ++k) {
-    if (log.lasers[k].tag == "FLASER") flaser_index[k] = flasers++;
-    if (laser_stamps[k].isZero()) continue;
-    (log.lasers[k].tag == "RLASER" ? has_rear : has_front) = true;
+    const Role r = role(log.lasers[k]);
+    if (r == Role::kFront) flaser_index[k] = flasers++;
+    if (r == Role::kSkipped || laser_stamps[k].isZero()) continue;
+    (r == Role::kRear ? has_rear : has_front) = true;
     seen(laser_stamps[k]);
   }
   for (const ros::Time& t : odom_stamps) seen(t);
@@ -239,7 +255,7 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
   for (const auto& [index, label] : labels) {
     if (static_cast<std::size_t>(index) >= flasers) {
       report->bad_label_rows.emplace_back(0, "scan_index " + std::to_string(index) + " beyond the " +
-                                                 std::to_string(flasers) + " FLASER scans");
+                                                 std::to_string(flasers) + " " + front_tag + " scans");
       continue;
     }
     labels_of[static_cast<std::size_t>(index)].push_back(label);
@@ -280,7 +296,7 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
     auto writeLaser = [&](std::size_t k) {
       const core::CarmenLaser& laser = log.lasers[k];
       const ros::Time& stamp = laser_stamps[k];
-      const bool rear = laser.tag == "RLASER";
+      const bool rear = role(laser) == Role::kRear;
       const bool flaser = laser.tag == "FLASER";
       core::CarmenScan scan;
       core::toScanView(laser, 0.0, rear ? rear_max : front_max, &scan);
@@ -357,10 +373,14 @@ CarmenToBagStatus convertCarmenToBag(const CarmenToBagOptions& options, CarmenTo
         if (!sonar_stamps[r.index].isZero()) writeSonar(r.index);
         continue;
       }
-      const bool flaser = log.lasers[r.index].tag == "FLASER";
+      const Role laser_role = role(log.lasers[r.index]);
+      if (laser_role == Role::kSkipped) {
+        ++report->front_duplicates_skipped;
+        continue;
+      }
       const bool dropped = laser_stamps[r.index].isZero();
       if (!dropped) writeLaser(r.index);
-      if (!flaser) continue;
+      if (laser_role != Role::kFront) continue;
       for (const std::string& label : labels_of[flaser_index[r.index]]) {
         if (dropped) {
           report->bad_label_rows.emplace_back(
@@ -408,7 +428,8 @@ void printReport(const CarmenToBagReport& report, std::ostream& out) {
       << " stamps=" << (report.stamps.synthesised ? "synthesised" : "kept") << " stamps_kept=" << stamps.kept
       << " stamps_interpolated=" << stamps.interpolated << " stamps_extrapolated=" << stamps.extrapolated
       << " stamps_synthesised=" << stamps.synthesised << " bad_stamps=" << report.bad_stamps
-      << " bad_label_rows=" << report.bad_label_rows.size() << "\n";
+      << " bad_label_rows=" << report.bad_label_rows.size()
+      << " front_duplicates_skipped=" << report.front_duplicates_skipped << "\n";
 }
 
 }  // namespace tools
@@ -420,8 +441,8 @@ namespace {
 const char* const kUsage = "usage: carmen_to_bag LOG(.log|.gz) OUT.bag [--labels CSV] [--odom-rate HZ] [--scan-rate HZ]\n";
 
 const char* const kHelp = R"(
-Converts a CARMEN log (plain or gzip) into a rosbag: FLASER/ROBOTLASER* -> /scan, RLASER ->
-/rear_scan, ODOM -> /odom and /tf, SONAR -> /sonar, corrected pose -> /ground_truth_pose,
+Converts a CARMEN log (plain or gzip) into a rosbag: FLASER (else ROBOTLASER1) -> /scan,
+RLASER and ROBOTLASER2 -> /rear_scan (ROBOTLASER1 beside FLASER, the same laser, is skipped), ODOM -> /odom and /tf, SONAR -> /sonar, corrected pose -> /ground_truth_pose,
 /tf_static from the laser offsets, --labels CSV (scan_index,...,label) -> /place_label.
 
 Stamps: every record gets one stamp on a single clock, strictly increasing in file order over
@@ -435,7 +456,7 @@ all record kinds (so each topic is strictly increasing and the topics agree).
   the other records evenly between. The real time scale of such a log is unknown.
   A line on stdout says which was done, with the counts (kept, interpolated, synthesised).
 
-  --labels CSV      place labels by 0-based FLASER index
+  --labels CSV      place labels by 0-based index of the /scan records (offline --carmen's)
   --odom-rate HZ    synthesis: ODOM rate (default 6.4, the median of the logs with usable stamps)
   --scan-rate HZ    synthesis: laser rate when there is no odometry stream (default 0.32: a
                     corrected log keeps one key scan every ~3 s)

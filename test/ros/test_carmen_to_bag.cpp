@@ -208,6 +208,67 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
 
 // Mostly unusable stamps (0, negative; 1 valid of 3): all synthesised, no record dropped. ODOM j
 // at (j + 1) / 6.4 Hz (2 ODOM per scan: an odometry stream), the scan halfway from 0 to the first.
+std::string robotLaser(int which, double range, double ts) {
+  std::ostringstream s;
+  s << "ROBOTLASER" << which << " 0 -1.5708 3.14159 0.0174533 81.9 0.01 0 3 " << range << " " << range << " "
+    << range << " 0 5.0 6.0 0.25 5.0 6.0 0.25 0 0 0 0 0 " << ts << " host " << ts;
+  return s.str();
+}
+
+// The front laser is offline --carmen's: FLASER (a log's ROBOTLASER1 beside it is the same laser
+// again, skipped), or ROBOTLASER1 alone; ROBOTLASER2 is the rear laser. Labels index /scan.
+TEST_F(CarmenToBagTest, FrontAndRearRobotLasers) {
+  {
+    std::ofstream out(log_);
+    for (int k = 0; k < 4; ++k)
+      out << flaser(180, 3.0, 3.0, 10.0 + k) << "\n"
+          << robotLaser(1, 5.0, 10.2 + k) << "\n"
+          << robotLaser(2, 9.0, 10.4 + k) << "\n";
+  }
+  {
+    std::ofstream out(labels_);
+    out << "scan_index,timestamp,label\n3,13.0,room\n";
+  }
+  CarmenToBagOptions options;
+  options.log_path = log_;
+  options.bag_path = bag_;
+  options.labels_path = labels_;
+  CarmenToBagReport report;
+  std::string error;
+  ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;
+  EXPECT_EQ(report.messages["/scan"], 4u);
+  EXPECT_EQ(report.messages["/rear_scan"], 4u);
+  EXPECT_EQ(report.front_duplicates_skipped, 4u);
+  for (const auto& s : readTopic<sensor_msgs::LaserScan>(bag_, "/scan", nullptr)) {
+    EXPECT_EQ(s.header.frame_id, "laser");
+    EXPECT_FLOAT_EQ(s.ranges.front(), 3.0f);  // the FLASER records
+  }
+  for (const auto& s : readTopic<sensor_msgs::LaserScan>(bag_, "/rear_scan", nullptr)) {
+    EXPECT_EQ(s.header.frame_id, "rear_laser");
+    EXPECT_FLOAT_EQ(s.ranges.front(), 9.0f);
+  }
+  const auto labels = readTopic<topo_em::PlaceLabel>(bag_, "/place_label", nullptr);
+  ASSERT_EQ(labels.size(), 1u);
+  EXPECT_NEAR(labels[0].header.stamp.toSec(), 13.0, 1e-6);  // the 4th FLASER scan
+
+  // Without FLASER, ROBOTLASER1 is the front laser and the labels index it.
+  {
+    std::ofstream out(log_);
+    for (int k = 0; k < 4; ++k) out << robotLaser(1, 5.0, 10.2 + k) << "\n" << robotLaser(2, 9.0, 10.4 + k) << "\n";
+  }
+  CarmenToBagReport alone;
+  ASSERT_EQ(convertCarmenToBag(options, &alone, &error), CarmenToBagStatus::kOk) << error;
+  EXPECT_EQ(alone.messages["/scan"], 4u);
+  EXPECT_EQ(alone.messages["/rear_scan"], 4u);
+  EXPECT_EQ(alone.front_duplicates_skipped, 0u);
+  const auto front = readTopic<sensor_msgs::LaserScan>(bag_, "/scan", nullptr);
+  ASSERT_EQ(front.size(), 4u);
+  EXPECT_FLOAT_EQ(front[0].ranges.front(), 5.0f);
+  const auto alone_labels = readTopic<topo_em::PlaceLabel>(bag_, "/place_label", nullptr);
+  ASSERT_EQ(alone_labels.size(), 1u);
+  EXPECT_NEAR(alone_labels[0].header.stamp.toSec(), 13.2, 1e-6);
+}
+
 TEST_F(CarmenToBagTest, ZeroAndNegativeStampsAreSynthesised) {
   {
     std::ofstream out(log_);

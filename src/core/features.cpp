@@ -378,6 +378,10 @@ std::string selectFeatures(const FeatureSet& available, const std::vector<std::s
   if (indices) indices->clear();
   for (Eigen::Index k = 0; k < m; ++k) {
     const std::string& name = names[static_cast<std::size_t>(k)];
+    // Features are matched by name (an Observation's, a map's): a repeated one would be one
+    // column offline and another missing live.
+    if (std::find(out.names.begin(), out.names.end(), name) != out.names.end())
+      return "feature '" + name + "' is configured twice";
     const auto it = std::find(available.names.begin(), available.names.end(), name);
     if (it == available.names.end()) return "configured feature '" + name + "' is not in the observations";
     const auto i = static_cast<Eigen::Index>(it - available.names.begin());

@@ -21,6 +21,9 @@ std::string TopoMap::validate() const {
   const Eigen::Index m = static_cast<Eigen::Index>(feature_names.size());
   if (!feature_units.empty() && feature_units.size() != feature_names.size())
     err << "feature_units has " << feature_units.size() << " entries, feature_names " << m << "; ";
+  std::set<std::string> names;
+  for (const std::string& name : feature_names)
+    if (!names.insert(name).second) err << "feature '" << name << "' appears twice; ";
   std::set<std::uint32_t> ids;
   double weight_sum = 0.0;
   for (const MapState& s : states) {

@@ -433,6 +433,12 @@ TEST(SelectFeatures, Refused) {
   // Three features mapped, two bounds given.
   EXPECT_NE(selectFeatures(threeFeatures(), {}, {0.0, 1.0}, {}, &out).find("must have 3 values"), std::string::npos);
   EXPECT_NE(selectFeatures(FeatureSet{}, {}, {}, {}, &out).find("no features"), std::string::npos);
+  // A name twice: matched by name live, it would be one column offline and missing live.
+  EXPECT_EQ(selectFeatures(threeFeatures(), {"laser_area_mean", "sonar_area_mean", "laser_area_mean"}, {}, {}, &out),
+            "feature 'laser_area_mean' is configured twice");
+  FeatureSet twice = threeFeatures();
+  twice.names[1] = twice.names[0];
+  EXPECT_EQ(selectFeatures(twice, {}, {}, {}, &out), "feature '" + twice.names[0] + "' is configured twice");
 }
 
 // ---- which sensors a pipeline reads (the features nodelet and the offline tool) ------------

@@ -493,6 +493,7 @@ TEST_F(Rejects, InconsistentMaps) {
   expectRejected(replaced(good_, "covariance: [[1, 0], [0, 1]]", "covariance: [[1, 0.5], [0, 1]]"),
                  "states[0].covariance: is not symmetric");
   expectRejected(replaced(good_, "id: 4", "id: 3"), "state id 3 appears twice");
+  expectRejected(replaced(good_, "\"b\"", "\"a\""), "feature 'a' appears twice");
   expectRejected(replaced(good_, "weight: 0.5", "weight: 0.7"), "weights sum to");
   expectRejected(replaced(good_, "transitions: [[0.5, 0.5]", "transitions: [[0.5, 0.6]"), "transition row 0 sums");
   expectRejected(replaced(good_, "transitions: [[0.5, 0.5]", "transitions: [[1.5, -0.5]"), "non-negative");

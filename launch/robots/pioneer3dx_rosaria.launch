@@ -12,6 +12,7 @@
   <arg name="rosaria" default="RosAria" doc="RosAria's node name: its topics are private (RosAria/sonar)"/>
   <arg name="scan" default="scan" doc="the SICK's LaserScan"/>
   <arg name="sonar_tf" default="true" doc="publish base_link -&gt; sonar_frame; false if your robot description does"/>
+  <arg name="features_config" default="$(eval find('topo_em') + '/launch/config/robots/pioneer3dx_rosaria' + ('_rear' if str(arg('rear_sonar')).lower() == 'true' else '') + ('_cloud2' if arg('sonar_format') == 'pointcloud2' else '') + '.yaml')" doc="the features nodelet's parameter file; default: this preset's (copy it to change publish_on or publish_rate)"/>
   <!-- As pipeline.launch: -->
   <arg name="manager" default="topo_em_manager" doc="the nodelet manager's name; the three nodelets load into it"/>
   <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml" doc="the mapper nodelet's parameter file (the shipped one: no per-robot tuning)"/>
@@ -23,7 +24,7 @@
   <remap from="RosAria/sonar" to="$(arg rosaria)/sonar"/>
   <remap from="RosAria/sonar_pointcloud2" to="$(arg rosaria)/sonar_pointcloud2"/>
   <include file="$(find topo_em)/launch/pipeline.launch">
-    <arg name="features_config" value="$(eval find('topo_em') + '/launch/config/robots/pioneer3dx_rosaria' + ('_rear' if str(arg('rear_sonar')).lower() == 'true' else '') + ('_cloud2' if arg('sonar_format') == 'pointcloud2' else '') + '.yaml')"/>
+    <arg name="features_config" value="$(arg features_config)"/>
     <arg name="scan" value="$(arg scan)"/>
     <arg name="manager" value="$(arg manager)"/>
     <arg name="mapper_config" value="$(arg mapper_config)"/>

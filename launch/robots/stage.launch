@@ -5,6 +5,7 @@
      base_scan); mapper and localizer: the shipped ones (no per-robot tuning). -->
 <launch>
   <arg name="scan" default="base_scan" doc="sensor_msgs/LaserScan topic"/>
+  <arg name="features_config" default="$(find topo_em)/launch/config/robots/stage.yaml" doc="the features nodelet's parameter file; default: this preset's (copy it to change publish_on or publish_rate)"/>
   <!-- As pipeline.launch: -->
   <arg name="manager" default="topo_em_manager" doc="the nodelet manager's name; the three nodelets load into it"/>
   <arg name="mapper_config" default="$(find topo_em)/launch/config/mapper.yaml" doc="the mapper nodelet's parameter file (the shipped one: no per-robot tuning)"/>
@@ -15,7 +16,7 @@
 
   <remap from="base_scan" to="$(arg scan)"/>
   <include file="$(find topo_em)/launch/pipeline.launch">
-    <arg name="features_config" value="$(find topo_em)/launch/config/robots/stage.yaml"/>
+    <arg name="features_config" value="$(arg features_config)"/>
     <arg name="manager" value="$(arg manager)"/>
     <arg name="mapper_config" value="$(arg mapper_config)"/>
     <arg name="localizer_config" value="$(arg localizer_config)"/>

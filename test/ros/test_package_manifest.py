@@ -150,6 +150,21 @@ class LaunchArgumentsTest(unittest.TestCase):
                     undocumented.append("%s: %s" % (os.path.relpath(path, REPO), arg.get("name")))
         self.assertEqual(undocumented, [])
 
+    def test_included_arguments_come_from_the_command_line(self):
+        # A value fixed in an <include> cannot be changed from roslaunch's command line, and
+        # roslaunch ignores an argument no file declares: a robot preset's features_config:=FILE
+        # was accepted and did nothing. Each value passed is the includer's own argument.
+        fixed_on_purpose = {("demo.launch", "use_sim_time")}  # the demo plays its bag with --clock
+        fixed = []
+        for path in self.launch_files():
+            root = ET.parse(path).getroot()
+            for include in root.iter("include"):
+                for arg in include.findall("arg"):
+                    name = arg.get("name")
+                    if arg.get("value") != "$(arg %s)" % name and (os.path.basename(path), name) not in fixed_on_purpose:
+                        fixed.append("%s: %s = %s" % (os.path.relpath(path, REPO), name, arg.get("value")))
+        self.assertEqual(fixed, [])
+
 
 if __name__ == "__main__":
     sys.exit(pyunit_main.run(__name__, "test_package_manifest", sys.argv))

@@ -667,6 +667,9 @@ std::string DynamicEm::setMap(const TopoMap& map) {
   if (map.states.empty()) return "the map has no states";
   const std::string problem = map.validate();
   if (!problem.empty()) return problem;
+  for (const MapState& s : map.states)  // new states take ids above the largest: none above this
+    if (s.id == std::numeric_limits<std::uint32_t>::max())
+      return "state id " + std::to_string(s.id) + " leaves no id for the states the mapper adds";
   Mixture mixture;
   const int n = map.numStates();
   mixture.weights.resize(n);

@@ -823,6 +823,18 @@ TEST(DynamicEm, SetMapAndSetParamsForceASearch) {
   EXPECT_FALSE(d.refit().searched);
 }
 
+TEST(DynamicEm, SetMapRefusesTheLastId) {
+  DynamicEm d(params2d());
+  Places pl(26);
+  feed(&d, &pl, 300, 3);
+  ASSERT_TRUE(d.refit().fitted);
+  TopoMap m = d.map();
+  m.states.back().id = std::numeric_limits<std::uint32_t>::max();  // the next id would wrap to 0
+  EXPECT_EQ(d.setMap(m), "state id 4294967295 leaves no id for the states the mapper adds");
+  m.states.back().id = std::numeric_limits<std::uint32_t>::max() - 1;
+  EXPECT_EQ(d.setMap(m), "");
+}
+
 TEST(DynamicEm, SetParamsRefusesAnotherFeatureCount) {
   DynamicEmParams p = params2d();
   DynamicEm d(p);

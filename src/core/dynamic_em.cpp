@@ -6,6 +6,8 @@
 #include <numeric>
 #include <sstream>
 
+#include <math.h>  // lgamma_r
+
 #include <Eigen/Cholesky>
 
 #include "topo_em/core/autocorrelation.h"
@@ -36,7 +38,10 @@ double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11)
 double upperRegularizedGamma(double a, double x) {
   if (!(x > 0.0)) return 1.0;
   if (!std::isfinite(x)) return 0.0;
-  const double log_prefix = -x + a * std::log(x) - std::lgamma(a);
+  // lgamma_r (glibc), not std::lgamma, which writes the global signgam: a data race between the
+  // re-fit threads of two mappers in one manager. a > 0 here, so the sign is +.
+  int sign = 0;
+  const double log_prefix = -x + a * std::log(x) - ::lgamma_r(a, &sign);
   if (x < a + 1.0) {
     double ap = a, sum = 1.0 / a, del = sum;
     for (int n = 0; n < 500; ++n) {

@@ -90,7 +90,8 @@ struct Kernels {
   /// l_ij = log_consts[j] - |W_j (x_i - mu_j)|^2 / 2 for nb <= kBlock rows (feature k of row i at
   /// x[k ld + i]) and n states (mu_j = means[j], size m; W_j = whitens[j], m x m lower
   /// triangular column-major: L^-1 of R_j = L L^T) into out[j kColumn + i], and the row maxima
-  /// mx[i] = max_j l_ij (NaN-propagating as `mx < l ? l : mx`). While at it, prefetches
+  /// mx[i] = max_j l_ij (as `mx < l ? l : mx` from l_i0: a NaN of state 0 stays, a later state's
+  /// is passed over; finite data, means and whiteners give no NaN). While at it, prefetches
   /// [prefetch, prefetch + prefetch_bytes) for writing (the next block's ring: read on demand it
   /// stalls the delta, prefetched in one burst it stalls whoever issues the burst); may be null.
   void (*log_densities)(const double* x, std::ptrdiff_t ld, std::ptrdiff_t nb, int m, int n,

@@ -13,8 +13,8 @@
          base_class_type="rviz::Display">
     <description>
       The topological map (topo_em/TopoMap) as a graph: each state a node at the centroid of the
-      robot's positions while in it, labelled with its feature means; transitions as arrows whose
-      width follows their probability; the current state highlighted.
+      robot's positions while in it, labelled with its feature means; edges as arrows whose width
+      follows their share of their state's departures; the current state highlighted.
     </description>
     <message_type>topo_em/TopoMap</message_type>
   </class>

@@ -197,6 +197,10 @@ bool StatePoseDisplay::classifyInMap(const Features* f, std::uint32_t* id) const
 
 void StatePoseDisplay::updateMapTopic() {
   maps_received_ = maps_rejected_ = 0;
+  last_map_rejected_ = false;
+  classifier_.clear();
+  clearMap();
+  deleteStatus("Map Topic");
   subscribeMap();
   if (context_) context_->queueRender();
 }
@@ -209,9 +213,11 @@ void StatePoseDisplay::onMap(const topo_em::TopoMap::ConstPtr& msg) {
   for (const topo_em::TopoState& st : msg->states) ids.push_back(st.id);
   if (std::set<std::uint32_t>(ids.begin(), ids.end()).size() != ids.size()) {
     ++maps_rejected_;
+    last_map_rejected_ = true;
     ROS_WARN_THROTTLE(10.0, "topo_em display '%s': TopoMap rejected: a state id appears twice", qPrintable(getName()));
     return;
   }
+  last_map_rejected_ = false;
   std::vector<IdLineage> lineage;
   for (const topo_em::LineageEntry& e : msg->lineage)
     if (std::isfinite(e.fraction)) lineage.push_back({e.old_id, e.new_id, e.fraction});

@@ -52,9 +52,9 @@ TopoMapDisplay::TopoMapDisplay() {
   node_size_property_->setMin(0.01f);
   node_size_property_->setMax(20.0f);
   max_width_property_ = new rviz::FloatProperty("Arrow Width", 0.3f,
-                                                "Shaft diameter of a transition of probability 1 [m]; an arrow's "
-                                                "width grows linearly with its probability, from a fifth of "
-                                                "this at probability 0.",
+                                                "Shaft diameter of an edge that takes all of its state's "
+                                                "departures [m]; an arrow's width grows linearly with the edge's "
+                                                "share of its state's departures, from a fifth of this at 0.",
                                                 this, SLOT(updateGraph()));
   max_width_property_->setMin(0.005f);
   max_width_property_->setMax(5.0f);
@@ -115,6 +115,13 @@ void TopoMapDisplay::updateGraph() { dirty_ = true; }
 std::uint32_t TopoMapDisplay::placedId(const Sample& s) const {
   std::uint32_t id = 0;
   return classifyInMap(s.features.get(), &id) ? id : colorRegistry().resolve(s.state_id);
+}
+
+void TopoMapDisplay::clearMap() {
+  map_.reset();
+  placement_.clear();
+  deleteStatus("Edges");  // redraw() says "No usable TopoMap yet" under "Map"
+  dirty_ = true;
 }
 
 void TopoMapDisplay::processMap(const topo_em::TopoMap::ConstPtr& msg) {
@@ -233,11 +240,13 @@ void TopoMapDisplay::redraw() {
                      .arg(n)
                      .arg(n - without_poses)
                      .arg(without_poses);
-  if (maps_rejected_ > 0)
+  if (last_map_rejected_)
     text += QString(", %1 of %2 maps rejected (a state id twice): showing the last good one")
                 .arg(maps_rejected_)
                 .arg(maps_received_);
-  setStatus(maps_rejected_ > 0 ? rviz::StatusProperty::Warn : rviz::StatusProperty::Ok, "Map", text);
+  else if (maps_rejected_ > 0)
+    text += QString(" (%1 of %2 maps rejected earlier: a state id twice)").arg(maps_rejected_).arg(maps_received_);
+  setStatus(last_map_rejected_ ? rviz::StatusProperty::Warn : rviz::StatusProperty::Ok, "Map", text);
   QString t;
   if (!edge_set.error.empty()) {
     setStatus(rviz::StatusProperty::Error, "Edges", QString::fromStdString(edge_set.error));

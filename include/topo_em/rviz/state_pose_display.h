@@ -78,6 +78,8 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   // A TopoMap with unique state ids, after its states and lineage went into the registry.
   // GUI thread.
   virtual void processMap(const topo_em::TopoMap::ConstPtr& /*msg*/) {}
+  // The map topic changed: the map of the old one is gone (and no longer classifies). GUI thread.
+  virtual void clearMap() {}
 
   void subscribe() override;
   void unsubscribe() override;
@@ -100,6 +102,7 @@ class StatePoseDisplay : public rviz::MessageFilterDisplay<topo_em::State> {
   rviz::RosTopicProperty* observation_topic_property_;
   std::size_t maps_received_ = 0;
   std::size_t maps_rejected_ = 0;  // a state id twice
+  bool last_map_rejected_ = false;  // the newest map was, so the one shown is older
 
  private Q_SLOTS:
   void updateBaseFrame();

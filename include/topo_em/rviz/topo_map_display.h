@@ -43,6 +43,7 @@ class TopoMapDisplay : public StatePoseDisplay {
  protected:
   void processState(const topo_em::State& msg, const Ogre::Vector3& position) override;
   void processMap(const topo_em::TopoMap::ConstPtr& msg) override;
+  void clearMap() override;
 
  private Q_SLOTS:
   void updateGraph();

@@ -70,6 +70,14 @@ class CarmenToBagTest : public ::testing::Test {
     std::remove(labels_.c_str());
     std::remove(bag_.c_str());
   }
+  // The fixture's log, labels and bag.
+  CarmenToBagOptions fixtureOptions() const {
+    CarmenToBagOptions o;
+    o.log_path = log_;
+    o.bag_path = bag_;
+    o.labels_path = labels_;
+    return o;
+  }
   std::string log_, labels_, bag_;
 };
 
@@ -94,10 +102,7 @@ TEST_F(CarmenToBagTest, SyntheticLogRoundTrip) {
         << "7,0.0,room\n"     // no such scan
         << "x,0.0,room\n";    // not an index
   }
-  CarmenToBagOptions options;
-  options.log_path = log_;
-  options.bag_path = bag_;
-  options.labels_path = labels_;
+  const CarmenToBagOptions options = fixtureOptions();
   CarmenToBagReport report;
   std::string error;
   ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;
@@ -229,10 +234,7 @@ TEST_F(CarmenToBagTest, FrontAndRearRobotLasers) {
     std::ofstream out(labels_);
     out << "scan_index,timestamp,label\n3,13.0,room\n";
   }
-  CarmenToBagOptions options;
-  options.log_path = log_;
-  options.bag_path = bag_;
-  options.labels_path = labels_;
+  const CarmenToBagOptions options = fixtureOptions();
   CarmenToBagReport report;
   std::string error;
   ASSERT_EQ(convertCarmenToBag(options, &report, &error), CarmenToBagStatus::kOk) << error;

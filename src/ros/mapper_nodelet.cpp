@@ -105,9 +105,11 @@ class MapperNodelet : public nodelet::Nodelet {
     schedule_params_.period_seconds = std::max(0.0, config.refit_period);
     schedule_params_.growth = std::max(0.0, config.refit_growth);
     schedule_params_.max_interval = std::max(0.0, config.refit_max_interval);
-    // Against the newest values asked for: those still pending (not applied by the worker yet),
-    // else those in use. A change taken back before the worker saw it must not stay pending.
-    const core::OnlineMapperParams& latest = params_changed_ ? pending_params_ : params_;
+    // Against the newest values asked for: those still pending (not taken by the worker yet),
+    // else those it is applying, else those in use. A change taken back before the worker saw it
+    // must not stay pending.
+    const core::OnlineMapperParams& in_use = applying_ ? applying_params_ : params_;
+    const core::OnlineMapperParams& latest = params_changed_ ? pending_params_ : in_use;
     core::OnlineMapperParams changed = latest;
     core::DynamicEmParams& em = changed.dynamic_em;
     em.entropy_threshold = config.entropy_threshold;
@@ -134,7 +136,7 @@ class MapperNodelet : public nodelet::Nodelet {
       params_ = changed;  // no mapper yet: it will be built with these
       return;
     }
-    if (same(em, params_.dynamic_em)) {  // back to the values in use
+    if (same(em, in_use.dynamic_em)) {  // back to the values in use (or being applied)
       params_changed_ = false;
       return;
     }
@@ -223,7 +225,8 @@ class MapperNodelet : public nodelet::Nodelet {
         if (stop_) return;
         batch.swap(queue_);
         rebuild = params_changed_;
-        if (rebuild) rebuild_params = pending_params_;
+        if (rebuild) applying_params_ = rebuild_params = pending_params_;
+        applying_ = rebuild;
         params_changed_ = false;
         schedule = schedule_params_;
       }
@@ -234,6 +237,7 @@ class MapperNodelet : public nodelet::Nodelet {
         if (rebuild) {
           const std::string problem = mapper_->setParams(rebuild_params);
           std::lock_guard<std::mutex> lock(mutex_);
+          applying_ = false;
           if (problem.empty()) params_ = rebuild_params;
           else NODELET_WARN("reconfigure not applied: %s", problem.c_str());
         }
@@ -250,6 +254,7 @@ class MapperNodelet : public nodelet::Nodelet {
         refits_skipped_ = schedule_.skipped();
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(mutex_);
+        applying_ = false;
         ++worker_errors_;
         NODELET_ERROR_THROTTLE(5.0, "re-fit thread: %s [%zu errors]", e.what(), worker_errors_);
       }
@@ -394,6 +399,9 @@ class MapperNodelet : public nodelet::Nodelet {
   core::OnlineMapperParams params_;
   core::OnlineMapperParams pending_params_;  // dynamic_reconfigure's, for the worker (params_changed_)
   bool params_changed_ = false;
+  // What the worker took from pending_params_ and is applying (mapper_->setParams, outside mutex_).
+  core::OnlineMapperParams applying_params_;
+  bool applying_ = false;
   std::unique_ptr<core::OnlineMapper> mapper_;
   FeatureSet features_;
   MapperNodeParams node_;  // the private parameters as read at start

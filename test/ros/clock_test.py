@@ -12,7 +12,7 @@ published once a wall second):
 
 Asserted: in the scans phase the timer's Observations carry the scan's free area; in the silent
 phase they go on at the clock's time (stamps past 103) and the feature times out once the laser
-is 1 s (its timeout) behind (present up to 104.0, missing after 104.1), never repeating the
+is 1 s (its timeout) behind (present up to 103.9, missing after 104.1), never repeating the
 last value past it; /diagnostics of both nodelets say the laser is "silent" there (the shipped
 publish_on mode has no Observation then, and its windows' clock stops with the laser); after the
 loop the timer's Observations are stamped on the new clock (< 4 s), carry the 3 m scans' area and
@@ -113,7 +113,7 @@ class ClockTest(unittest.TestCase):
         self.assertGreater(len(timer_silent), 8, timer)
         for s, v in timer_silent:
             self.assertLessEqual(s, 106.0 + 1e-6)
-            if s <= 104.0 + 1e-6:
+            if s <= 103.9:  # a margin each side of 104.0, where the 1 s timeout falls
                 self.assertAlmostEqual(v, area(5.0), places=4, msg=(s, v))
             elif s > 104.1:
                 self.assertIsNone(v, (s, v))

@@ -7,7 +7,7 @@ clock in steps of 0.1 s (20 ms of wall time each; 100 ms while silent, /diagnost
 published once a wall second):
 
   scans    100.0 .. 103.0, a scan of 5 m ranges at every step
-  silent   103.1 .. 106.0, no scan
+  silent   103.1 .. 107.0, no scan
   loop     0.0 .. 3.0 (a bag played again), a scan of 3 m ranges at every step
 
 Asserted: in the scans phase the timer's Observations carry the scan's free area; in the silent
@@ -90,7 +90,7 @@ class ClockTest(unittest.TestCase):
         for k in range(31):
             self.tick(100.0 + 0.1 * k, 5.0)
         scans_end = len(self.obs["timer"])
-        for k in range(1, 31):  # 3 s of wall time: /diagnostics come once a wall second
+        for k in range(1, 41):  # 4 s of wall time (2.5 s past 104.5): /diagnostics come once a wall second
             self.tick(103.0 + 0.1 * k, wall=0.1)
         silent_diag = [d for d in self.diag if d[0] >= 104.5]
         with self.lock:
@@ -112,7 +112,7 @@ class ClockTest(unittest.TestCase):
         # Silent phase: stamps on the clock, the feature times out 1 s after the last scan.
         self.assertGreater(len(timer_silent), 8, timer)
         for s, v in timer_silent:
-            self.assertLessEqual(s, 106.0 + 1e-6)
+            self.assertLessEqual(s, 107.0 + 1e-6)
             if s <= 103.9:  # a margin each side of 104.0, where the 1 s timeout falls
                 self.assertAlmostEqual(v, area(5.0), places=4, msg=(s, v))
             elif s > 104.1:

@@ -33,5 +33,7 @@
   <node pkg="nodelet" type="nodelet" name="topo_localizer" args="load topo_em/localizer $(arg manager)" output="screen">
     <rosparam command="load" file="$(arg localizer_config)"/>
     <param name="map_file" value="$(arg map_file)"/>
+    <!-- Localisation only, no mapper: the localizer publishes the saved map on topo_map for rviz. -->
+    <param name="publish_map" value="$(eval arg('map_file') != '' and str(arg('mapper')).lower() == 'false')"/>
   </node>
 </launch>

@@ -168,6 +168,7 @@ struct MapperNodeParams {
 struct LocalizerNodeParams {
   core::HmmParams hmm;
   std::string map_file;  ///< non-empty: localisation-only mode with this saved map
+  bool publish_map = false;  ///< with map_file: publish it on topo_map (latched), for rviz, when no mapper does
   int queue_size = 100;  ///< observation subscriber queue [messages]
 };
 
@@ -393,7 +394,7 @@ bool readParams(const Source& src, MapperNodeParams* p, std::string* error) {
 template <class Source>
 bool readParams(const Source& src, LocalizerNodeParams* p, std::string* error) {
   return readParams(src, &p->hmm, error) && src.get("map_file", &p->map_file, error) &&
-         src.get("queue_size", &p->queue_size, error) &&
+         src.get("publish_map", &p->publish_map, error) && src.get("queue_size", &p->queue_size, error) &&
          param_tables::validated(src, p->queue_size < 0 ? "queue_size must be >= 0" : "", error);
 }
 

@@ -6,4 +6,6 @@ new_state_prior: 0.01          # belief a state gets when it appears in the map 
 max_log_emission_ratio: 50.0   # one observation changes a belief ratio by at most e^this [nats]
 initial_belief_from_weights: true  # initial belief = state weights c_j (else uniform)
 map_file: ""                   # non-empty: localisation-only mode on this saved map (the topo_map topic is ignored)
+publish_map: false             # with map_file: publish that map on topo_map (latched) for rviz; only where no mapper
+                               # publishes there (pipeline.launch sets it when map_file is given and mapper:=false)
 queue_size: 100                # Observation subscriber queue

@@ -61,6 +61,10 @@ class LocalizerNodelet : public nodelet::Nodelet {
       }
       NODELET_INFO("localisation-only mode: %d states, %d features from %s", map.numStates(), map.numFeatures(),
                    map_file_.c_str());
+      if (params.publish_map) {  // latched: rviz's displays draw the map the States refer to
+        map_pub_ = nh.advertise<TopoMap>("topo_map", 1, /*latch=*/true);
+        map_pub_.publish(boost::make_shared<const TopoMap>(toMsg(map)));
+      }
     } else {
       map_sub_ = nh.subscribe("topo_map", 1, &LocalizerNodelet::onMap, this);
     }
@@ -179,6 +183,7 @@ class LocalizerNodelet : public nodelet::Nodelet {
   ros::Time map_stamp_;
   ros::Time last_stamp_;
   ros::Subscriber map_sub_, observation_sub_;
+  ros::Publisher map_pub_;  // ~publish_map in localisation-only mode
   ros::Publisher state_pub_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ros::WallTimer diagnostics_timer_;

@@ -199,13 +199,15 @@ class PipelineTest(unittest.TestCase):
             with lock:
                 replay_states.append(msg)
         rospy.Subscriber("saved_state", State, keep, queue_size=10000)
+        published_maps = []  # ~publish_map: the saved map on the (remapped) topo_map, latched
+        rospy.Subscriber("saved_map", TopoMap, published_maps.append, queue_size=10)
         pub = rospy.Publisher("replay_observation", Observation, queue_size=10000)
         # scripts/sanitize.sh preloads the sanitizer runtimes into what loads the nodelets.
         prefix = os.environ.get("TOPO_EM_NODELET_PREFIX", "")
         proc = subprocess.Popen(["rosrun"] + (["--prefix", prefix] if prefix else []) +
                                 ["nodelet", "nodelet", "standalone", "topo_em/localizer",
-                                 "__name:=saved_localizer", "_map_file:=" + path,
-                                 "observation:=replay_observation", "state:=saved_state"])
+                                 "__name:=saved_localizer", "_map_file:=" + path, "_publish_map:=true",
+                                 "observation:=replay_observation", "state:=saved_state", "topo_map:=saved_map"])
         try:
             deadline = time.time() + 30.0
             while time.time() < deadline and pub.get_num_connections() == 0:
@@ -228,6 +230,8 @@ class PipelineTest(unittest.TestCase):
             replayed = {s.header.stamp: s for s in replay_states}
         self.assertEqual(len(replayed), len(observations))
         self.assertEqual(sorted(replay_states[-1].state_ids), sorted(s.id for s in final.states))
+        self.assertEqual(len(published_maps), 1)
+        self.assertEqual(sorted(s.id for s in published_maps[0].states), sorted(s.id for s in final.states))
         # Over the last cycle the live localizer used versions of the final map, whose last re-fit
         # may have given a state a new id: the two must make the same partition of the
         # observations, i.e. agree once each live id is mapped (one to one) to a saved-map id.

@@ -233,6 +233,7 @@ localizer:
   max_log_emission_ratio: .inf
   initial_belief_from_weights: False
   map_file: "x"
+  publish_map: on
   queue_size: 7
 )";
 
@@ -273,6 +274,7 @@ TEST(OfflineParamsAgree, EveryKeyChanged) {
   EXPECT_DOUBLE_EQ(mine.features.sources[0].laser.max_range, 25.0);
   EXPECT_DOUBLE_EQ(mine.features.extractor.sensors[0].max_range, 12.0);
   EXPECT_DOUBLE_EQ(mine.features.extractor.sensors[0].max_area, topo_em::core::laserMaxFreeArea(4.7, 12.0));
+  EXPECT_TRUE(theirs.localizer.publish_map);  // a nodelet-only key (the tool localises on its own map)
 }
 
 // Scalars whose YAML 1.1 type is easy to get wrong: both readers must accept or refuse alike.
@@ -318,6 +320,7 @@ TEST(OfflineParamsAgree, ScalarTyping) {
       {"localizer: {queue_size: -5}", false},
       {"localizer: {queue_size: '7'}", false},
       {"localizer: {map_file: [a]}", false},
+      {"localizer: {publish_map: 1}", false},
       {"localizer: {initial_belief_from_weights: on}", true},
       {"localizer: {initial_belief_from_weights: NO}", true},
       {"localizer: {initial_belief_from_weights: 1}", false},

@@ -438,6 +438,7 @@ bool readParams(const Source& src, FeaturesConfig* config, std::string* error) {
   for (const SensorInput& in : config->sources) known = known || in.name == config->publish_on;
   std::string problem;
   if (!known) problem = "publish_on names no configured sensor: " + config->publish_on;
+  else if (config->base_frame.empty()) problem = "base_frame must be set (the frame of the sonar geometry)";
   else if (!(config->publish_rate == 0.0 || (config->publish_rate >= 1e-3 && std::isfinite(config->publish_rate))))
     problem = "publish_rate must be 0 (publish on publish_on's messages) or a finite rate of at least 0.001 Hz";
   else if (!(config->min_publish_interval >= 0.0) || !std::isfinite(config->min_publish_interval))

@@ -380,6 +380,7 @@ TEST(OfflineParamsAgree, SensorEntries) {
       {"sensors: [{name: s, type: sonar_range, transducers: [{frame: a}, {frame: b}, {frame: a}]}]", false},
       {"sensors: [{name: s, type: sonar_range, transducers: [{x: 1}, {frame: sonar_0}]}]", false},  // 0's default
       {"sensors: [" + laser + "]\npublish_rate: 0.5", true},
+      {"sensors: [" + laser + "]\nbase_frame: ''", false},
       {"sensors: [" + laser + "]\npublish_rate: -1.0", false},
       {"sensors: [" + laser + "]\npublish_rate: .inf", false},   // a zero-period timer
       {"sensors: [" + laser + "]\npublish_rate: 1.0e-10", false},  // a period ros::Duration cannot hold

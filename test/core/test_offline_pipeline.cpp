@@ -217,9 +217,9 @@ mapper:
   refit_period: 3.5
   refit_growth: 0.5
   refit_max_interval: 30
-  features: [laser_area_mean]
-  feature_lower: [0]
-  feature_upper: [100]
+  features: [laser_area_mean, laser_area_variance]  # one em_feature_resolution each
+  feature_lower: [0, 0]
+  feature_upper: [100, 1000]
   map_file: /tmp/x.yaml
   load_map_on_start: true
   save_map_on_shutdown: false
@@ -262,8 +262,8 @@ localizer:
   EXPECT_DOUBLE_EQ(c.mapper.refit_period, 3.5);
   EXPECT_DOUBLE_EQ(c.mapper.refit_growth, 0.5);
   EXPECT_DOUBLE_EQ(c.mapper.refit_max_interval, 30.0);
-  EXPECT_EQ(c.mapper.features, std::vector<std::string>{"laser_area_mean"});
-  EXPECT_EQ(c.mapper.feature_upper, std::vector<double>{100.0});
+  EXPECT_EQ(c.mapper.features, (std::vector<std::string>{"laser_area_mean", "laser_area_variance"}));
+  EXPECT_EQ(c.mapper.feature_upper, (std::vector<double>{100.0, 1000.0}));
   EXPECT_DOUBLE_EQ(c.localizer.default_self_transition, 0.8);
   EXPECT_DOUBLE_EQ(c.localizer.transition_floor, 0.001);
   EXPECT_DOUBLE_EQ(c.localizer.new_state_prior, 0.05);

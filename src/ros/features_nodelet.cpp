@@ -34,6 +34,7 @@
 #include "topo_em/core/free_area.h"
 #include "topo_em/core/stamp_sync.h"
 #include "topo_em/ros/conversions.h"
+#include "topo_em/ros/diagnostics_timer.h"
 #include "topo_em/ros/params.h"
 
 namespace topo_em {
@@ -172,15 +173,7 @@ class FeaturesNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
     diagnostics_->setHardwareID("none");
     diagnostics_->add("features", this, &FeaturesNodelet::diagnose);
-    // A wall timer and force_update(): Updater::update() waits for ROS time to pass its next
-    // period, so after a bag loop (time back) or with the clock paused it would publish nothing.
-    diagnostics_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
-      try {
-        diagnostics_->force_update();
-      } catch (const std::exception& e) {
-        NODELET_ERROR_THROTTLE(5.0, "diagnostics: %s", e.what());
-      }
-    });
+    diagnostics_timer_ = startDiagnosticsTimer(nh, diagnostics_.get(), getName());
     started_ = ros::WallTime::now();
   }
 
